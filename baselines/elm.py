@@ -1,0 +1,472 @@
+"""Inverse kinematics by the equivalent-links method (ELM), for any group size.
+
+Groups of ``k`` consecutive links are replaced by their chords (the equivalent links);
+every real link makes the same angle ``beta`` with its chord. The ``m = n / k``
+equivalent links of equal length ``L(beta)`` are solved as an equal-angle chain:
+``x + i y = L e^{i alpha} sum_j e^{-i j theta}``, so the target distance fixes
+``theta`` and its direction fixes ``alpha``. The joints are then (paper eq. 3, general
+form): ``q_0 = alpha + beta``, ``-delta`` inside a group with
+``delta = 2 beta / (k - 1)``, and ``2 beta - theta`` between groups.
+
+Special group sizes:
+    * ``group == 1``: the links are their own chords; ``beta`` is meaningless and taken as 0.
+    * ``group == n`` (one equivalent link): the target distance fixes the posture, so
+      ``beta`` is solved for; its given value is ignored and ``elbow`` sets its sign.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from hrm_gym.kinematics import wrap_angle
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import BoolArray, FloatArray, Joints
+
+__all__ = [
+    "ELMResult",
+    "GridSolution",
+    "ELMGrid",
+    "solve",
+    "solve_batch",
+    "solve_grid",
+    "chord_length",
+    "chord_deviation",
+    "beta_range",
+    "REASONS",
+]
+
+#: Failure codes of the vectorised solver, by number.
+REASONS: tuple[str, ...] = (
+    "",
+    "out of reach for this beta",
+    "beta outside the range where the equivalent link has length",
+    "joint limit broken",
+)
+_OK, _OUT_OF_REACH, _BAD_BETA, _LIMIT = range(4)
+_NEWTON_STEPS = 4
+
+
+class GridSolution(NamedTuple):
+    """Vectorised ELM output, all arrays broadcast to the same leading shape."""
+
+    q: Joints  #: joints ``(..., n)`` [rad]
+    ok: BoolArray  #: reachable within the joint limits ``(...)``
+    code: np.ndarray  #: failure code ``(...)`` indexing :data:`REASONS`
+    alpha: FloatArray  #: first equivalent link's angle ``(...)`` [rad]
+    theta: FloatArray  #: relative angle between equivalent links ``(...)`` [rad]
+    beta: FloatArray  #: link-to-chord angle actually used ``(...)`` [rad]
+    length: FloatArray  #: equivalent-link length ``(...)`` [m]
+
+
+@dataclass(frozen=True)
+class ELMResult:
+    """Result of one ELM inverse-kinematics solve.
+
+    Attributes:
+        q: Joint angles, shape ``(n,)`` [rad]; filled even when ``ok`` is False where a
+            chain could be built (limits broken), else NaN.
+        ok: Whether ``q`` reaches the target within the joint limits.
+        reason: Empty when ``ok``; otherwise what failed.
+        alpha: Angle of the first equivalent link to the x-axis [rad].
+        theta: Relative angle between equivalent links [rad], signed by the elbow.
+        beta: Angle between each real link and its equivalent link [rad].
+        group: Links per equivalent link.
+    """
+
+    q: Joints
+    ok: bool
+    reason: str
+    alpha: float
+    theta: float
+    beta: float
+    group: int
+
+
+def check_group(spec: ArmSpec, group: int) -> int:
+    """Return ``group`` if it is an int in ``[1, n]`` dividing ``n``, else raise ``ValueError``."""
+    n = spec.n_links
+    if isinstance(group, bool) or not isinstance(group, (int, np.integer)):
+        raise ValueError(f"group must be an int dividing n_links={n}, got {group!r}")
+    group = int(group)
+    if group < 1 or n % group:
+        divisors = [d for d in range(1, n + 1) if n % d == 0]
+        raise ValueError(f"group must divide n_links={n}: one of {divisors}, got {group}")
+    return group
+
+
+def _check_elbow(elbow: ArrayLike) -> None:
+    if type(elbow) is int and (elbow == 1 or elbow == -1):
+        return
+    e = np.asarray(elbow)
+    if not np.all((e == 1) | (e == -1)):
+        raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+
+
+def _check_beta(beta: ArrayLike) -> None:
+    if type(beta) is float and math.isfinite(beta):
+        return
+    try:
+        b = np.asarray(beta, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"beta must be a finite number [rad], got {beta!r}") from exc
+    if not np.all(np.isfinite(b)):
+        raise ValueError(f"beta must be a finite number [rad], got {beta!r}")
+
+
+def beta_range(spec: ArmSpec, group: int) -> float:
+    """Largest ``|beta|`` whose within-group joint ``2 beta / (k - 1)`` respects the limit."""
+    k = check_group(spec, group)
+    if k == 1:
+        return 0.0
+    return min(spec.joint_limit * (k - 1) / 2.0, math.pi * (k - 1) / k)
+
+
+def _ratio(m: int, t: FloatArray) -> FloatArray:
+    """``sin(m t / 2) / sin(t / 2)``, equal to ``m`` at ``t = 0``."""
+    s = np.sin(0.5 * t)
+    safe = np.where(np.abs(s) < 1e-300, 1.0, s)
+    return np.where(np.abs(s) < 1e-300, float(m), np.sin(0.5 * m * t) / safe)
+
+
+def chord_length(spec: ArmSpec, group: int, beta: ArrayLike) -> FloatArray:
+    """Length of an equivalent link ``L_k(beta) = l0 sin(k delta/2) / sin(delta/2)`` [m].
+
+    ``delta = 2 beta / (k - 1)``; ``k = 2`` gives ``2 l0 cos(beta)``, ``k = 3`` gives
+    ``l0 (1 + 2 cos(beta))``. Non-positive outside the valid range of ``beta``.
+    """
+    k = check_group(spec, group)
+    b = np.asarray(beta, dtype=np.float64)
+    if k == 1:
+        return np.full(b.shape, spec.link_length)
+    return spec.link_length * _ratio(k, 2.0 * b / (k - 1))
+
+
+def chord_deviation(spec: ArmSpec, group: int, beta: ArrayLike) -> FloatArray:
+    """Largest distance of a real link point from its chord [m], for the broad phase.
+
+    The group's links form an arc of a circular polygon; the farthest vertex from the
+    chord is the middle one. For ``k = 2`` this is ``l0 sin|beta|``.
+    """
+    k = check_group(spec, group)
+    b = np.abs(np.asarray(beta, dtype=np.float64))
+    if k == 1:
+        return np.zeros(b.shape)
+    delta = 2.0 * b / (k - 1)
+    # Vertex i of the group lies at l0 * sum_{j<i} e^{i(beta - j delta)} from the chord start;
+    # its distance from the chord line is l0 * sum_{j<i} sin(beta - j delta).
+    dev = np.zeros(b.shape)
+    acc = np.zeros(b.shape)
+    for j in range(k):
+        acc = acc + spec.link_length * np.sin(b - j * delta)
+        dev = np.maximum(dev, acc)
+    return dev
+
+
+@lru_cache(maxsize=None)
+def _ratio_table(m: int, size: int = 4097) -> tuple[FloatArray, FloatArray]:
+    """``(ratio, t)`` on a grid of the monotone branch ``t in [0, 2 pi / m]``, ratio increasing."""
+    t = np.linspace(2.0 * math.pi / m, 0.0, size)
+    return _ratio(m, t), t
+
+
+def _invert_ratio(m: int, rho: FloatArray) -> FloatArray:
+    """Solve ``sin(m t/2) / sin(t/2) = rho`` for ``t`` in ``[0, 2 pi / m]``, ``rho`` in ``[0, m]``.
+
+    Closed form for ``m`` = 1, 2, 3. Otherwise the ratio falls monotonically from ``m``
+    to 0 on that branch: a table lookup (or, near ``t = 0``, the small-angle expansion)
+    starts Newton's method, which reaches machine precision in a few steps.
+    """
+    rho = np.clip(rho, 0.0, float(m))
+    if m == 1:
+        return np.zeros_like(rho)
+    if m == 2:
+        return 2.0 * np.arccos(0.5 * rho)
+    if m == 3:
+        return np.arccos(0.5 * (rho - 1.0))
+    table_rho, table_t = _ratio_table(m)
+    t = np.interp(rho, table_rho, table_t)
+    hi = 2.0 * math.pi / m
+    # Where the ratio is flat (t near 0) the table is coarse: use the expansion
+    # ratio = m (1 - (m^2 - 1) t^2 / 24 + O(t^4)) instead.
+    small = t < 0.05 * hi
+    t = np.where(small, np.sqrt(24.0 * np.maximum(1.0 - rho / m, 0.0) / (m * m - 1.0)), t)
+    for _ in range(_NEWTON_STEPS):
+        s, c = np.sin(0.5 * t), np.cos(0.5 * t)
+        sm, cm = np.sin(0.5 * m * t), np.cos(0.5 * m * t)
+        tiny = np.abs(s) < 1e-8
+        s_safe = np.where(tiny, 1.0, s)
+        f = sm / s_safe - rho
+        df = (0.5 * m * cm * s - 0.5 * sm * c) / (s_safe * s_safe)
+        # Near t = 0 the derivative vanishes; there the table value is already exact enough.
+        step = np.where(tiny | (df == 0.0), 0.0, f / np.where(df == 0.0, 1.0, df))
+        t = np.clip(t - step, 0.0, hi)
+    return np.where(rho >= m, 0.0, t)
+
+
+class ELMGrid:
+    """ELM solver prepared for fixed group size, betas and elbows.
+
+    What does not depend on the target (chord lengths, reach, the within-group joint,
+    the chord deviation) is computed once; :meth:`solve` then costs a handful of array
+    operations per target. :func:`solve_grid` and :func:`solve_batch` use it, and the
+    planner keeps one per group size.
+
+    Args:
+        spec: The arm.
+        group: Links per equivalent link (must divide ``n``; not checked here).
+        beta: Betas [rad], any shape broadcast against ``elbow``.
+        elbow: Elbow signs (+-1).
+    """
+
+    def __init__(self, spec: ArmSpec, group: int, beta: ArrayLike, elbow: ArrayLike) -> None:
+        n, k = spec.n_links, group
+        self.spec, self.k, self.m = spec, k, n // k
+        beta = np.asarray(beta, dtype=np.float64)
+        self.elbow = np.asarray(elbow, dtype=np.float64)
+        self.beta = np.zeros_like(beta) if k == 1 else beta
+        lim = spec.joint_limit + 1e-12
+        if self.m == 1:
+            self.length = np.zeros_like(self.beta)
+            self.valid = np.ones(self.beta.shape, dtype=bool)
+            self.within_ok = self.valid
+        else:
+            self.length = chord_length(spec, k, self.beta)
+            self.valid = (self.length > 0) & ((k == 1) | (np.abs(self.beta) < math.pi * (k - 1) / k))
+            self.within_ok = np.abs(2.0 * self.beta / (k - 1)) <= lim if k > 1 else self.valid
+        self.reach = self.m * self.length
+        self._within = -2.0 * self.beta / (k - 1) if k > 1 else np.zeros_like(self.beta)
+        self._safe_length = np.where(self.length > 0, self.length, 1.0)
+        # Group size 1 (all chords l0): one ratio to invert per target, done in scalar math.
+        self._one_length = spec.link_length if k == 1 else None
+
+    def solve(self, x: ArrayLike, y: ArrayLike) -> GridSolution:
+        """Solve for targets ``(x, y)`` broadcast against the prepared betas and elbows."""
+        spec, k, m, n = self.spec, self.k, self.m, self.spec.n_links
+        x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        r = np.hypot(x, y)
+        if m == 1:
+            # One equivalent link: its length must equal the distance, which fixes beta.
+            ratio = r / spec.link_length
+            delta = _invert_ratio_scalar(k, float(ratio)) if r.ndim == 0 else _invert_ratio(k, ratio)
+            beta = self.elbow * 0.5 * (k - 1) * delta
+            length, reach = r, spec.reach
+            theta = np.zeros_like(beta)
+        else:
+            beta, length, reach = self.beta, self.length, self.reach
+            if self._one_length is not None and r.ndim == 0:
+                theta = self.elbow * _invert_ratio_scalar(m, float(r) / self._one_length)
+            else:
+                theta = self.elbow * _invert_ratio(m, r / self._safe_length)
+        alpha = np.arctan2(y, x) + 0.5 * (m - 1) * theta
+        q0 = wrap_angle(alpha + beta)
+        between = 2.0 * beta - theta
+        shape = np.broadcast_shapes(q0.shape, between.shape, np.shape(beta))
+        q = np.empty(shape + (n,))
+        q[..., 1:] = (self._within if m > 1 else -2.0 * beta / max(k - 1, 1))[..., None]
+        if m > 1:
+            q[..., k::k] = between[..., None]
+        q[..., 0] = q0
+        lim = spec.joint_limit + 1e-12
+        within_ok = self.within_ok if m > 1 else np.abs(2.0 * beta / max(k - 1, 1)) <= lim
+        limits_ok = within_ok & (np.abs(q0) <= lim) & ((m == 1) | (np.abs(between) <= lim))
+        code = np.where(limits_ok, _OK, _LIMIT).astype(np.int8)
+        code = np.where(r <= reach * (1.0 + 1e-12), code, _OUT_OF_REACH)
+        code = np.where(self.valid, code, _BAD_BETA)
+        code = _fit(code, shape)
+        return GridSolution(
+            q, code == _OK, code, _fit(alpha, shape), _fit(theta, shape), _fit(beta, shape), _fit(length, shape)
+        )
+
+
+def _fit(a: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
+    """``a`` broadcast to ``shape``, without a copy or a call where it already fits."""
+    return a if np.shape(a) == shape else np.broadcast_to(a, shape)
+
+
+def solve_grid(
+    x: ArrayLike,
+    y: ArrayLike,
+    spec: ArmSpec,
+    group: int,
+    beta: ArrayLike,
+    elbow: ArrayLike,
+) -> GridSolution:
+    """Vectorised ELM over broadcast targets, betas and elbows, without input checks.
+
+    The single implementation behind :func:`solve_batch` and the planner's candidate
+    search; :func:`solve` is its scalar fast path and agrees with it.
+    """
+    return ELMGrid(spec, group, beta, elbow).solve(x, y)
+
+
+def _as_target(target: ArrayLike, name: str = "target") -> tuple[float, float]:
+    try:
+        arr = np.asarray(target, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a point (x, y) [m], got {target!r}") from exc
+    if arr.shape != (2,):
+        raise ValueError(f"{name} must have shape (2,), got {arr.shape}")
+    x, y = float(arr[0]), float(arr[1])
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return x, y
+
+
+def _invert_ratio_scalar(m: int, rho: float) -> float:
+    """Scalar :func:`_invert_ratio` with the math module: same start, same Newton steps."""
+    rho = min(max(rho, 0.0), float(m))
+    if m == 2:
+        return 2.0 * math.acos(0.5 * rho)
+    if m == 3:
+        return math.acos(0.5 * (rho - 1.0))
+    if rho >= m:
+        return 0.0
+    table_rho, table_t = _ratio_table_lists(m)
+    hi = 2.0 * math.pi / m
+    i = min(max(bisect.bisect_right(table_rho, rho), 1), len(table_rho) - 1)
+    r0, r1 = table_rho[i - 1], table_rho[i]
+    t = table_t[i - 1] + (table_t[i] - table_t[i - 1]) * ((rho - r0) / (r1 - r0) if r1 > r0 else 0.0)
+    if t < 0.05 * hi:
+        t = math.sqrt(24.0 * max(1.0 - rho / m, 0.0) / (m * m - 1.0))
+    for _ in range(_NEWTON_STEPS):
+        s, c = math.sin(0.5 * t), math.cos(0.5 * t)
+        if abs(s) < 1e-8:
+            break
+        sm, cm = math.sin(0.5 * m * t), math.cos(0.5 * m * t)
+        df = (0.5 * m * cm * s - 0.5 * sm * c) / (s * s)
+        if df == 0.0:
+            break
+        t = min(max(t - (sm / s - rho) / df, 0.0), hi)
+    return t
+
+
+@lru_cache(maxsize=None)
+def _ratio_table_lists(m: int) -> tuple[list[float], list[float]]:
+    table_rho, table_t = _ratio_table(m)
+    return table_rho.tolist(), table_t.tolist()
+
+
+def solve(
+    target: ArrayLike,
+    spec: ArmSpec,
+    group: int = 2,
+    beta: float = 0.0,
+    elbow: int = 1,
+) -> ELMResult:
+    """ELM inverse kinematics for one end-effector target.
+
+    Args:
+        target: End-effector position ``(x, y)`` [m].
+        spec: The arm.
+        group: Links per equivalent link ``k``; must divide ``spec.n_links``.
+        beta: Angle between each real link and its equivalent link [rad].
+        elbow: ``+1`` or ``-1``, the mirror solution (sign of ``theta``).
+
+    Returns:
+        An :class:`ELMResult`. An unreachable target or a broken joint limit gives
+        ``ok=False`` with a reason; it never raises for those.
+
+    Raises:
+        ValueError: For a malformed target, a group that does not divide ``n``, a
+            non-finite beta or an elbow other than +-1.
+    """
+    k = check_group(spec, group)
+    x, y = _as_target(target)
+    _check_beta(beta)
+    _check_elbow(elbow)
+    n, m = spec.n_links, spec.n_links // k
+    if k == 1 or m == 1:
+        sol = solve_grid(x, y, spec, k, beta, elbow)
+        return _result(
+            sol.q, bool(sol.ok), int(sol.code), float(sol.alpha), float(sol.theta), float(sol.beta), k, spec
+        )
+    b = float(beta)
+    r = math.hypot(x, y)
+    if k == 2:
+        length = 2.0 * spec.link_length * math.cos(b)
+    elif k == 3:
+        length = spec.link_length * (1.0 + 2.0 * math.cos(b))
+    else:
+        length = float(chord_length(spec, k, b))
+    if length <= 0 or abs(b) >= math.pi * (k - 1) / k:
+        return _result(np.full(n, np.nan), False, _BAD_BETA, math.nan, math.nan, b, k, spec)
+    if r > m * length * (1.0 + 1e-12):
+        return _result(np.full(n, np.nan), False, _OUT_OF_REACH, math.nan, math.nan, b, k, spec, r, m * length)
+    theta = elbow * _invert_ratio_scalar(m, r / length)
+    alpha = math.atan2(y, x) + 0.5 * (m - 1) * theta
+    q = np.full(n, -2.0 * b / (k - 1))
+    q[k::k] = 2.0 * b - theta
+    q[0] = (alpha + b + math.pi) % (2.0 * math.pi) - math.pi
+    lim = spec.joint_limit + 1e-12
+    ok = bool(np.abs(q).max() <= lim)
+    return _result(q, ok, _OK if ok else _LIMIT, alpha, theta, b, k, spec)
+
+
+def _result(
+    q: Joints,
+    ok: bool,
+    code: int,
+    alpha: float,
+    theta: float,
+    beta: float,
+    group: int,
+    spec: ArmSpec,
+    r: float = math.nan,
+    reach: float = math.nan,
+) -> ELMResult:
+    reason = ""
+    if code == _OUT_OF_REACH:
+        reason = f"out of reach for beta={beta:.4g} rad: target distance {r:.4g} m > m*L(beta)={reach:.4g} m"
+    elif code == _BAD_BETA:
+        reason = f"beta={beta:.4g} rad outside the range where the equivalent link has length"
+    elif code == _LIMIT:
+        over = np.flatnonzero(np.abs(q) > spec.joint_limit + 1e-12)
+        reason = (
+            f"joint q[{int(over[0])}]={q[over[0]]:.4g} rad breaks its limit "
+            f"+-{spec.joint_limit:.4g} rad"
+        )
+    return ELMResult(q=q, ok=ok, reason=reason, alpha=alpha, theta=theta, beta=beta, group=group)
+
+
+def solve_batch(
+    targets: ArrayLike,
+    spec: ArmSpec,
+    group: int = 2,
+    beta: ArrayLike = 0.0,
+    elbow: ArrayLike = 1,
+) -> tuple[Joints, BoolArray]:
+    """ELM inverse kinematics for ``N`` targets at once.
+
+    Args:
+        targets: ``(N, 2)`` end-effector positions [m].
+        spec: The arm.
+        group: Links per equivalent link; must divide ``spec.n_links``.
+        beta: Scalar or ``(N,)`` betas [rad].
+        elbow: Scalar or ``(N,)`` elbow signs (+-1).
+
+    Returns:
+        ``(q, ok)`` of shapes ``(N, n)`` and ``(N,)``; equal row by row to :func:`solve`.
+    """
+    k = check_group(spec, group)
+    try:
+        pts = np.asarray(targets, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError("targets must be a numeric array of shape (N, 2)") from exc
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"targets must have shape (N, 2), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("targets must be finite (no NaN or inf)")
+    _check_beta(beta)
+    _check_elbow(elbow)
+    for name, val in (("beta", beta), ("elbow", elbow)):
+        if np.ndim(val) not in (0,) and np.shape(val) != (pts.shape[0],):
+            raise ValueError(f"{name} must be a scalar or have shape ({pts.shape[0]},), got {np.shape(val)}")
+    sol = solve_grid(pts[:, 0], pts[:, 1], spec, k, beta, elbow)
+    return sol.q, sol.ok

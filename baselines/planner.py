@@ -1,0 +1,547 @@
+"""Collision-free planning with the equivalent-links method (paper Fig. 10, done in full).
+
+:class:`ELMPlanner` searches the ELM posture (``beta``, the elbow sign and the group
+size) for each end-effector waypoint, keeps every link at least ``margin`` from every
+circle, prefers the posture nearest the previous one, and checks the joint motion
+between consecutive configurations densely enough that no link point moves more than
+half a link width between checks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from baselines import elm
+from hrm_gym import paths
+from hrm_gym.geometry import (
+    as_obstacles,
+    points_clearance,
+    points_self_clearance,
+    segment_circle_distance,
+)
+from hrm_gym.kinematics import as_joints, chain_points
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import FloatArray, Joints, Points
+
+__all__ = ["Plan", "ELMPlanner", "motion_substeps"]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A joint trajectory and what it achieves.
+
+    Attributes:
+        q: Joint angles ``(T, n)`` [rad]; consecutive rows differ by at most the
+            planner's ``max_joint_step`` in every joint. Empty ``(0, n)`` when nothing
+            could be planned.
+        ee: End-effector positions ``(T, 2)`` [m].
+        ok: Whether the whole trajectory is collision-free and reaches the goal.
+        reason: Empty when ``ok``; otherwise what failed.
+        min_clearance: Smallest link-to-obstacle clearance over the rows [m].
+    """
+
+    q: Joints
+    ee: Points
+    ok: bool
+    reason: str
+    min_clearance: float
+
+
+def motion_substeps(dq: FloatArray, spec: ArmSpec, max_move: float) -> int:
+    """Samples needed along a joint motion ``dq`` so no link point moves more than ``max_move``.
+
+    Rotating joint ``i`` by ``d`` moves a point at distance ``rho`` from it by at most
+    ``rho * |d|``, and the farthest point beyond joint ``i`` is ``(n - i) * l0`` away.
+    """
+    n = spec.n_links
+    lever = spec.link_length * np.arange(n, 0, -1)
+    bound = float(np.abs(dq) @ lever)
+    return max(1, int(math.ceil(bound / max_move)))
+
+
+def _default_groups(n: int) -> tuple[int, ...]:
+    """Group sizes to search, the paper's 2 and 3 first, then every other divisor of ``n``."""
+    divisors = [d for d in range(1, n + 1) if n % d == 0]
+    first = [d for d in (2, 3) if d in divisors and n // d >= 2]
+    return tuple(first + [d for d in divisors if d not in first])
+
+
+class ELMPlanner:
+    """Equivalent-links planner for one arm among fixed circular obstacles.
+
+    Args:
+        spec: The arm.
+        obstacles: ``(K, 3)`` circles ``(x, y, radius)`` [m], or ``None``.
+        margin: Smallest clearance kept between any link surface and any obstacle [m].
+            At least a quarter link width is always kept, which makes the motion
+            between two checked samples provably collision-free.
+        groups: Group sizes to search, in order of preference; default: 2 and 3 first,
+            then every other divisor of ``n``. The first two, where they are 2 or 3, are
+            searched together; the rest only where those give no free configuration.
+        n_beta: Number of ``beta`` values searched per group, over its whole range.
+        max_joint_step: Largest change of any joint between consecutive rows [rad].
+        waypoint_spacing: Spacing of the end-effector waypoints along a route [m].
+        route_clearance: Extra distance by which a route around circles passes outside
+            them, beyond ``margin`` and half a link width [m].
+        broad_phase: Test the equivalent links against circles inflated by the chord
+            deviation first, and the real links only where that is inconclusive. Off by
+            default: with numpy the extra pass costs more than the exact test it saves
+            (see ``benchmarks/bench_planner.py``).
+    """
+
+    def __init__(
+        self,
+        spec: ArmSpec,
+        obstacles: ArrayLike | None = None,
+        margin: float = 0.01,
+        groups: tuple[int, ...] | None = None,
+        n_beta: int = 17,
+        max_joint_step: float = 0.05,
+        waypoint_spacing: float = 0.02,
+        route_clearance: float = 0.02,
+        broad_phase: bool = False,
+    ) -> None:
+        if not isinstance(spec, ArmSpec):
+            raise ValueError(f"spec must be an ArmSpec, got {type(spec).__name__}")
+        for name, value, low in (
+            ("margin", margin, 0.0),
+            ("route_clearance", route_clearance, 0.0),
+        ):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= low):
+                raise ValueError(f"{name} must be a finite number >= {low}, got {value!r}")
+        for name, value in (("max_joint_step", max_joint_step), ("waypoint_spacing", waypoint_spacing)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if isinstance(n_beta, bool) or not isinstance(n_beta, int) or n_beta < 1:
+            raise ValueError(f"n_beta must be an int >= 1, got {n_beta!r}")
+        self.spec = spec
+        self.obstacles = as_obstacles(obstacles)
+        self.margin = max(float(margin), 0.25 * spec.link_width)
+        self.self_margin = 0.5 * spec.link_width
+        self._clearance_cap = 4.0 * self.margin
+        self.groups = tuple(elm.check_group(spec, g) for g in (groups or _default_groups(spec.n_links)))
+        if not self.groups:
+            raise ValueError("groups must name at least one group size")
+        self.max_joint_step = float(max_joint_step)
+        self.waypoint_spacing = float(waypoint_spacing)
+        self.route_clearance = float(route_clearance)
+        self.broad_phase = bool(broad_phase)
+        primary = [k for k in self.groups[:2] if k in (2, 3)] or list(self.groups[:1])
+        grids = {k: self._beta_grid(k, n_beta) for k in self.groups}
+        self._tiers = [
+            [grids[k] for k in primary],
+            [grids[k] for k in self.groups if k not in primary],
+        ]
+        self._tiers = [t for t in self._tiers if t]
+        self._layer_grids = [grids[k] for k in self.groups]
+        self._neighbours = self._grid_neighbours(self._layer_grids)
+
+    def _beta_grid(self, k: int, n_beta: int) -> tuple[elm.ELMGrid, FloatArray]:
+        """The prepared solver for every (beta, elbow) pair of group ``k``, and each chord deviation."""
+        m = self.spec.n_links // k
+        if k == 1 or m == 1:
+            betas = np.zeros(1)
+        else:
+            bmax = elm.beta_range(self.spec, k) * (1.0 - 1e-9)
+            betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
+        beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
+        return elm.ELMGrid(self.spec, k, beta, elbow), elm.chord_deviation(self.spec, k, beta)
+
+    @staticmethod
+    def _grid_neighbours(grids: list[tuple[elm.ELMGrid, FloatArray]]) -> list[np.ndarray]:
+        """For every posture of the concatenated grids: the next beta either way and the other elbow."""
+        out: list[np.ndarray] = []
+        offset = 0
+        for grid, _ in grids:
+            size = grid.beta.size
+            for g in range(size):
+                near = [g - 2, g + 2, g ^ 1]
+                out.append(np.array([offset + h for h in near if 0 <= h < size], dtype=np.intp))
+            offset += size
+        return out
+
+    # ----------------------------------------------------------------- checks
+    def clearance_of(self, q: Joints) -> FloatArray:
+        """Clearance to the obstacles of configurations ``(..., n)`` [m]."""
+        return points_clearance(chain_points(q, self.spec.link_length), self.spec, self.obstacles)
+
+    def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:
+        """Whether each configuration keeps ``margin`` to obstacles and to itself, and its clearance."""
+        clr = self.clearance_of(q)
+        return (clr >= self.margin) & self.self_free(q), clr
+
+    def motion_free(self, q_from: Joints, q_to: Joints) -> bool:
+        """Whether the straight joint motion ``q_from -> q_to`` keeps the margins at every sample."""
+        return bool(self.motion_free_batch(q_from[None], q_to[None])[0])
+
+    def _broad_phase(self, sol: elm.GridSolution, k: int, deviation: FloatArray) -> FloatArray:
+        """A lower bound on the clearance of every ``ok`` candidate, from its equivalent links.
+
+        Conservative: a real link never leaves its chord by more than the chord
+        deviation, so chord clearance minus the deviation bounds the real clearance.
+        """
+        m = self.spec.n_links // k
+        ok = sol.ok
+        g = np.arange(m)
+        ang = sol.alpha[ok][:, None] - g * sol.theta[ok][:, None]
+        steps = sol.length[ok][:, None, None] * np.stack((np.cos(ang), np.sin(ang)), axis=-1)
+        verts = np.zeros((ang.shape[0], m + 1, 2))
+        np.cumsum(steps, axis=1, out=verts[:, 1:])
+        d = segment_circle_distance(verts[:, :-1], verts[:, 1:], self.obstacles).min(axis=(1, 2))
+        return d - deviation[ok] - 0.5 * self.spec.link_width
+
+    # ------------------------------------------------------------- candidates
+    def candidates(self, target: ArrayLike) -> tuple[Joints, FloatArray]:
+        """ELM configurations reaching ``target`` that keep ``margin`` to every obstacle.
+
+        Searches ``beta`` over its whole range and both elbows for the first tier of
+        group sizes (the paper's 2 and 3); only when none is free does it try the other
+        group sizes. Self-collision is not tested here (see :meth:`select`).
+
+        Returns:
+            ``(q, clearance)`` with shapes ``(C, n)`` and ``(C,)``.
+        """
+        x, y = elm._as_target(target)
+        for tier in self._tiers:
+            sols = [(grid, grid.solve(x, y), dev) for grid, dev in tier]
+            q = np.concatenate([sol.q[sol.ok] for _, sol, _ in sols])
+            if q.shape[0] == 0:
+                continue
+            if self.obstacles.shape[0] == 0:
+                return q, np.full(q.shape[0], np.inf)
+            if self.broad_phase:
+                # Chords first: where their bound already reaches the ranking cap, the exact
+                # clearance could change neither the test nor the choice.
+                clr = np.concatenate([self._broad_phase(sol, g.k, dev) for g, sol, dev in sols])
+                unsure = clr < self._clearance_cap
+                clr[unsure] = self.clearance_of(q[unsure])
+                free = clr >= self.margin
+            else:
+                clr = self.clearance_of(q)
+                free = clr >= self.margin
+            if free.any():
+                return q[free], clr[free]
+        return np.zeros((0, self.spec.n_links)), np.zeros(0)
+
+    def select(self, q: Joints, clr: FloatArray, prev_q: Joints | None, batch: int = 8) -> np.ndarray:
+        """Indices of candidates free of self-collision, best first (at most ``batch`` checked at a time).
+
+        Best is nearest to ``prev_q``; without it, the most clearance (capped at four
+        margins, so that ties go to the straighter posture).
+        """
+        if prev_q is not None:
+            cost = np.sum((q - prev_q) ** 2, axis=1)
+        else:
+            cost = -np.minimum(clr, self._clearance_cap) + 1e-3 * np.sum(q * q, axis=1)
+        order = np.argsort(cost, kind="stable")
+        out: list[int] = []
+        for lo in range(0, order.size, batch):
+            idx = order[lo : lo + batch]
+            free = self.self_free(q[idx])
+            out.extend(idx[free].tolist())
+            if out:
+                break
+        return np.asarray(out, dtype=np.intp)
+
+    def self_free(self, q: Joints) -> np.ndarray:
+        """Whether non-adjacent links of each configuration ``(C, n)`` keep ``self_margin`` apart.
+
+        If every link direction lies within ``+-s/2`` of one direction, links two apart
+        are separated along it by a whole link's projection ``l0 cos(s/2)``; where that
+        already exceeds width plus margin, the exact segment test is skipped.
+        """
+        phi = np.cumsum(q, axis=-1)
+        span = phi.max(axis=-1) - phi.min(axis=-1)
+        need = self.spec.link_width + self.self_margin
+        sure = (span < math.pi) & (self.spec.link_length * np.cos(0.5 * span) >= need)
+        free = sure.copy()
+        if not sure.all():
+            pts = chain_points(q[~sure], self.spec.link_length)
+            free[~sure] = points_self_clearance(pts, self.spec) >= self.self_margin
+        return free
+
+    def _plan(self, rows: list[Joints], ok: bool, reason: str) -> Plan:
+        q = np.array(rows).reshape(-1, self.spec.n_links)
+        pts = chain_points(q, self.spec.link_length)
+        clr = points_clearance(pts, self.spec, self.obstacles)
+        return Plan(
+            q=q,
+            ee=pts[:, -1, :].copy(),
+            ok=ok,
+            reason=reason,
+            min_clearance=float(clr.min()) if clr.size else math.inf,
+        )
+
+    # ------------------------------------------------------------- public API
+    def configure(self, target: ArrayLike, prev_q: ArrayLike | None = None) -> Plan:
+        """A collision-free configuration reaching ``target``, nearest ``prev_q`` if given.
+
+        Returns:
+            A :class:`Plan` with one row, or no rows and ``ok=False`` with a reason.
+        """
+        prev = None if prev_q is None else as_joints(prev_q, self.spec, "prev_q")
+        q, clr = self.candidates(target)
+        if q.shape[0] == 0:
+            return self._plan([], False, self._no_config_reason(target))
+        best = self.select(q, clr, prev)
+        if best.size == 0:
+            return self._plan([], False, self._no_config_reason(target))
+        return self._plan([q[best[0]]], True, "")
+
+    def _no_config_reason(self, target: ArrayLike) -> str:
+        x, y = elm._as_target(target)
+        if math.hypot(x, y) > self.spec.reach:
+            return f"target ({x:.4g}, {y:.4g}) is beyond the arm's reach {self.spec.reach:.4g} m"
+        return (
+            f"no ELM configuration reaching ({x:.4g}, {y:.4g}) keeps margin {self.margin:.4g} m "
+            f"within the joint limits (groups {list(self.groups)})"
+        )
+
+    def _interpolate(self, q_from: Joints, q_to: Joints) -> Joints:
+        count = max(1, int(math.ceil(np.abs(q_to - q_from).max() / self.max_joint_step - 1e-12)))
+        t = np.arange(1, count + 1)[:, None] / count
+        return q_from + t * (q_to - q_from)
+
+    def motion_free_batch(self, q_from: Joints, q_to: Joints) -> np.ndarray:
+        """For pairs of rows ``(P, n)``: whether each straight joint motion keeps the margins.
+
+        Each pair gets its own number of samples (see :func:`motion_substeps`), so that no
+        link point moves more than half a link width between samples.
+        """
+        pairs = q_from.shape[0]
+        if pairs == 0:
+            return np.zeros(0, dtype=bool)
+        dq = q_to - q_from
+        lever = self.spec.link_length * np.arange(self.spec.n_links, 0, -1)
+        counts = np.maximum(np.ceil(np.abs(dq) @ lever / (0.5 * self.spec.link_width)), 1).astype(np.intp)
+        pair = np.repeat(np.arange(pairs), counts)
+        first = np.cumsum(counts) - counts
+        t = (np.arange(pair.size) - first[pair] + 1) / counts[pair]
+        free, _ = self._config_free(q_from[pair] + t[:, None] * dq[pair])
+        return np.bincount(pair, weights=~free, minlength=pairs) == 0
+
+    def _layer(self, p: np.ndarray) -> tuple[Joints, np.ndarray]:
+        """Every searched posture reaching ``p`` ``(G, n)`` and which of them are free ``(G,)``."""
+        sols = [grid.solve(p[0], p[1]) for grid, _ in self._layer_grids]
+        q = np.concatenate([sol.q for sol in sols])
+        free = np.concatenate([sol.ok for sol in sols])
+        idx = np.flatnonzero(free)
+        if idx.size:
+            ok, _ = self._config_free(q[idx])
+            free[idx] = ok
+        return q, free
+
+    def _expand(
+        self, q: Joints, free: np.ndarray, reached: np.ndarray, parent: np.ndarray, cost: FloatArray
+    ) -> None:
+        """Reach more free postures of one layer by posture changes (next beta, other elbow), in place.
+
+        ``parent[g]`` becomes ``-2 - h`` for a posture reached from posture ``h`` of the same layer.
+        """
+        frontier = np.flatnonzero(reached)
+        while frontier.size:
+            src, dst = [], []
+            for h in frontier:
+                for g in self._neighbours[h]:
+                    if free[g] and not reached[g]:
+                        src.append(h)
+                        dst.append(g)
+            if not src:
+                return
+            src_a, dst_a = np.asarray(src), np.asarray(dst)
+            passed = self.motion_free_batch(q[src_a], q[dst_a])
+            new = []
+            for h, g, ok in zip(src_a, dst_a, passed):
+                if ok and not reached[g]:
+                    reached[g] = True
+                    parent[g] = -2 - h
+                    cost[g] = cost[h] + np.abs(q[g] - q[h]).sum()
+                    new.append(g)
+            frontier = np.asarray(new, dtype=np.intp)
+
+    def plan_path(
+        self,
+        points: ArrayLike,
+        q_start: ArrayLike | None = None,
+        max_skip: int = 0,
+    ) -> Plan:
+        """A joint trajectory whose end effector passes through the points of a path.
+
+        The paper's loop (solve, test, change beta) picks one posture per waypoint and
+        can walk into a dead end. Here every searched posture of every waypoint is a
+        node: a posture is reached when the motion to it from the same posture at the
+        previous waypoint is free (or from a neighbouring one, or, within a waypoint,
+        from a neighbouring beta or the other elbow). The trajectory is traced back
+        from the reached posture at the last waypoint with the least joint motion.
+
+        Args:
+            points: End-effector waypoints ``(N, 2)`` [m], e.g. from :mod:`baselines.paths`.
+            q_start: Where the arm starts; the first move from it is checked too.
+            max_skip: Consecutive intermediate waypoints that may be left out where no
+                free posture is reachable; the motion then goes on to the next one. The
+                last waypoint is never skipped.
+
+        Returns:
+            A :class:`Plan`. Consecutive rows differ by at most ``max_joint_step``, and
+            every motion between rows was checked for collision.
+        """
+        pts = paths._as_points(points, "points")
+        if isinstance(max_skip, bool) or not isinstance(max_skip, int) or max_skip < 0:
+            raise ValueError(f"max_skip must be an int >= 0, got {max_skip!r}")
+        q0 = None if q_start is None else as_joints(q_start, self.spec, "q_start")
+        if q0 is not None:
+            free0, clr0 = self._config_free(q0[None])
+            if not free0[0]:
+                return self._plan([q0], False, f"q_start is in collision (clearance {clr0[0]:.4g} m)")
+        layers: list[tuple[Joints, np.ndarray, FloatArray]] = []  # (q, parent, cost)
+        prev_q: Joints | None = None
+        prev_reached = np.zeros(0, dtype=bool)
+        prev_cost = np.zeros(0)
+        skipped = 0
+        for i, p in enumerate(pts):
+            q, free = self._layer(p)
+            size = free.size
+            reached = np.zeros(size, dtype=bool)
+            parent = np.full(size, -1, dtype=np.intp)
+            cost = np.full(size, np.inf)
+            if prev_q is None and q0 is None:
+                reached[:] = free
+                cost[free] = 0.0
+            elif prev_q is None:
+                idx = np.flatnonzero(free)
+                ok = self.motion_free_batch(np.broadcast_to(q0, (idx.size, q0.size)), q[idx])
+                reached[idx[ok]] = True
+                cost[idx[ok]] = np.abs(q[idx[ok]] - q0).sum(axis=1)
+            else:
+                self._continue(prev_q, prev_reached, prev_cost, q, free, reached, parent, cost)
+            if reached.any():
+                self._expand(q, free, reached, parent, cost)
+            if not reached.any():
+                if skipped < max_skip and i < len(pts) - 1:
+                    skipped += 1
+                    continue
+                why = self._no_config_reason(p) if not free.any() else "every free posture needs a colliding motion"
+                return self._trace(layers, q0, None, False, f"waypoint {i}: {why}")
+            skipped = 0
+            layers.append((q, parent, cost))
+            prev_q, prev_reached, prev_cost = q, reached, cost
+        best = int(np.argmin(np.where(prev_reached, prev_cost, np.inf)))
+        return self._trace(layers, q0, best, True, "")
+
+    def _continue(
+        self,
+        prev_q: Joints,
+        prev_reached: np.ndarray,
+        prev_cost: FloatArray,
+        q: Joints,
+        free: np.ndarray,
+        reached: np.ndarray,
+        parent: np.ndarray,
+        cost: FloatArray,
+    ) -> None:
+        """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""
+        same = np.flatnonzero(prev_reached & free)
+        ok = self.motion_free_batch(prev_q[same], q[same])
+        for g in same[ok]:
+            reached[g], parent[g] = True, g
+            cost[g] = prev_cost[g] + np.abs(q[g] - prev_q[g]).sum()
+        if reached.any():
+            return
+        src, dst = [], []
+        for h in np.flatnonzero(prev_reached):
+            for g in self._neighbours[h]:
+                if free[g]:
+                    src.append(h)
+                    dst.append(g)
+        if not src:
+            return
+        src_a, dst_a = np.asarray(src), np.asarray(dst)
+        ok = self.motion_free_batch(prev_q[src_a], q[dst_a])
+        for h, g in zip(src_a[ok], dst_a[ok]):
+            c = prev_cost[h] + np.abs(q[g] - prev_q[h]).sum()
+            if c < cost[g]:
+                reached[g], parent[g], cost[g] = True, h, c
+
+    def _trace(
+        self,
+        layers: list[tuple[Joints, np.ndarray, FloatArray]],
+        q0: Joints | None,
+        best: int | None,
+        ok: bool,
+        reason: str,
+    ) -> Plan:
+        """The trajectory ending at posture ``best`` of the last layer, interpolated row by row."""
+        keyframes: list[Joints] = []
+        if best is not None:
+            g = best
+            for li in range(len(layers) - 1, -1, -1):
+                q, parent, _ = layers[li]
+                chain = [q[g]]
+                while parent[g] <= -2:  # posture changes within the layer
+                    g = -2 - parent[g]
+                    chain.append(q[g])
+                keyframes.extend(chain)
+                g = parent[g]
+            keyframes.reverse()
+        if q0 is not None:
+            keyframes.insert(0, q0)
+        rows: list[Joints] = keyframes[:1]
+        for a, b in zip(keyframes[:-1], keyframes[1:]):
+            rows.extend(self._interpolate(a, b))
+        return self._plan(rows, ok, reason)
+
+    def route(self, start: ArrayLike, goal: ArrayLike, clearance: float | None = None) -> Points | None:
+        """Shortest end-effector route from ``start`` to ``goal`` around the inflated circles.
+
+        Circles are inflated by ``margin + link_width / 2 + route_clearance`` (or by
+        ``clearance``), but never so much that they swallow the start or the goal.
+        """
+        s, g = paths._as_points(start, "start")[0], paths._as_points(goal, "goal")[0]
+        obs = self.obstacles
+        if obs.shape[0] == 0:
+            return paths.line(s, g)
+        pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance if clearance is None else clearance
+        room = min(
+            float((np.hypot(*(s - obs[:, :2]).T) - obs[:, 2]).min()),
+            float((np.hypot(*(g - obs[:, :2]).T) - obs[:, 2]).min()),
+        )
+        pad = max(0.0, min(pad, 0.999 * room))
+        inflated = obs.copy()
+        inflated[:, 2] += pad
+        return paths.tangent_route(s, g, inflated)
+
+    def plan_to(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
+        """Point to point: from ``q_start`` until the end effector is on ``target``.
+
+        Tries, in order, until one is free: the straight end-effector line when it
+        clears the inflated circles, else the shortest line-arc-line route around them
+        (circles inflated once, twice and four times as much), following each with a
+        few waypoints allowed to be skipped; then a straight joint-space motion to a goal
+        posture. Every motion is checked like any other.
+        """
+        q0 = as_joints(q_start, self.spec, "q_start")
+        goal = paths._as_points(target, "target")[0]
+        free, clr = self._config_free(q0[None])
+        if not free[0]:
+            return self._plan([q0], False, f"q_start is in collision (clearance {clr[0]:.4g} m)")
+        start = chain_points(q0, self.spec.link_length)[-1]
+        base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
+        first: Plan | None = None
+        tried: list[np.ndarray] = []
+        for scale in (1.0, 2.0, 4.0):
+            route = self.route(start, goal, base_pad * scale)
+            if route is None or any(r.shape == route.shape and np.allclose(r, route) for r in tried):
+                continue
+            tried.append(route)
+            plan = self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=4)
+            if plan.ok:
+                return plan
+            first = first or plan
+        direct = self.plan_path(goal[None], q_start=q0)
+        if direct.ok or first is None:
+            return direct
+        return first

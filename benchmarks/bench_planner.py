@@ -1,0 +1,119 @@
+"""Planner benchmark: prints medians and ratios, all measured in one run.
+
+    python benchmarks/bench_planner.py [--quick]
+
+ELM solve latency and batch throughput for n = 6, 12, 30; damped least squares on the
+same targets and the ratio; ``configure`` with 0, 3 and 5 circles (with and without the
+chord broad phase); ``plan_to`` on random 5-circle scenes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Callable
+
+import numpy as np
+
+from baselines import elm
+from baselines.peers import dls_ik
+from baselines.planner import ELMPlanner
+from hrm_gym import ArmSpec
+from hrm_gym.scenarios import make_scene
+
+
+def arm(n: int) -> ArmSpec:
+    """An arm of reach 0.6 m with ``n`` links."""
+    return ArmSpec(n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
+
+
+def per_call_us(fn: Callable[[], object], repeat: int) -> float:
+    """Mean time of ``repeat`` back-to-back calls [us]."""
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        fn()
+    return (time.perf_counter() - t0) / repeat * 1e6
+
+
+def reachable_targets(spec: ArmSpec, count: int, seed: int = 0) -> np.ndarray:
+    """End effectors of ELM solutions (k = 2, beta = 0.2), so that every target is reachable."""
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0.3, 0.95, 20 * count) * spec.reach
+    a = rng.uniform(-1.2, 1.2, 20 * count)
+    pts = np.column_stack((r * np.cos(a), r * np.sin(a)))
+    _, ok = elm.solve_batch(pts, spec, 2, 0.2)
+    return pts[ok][:count]
+
+
+def bench_solve(n: int, quick: bool) -> None:
+    """Scalar and batched ELM against DLS on the same targets."""
+    spec = arm(n)
+    targets = reachable_targets(spec, 50 if quick else 200)
+    t_elm = [per_call_us(lambda t=t: elm.solve(t, spec, 2, 0.2), 20) for t in targets]
+    t_dls = [per_call_us(lambda t=t: dls_ik(t, spec), 3) for t in targets[:50]]
+    dls_ok = np.mean([dls_ik(t, spec).ok for t in targets[:50]])
+    batch = np.resize(targets, (100_000, 2))
+    reps = 3 if quick else 7
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        elm.solve_batch(batch, spec, 2, 0.2)
+        times.append(time.perf_counter() - t0)
+    rate = batch.shape[0] / statistics.median(times)
+    m_elm, m_dls = statistics.median(t_elm), statistics.median(t_dls)
+    print(
+        f"n={n:2d}  elm.solve {m_elm:7.1f} us   solve_batch {rate / 1e6:5.2f} M solves/s   "
+        f"dls_ik {m_dls:8.1f} us (converged {dls_ok:.0%})   dls/elm {m_dls / m_elm:6.1f}x"
+    )
+
+
+def bench_configure(n_circles: int, quick: bool) -> None:
+    """``configure`` on random scenes' targets, exact test only and with the broad phase."""
+    spec = arm(6)
+    res = {}
+    for broad in (False, True):
+        times = []
+        for seed in range(20 if quick else 60):
+            scene = make_scene("random", spec, np.random.default_rng(seed), n_obstacles=n_circles)
+            planner = ELMPlanner(spec, scene.obstacles, broad_phase=broad)
+            times.append(per_call_us(lambda: planner.configure(scene.target), 10))
+        res[broad] = statistics.median(times)
+    print(
+        f"configure, {n_circles} circles: {res[False] / 1e3:6.3f} ms exact test   "
+        f"{res[True] / 1e3:6.3f} ms with chord broad phase   (broad/exact {res[True] / res[False]:.2f}x)"
+    )
+
+
+def bench_plan_to(quick: bool) -> None:
+    """``plan_to`` from each random 5-circle scene's start to its target."""
+    spec = arm(6)
+    times, ok = [], []
+    for seed in range(30 if quick else 100):
+        scene = make_scene("random", spec, np.random.default_rng(seed), n_obstacles=5)
+        planner = ELMPlanner(spec, scene.obstacles)
+        t0 = time.perf_counter()
+        plan = planner.plan_to(scene.q0, scene.target)
+        times.append((time.perf_counter() - t0) * 1e3)
+        ok.append(plan.ok)
+    ok_times = [t for t, o in zip(times, ok) if o]
+    print(
+        f"plan_to, 5 circles: median {statistics.median(times):6.1f} ms over all scenes, "
+        f"{statistics.median(ok_times):6.1f} ms over solved ones; solved {np.mean(ok):.0%} of {len(ok)}"
+    )
+
+
+def main() -> None:
+    """Run every benchmark and print one line each."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="fewer samples, for a smoke run")
+    args = parser.parse_args()
+    for n in (6, 12, 30):
+        bench_solve(n, args.quick)
+    for k in (0, 3, 5):
+        bench_configure(k, args.quick)
+    bench_plan_to(args.quick)
+
+
+if __name__ == "__main__":
+    main()

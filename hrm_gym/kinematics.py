@@ -1,0 +1,130 @@
+"""Forward kinematics, Jacobians and joint-limit helpers, batched over leading axes.
+
+Every function takes joint angles ``q`` of shape ``(..., n)``; with ``m`` leading
+configurations the result has ``m`` entries along the same leading axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import BoolArray, FloatArray, Joints, Points
+
+__all__ = [
+    "as_joints",
+    "chain_points",
+    "forward",
+    "end_effector",
+    "link_segments",
+    "joint_jacobians",
+    "jacobian",
+    "within_limits",
+    "clip_to_limits",
+    "wrap_angle",
+    "sample_joints",
+]
+
+
+def as_joints(q: ArrayLike, spec: ArmSpec, name: str = "q") -> Joints:
+    """Return ``q`` as a float array of shape ``(..., n)``, or raise ``ValueError``."""
+    try:
+        arr = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array of shape (..., {spec.n_links})") from exc
+    if arr.ndim == 0 or arr.shape[-1] != spec.n_links:
+        raise ValueError(
+            f"{name} must have shape (..., {spec.n_links}) for n_links={spec.n_links}, got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return arr
+
+
+def chain_points(q: Joints, link_length: float) -> Points:
+    """Forward kinematics of validated joint angles ``(..., n)``: points ``(..., n + 1, 2)``.
+
+    The single implementation behind :func:`forward`; hot loops that already hold a
+    checked float array call it directly.
+    """
+    phi = np.cumsum(q, axis=-1)
+    out = np.zeros(q.shape[:-1] + (q.shape[-1] + 1, 2))
+    out[..., 1:, 0] = np.cumsum(np.cos(phi), axis=-1)
+    out[..., 1:, 1] = np.cumsum(np.sin(phi), axis=-1)
+    out *= link_length
+    return out
+
+
+def forward(q: ArrayLike, spec: ArmSpec) -> Points:
+    """Joint positions of the arm.
+
+    Args:
+        q: Joint angles, shape ``(..., n)`` [rad].
+        spec: The arm.
+
+    Returns:
+        Positions of shape ``(..., n + 1, 2)`` [m]: the base first, the end effector last.
+    """
+    return chain_points(as_joints(q, spec), spec.link_length)
+
+
+def end_effector(q: ArrayLike, spec: ArmSpec) -> Points:
+    """End-effector position, shape ``(..., 2)`` [m]."""
+    return forward(q, spec)[..., -1, :]
+
+
+def link_segments(points: Points) -> tuple[Points, Points]:
+    """Split joint positions ``(..., n + 1, 2)`` into link starts and ends, each ``(..., n, 2)``."""
+    return points[..., :-1, :], points[..., 1:, :]
+
+
+def joint_jacobians(q: ArrayLike, spec: ArmSpec) -> FloatArray:
+    """Position Jacobians of every joint point.
+
+    Returns:
+        Array of shape ``(..., n + 1, 2, n)``: entry ``[..., j, :, i]`` is the derivative
+        of joint point ``j`` (base = 0, end effector = n) with respect to ``q_i``.
+        A point at fraction ``s`` along link ``j`` has Jacobian
+        ``(1 - s) * J[j] + s * J[j + 1]`` exactly, since it is affine in the two points.
+    """
+    q = as_joints(q, spec)
+    n = spec.n_links
+    phi = np.cumsum(q, axis=-1)
+    perp = spec.link_length * np.stack((-np.sin(phi), np.cos(phi)), axis=-2)  # (..., 2, n)
+    jac = np.zeros(q.shape[:-1] + (n + 1, 2, n))
+    for j in range(1, n + 1):
+        # d p_j / d q_i = sum_{i <= k < j} l * perp(phi_k) for i < j, else 0.
+        tail = np.cumsum(perp[..., :j][..., ::-1], axis=-1)[..., ::-1]
+        jac[..., j, :, :j] = tail
+    return jac
+
+
+def jacobian(q: ArrayLike, spec: ArmSpec) -> FloatArray:
+    """End-effector position Jacobian, shape ``(..., 2, n)``."""
+    q = as_joints(q, spec)
+    phi = np.cumsum(q, axis=-1)
+    perp = spec.link_length * np.stack((-np.sin(phi), np.cos(phi)), axis=-2)
+    return np.cumsum(perp[..., ::-1], axis=-1)[..., ::-1]
+
+
+def within_limits(q: ArrayLike, spec: ArmSpec, tol: float = 1e-9) -> BoolArray:
+    """Whether every joint of each configuration is within ``+-(joint_limit + tol)``, shape ``(...,)``."""
+    q = as_joints(q, spec)
+    return np.all(np.abs(q) <= spec.joint_limit + tol, axis=-1)
+
+
+def clip_to_limits(q: ArrayLike, spec: ArmSpec) -> Joints:
+    """``q`` clipped into the joint limits."""
+    return np.clip(as_joints(q, spec), -spec.joint_limit, spec.joint_limit)
+
+
+def wrap_angle(angle: ArrayLike) -> FloatArray:
+    """Angles wrapped into ``[-pi, pi)``."""
+    a = np.asarray(angle, dtype=np.float64)
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def sample_joints(spec: ArmSpec, size: int, rng: np.random.Generator) -> Joints:
+    """``size`` configurations drawn uniformly within the joint limits, shape ``(size, n)``."""
+    return rng.uniform(-spec.joint_limit, spec.joint_limit, size=(size, spec.n_links))

@@ -1,0 +1,171 @@
+"""Named, seeded, reproducible scenes: obstacles, start posture, target (and a target path).
+
+Coordinates of the fixed scenes are given for an arm of reach 0.6 m (the default six
+links of 0.1 m) and scaled by ``spec.reach / 0.6`` for other arms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hrm_gym.geometry import as_obstacles, clearance, self_clearance
+from hrm_gym.kinematics import chain_points
+from hrm_gym.paths import line_arc_line
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import Joints, Obstacles, Points
+
+__all__ = ["Scene", "SCENARIOS", "make_scene", "random_scene"]
+
+_REF_REACH = 0.6
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One episode's world.
+
+    Attributes:
+        name: Scenario name.
+        obstacles: ``(K, 3)`` circles ``(x, y, radius)`` [m].
+        q0: Start joint angles ``(n,)`` [rad], collision-free.
+        target: End-effector goal ``(2,)`` [m]; for a tracking scene, the path's first point.
+        path: For tracking scenes, the target's position at every control step ``(T, 2)``;
+            else ``None``.
+        waypoints: For path-following scenes, the end-effector path a planner may follow
+            (the paper's line-arc-line); else ``None``.
+    """
+
+    name: str
+    obstacles: Obstacles
+    q0: Joints
+    target: Points
+    path: Points | None = None
+    waypoints: Points | None = field(default=None)
+
+
+def _scaled(spec: ArmSpec, xy: list[list[float]] | list[float]) -> np.ndarray:
+    return np.asarray(xy, dtype=np.float64) * (spec.reach / _REF_REACH)
+
+
+def _curl(spec: ArmSpec, first: float, rest: float) -> Joints:
+    """A start posture: joint 0 at ``first``, every other joint at ``rest`` per 6 links [rad]."""
+    q = np.full(spec.n_links, rest * 6.0 / spec.n_links)
+    q[0] = first
+    return np.clip(q, -spec.joint_limit, spec.joint_limit)
+
+
+def _paper_single(spec: ArmSpec, rng: np.random.Generator) -> Scene:
+    del rng
+    obstacles = np.hstack((_scaled(spec, [[0.5, 0.0]]), _scaled(spec, [[0.05]])))
+    return Scene(
+        "paper-single",
+        obstacles,
+        _curl(spec, -0.75, 0.12),
+        _scaled(spec, [0.42, 0.24]),
+    )
+
+
+def _paper_multi(spec: ArmSpec, rng: np.random.Generator) -> Scene:
+    del rng
+    xy = _scaled(spec, [[0.47, 0.02], [0.22, 0.33], [0.2, -0.34]])
+    radii = _scaled(spec, [[0.05], [0.04], [0.04]])
+    start, goal = _scaled(spec, [0.42, -0.2]), _scaled(spec, [0.38, 0.25])
+    # Around the first circle on its base side, clockwise: the far side lies at the edge of reach.
+    from_paths = line_arc_line(start, goal, xy[0], radii[0, 0] + 0.04 * spec.reach / _REF_REACH, side=-1)
+    return Scene(
+        "paper-multi",
+        np.hstack((xy, radii)),
+        _curl(spec, -0.9, 0.2),
+        goal,
+        waypoints=from_paths,
+    )
+
+
+def _circle_track(spec: ArmSpec, rng: np.random.Generator, steps: int = 200) -> Scene:
+    del rng
+    centre, radius = _scaled(spec, [0.38, 0.0]), 0.1 * spec.reach / _REF_REACH
+    ang = np.linspace(0.0, 2.0 * math.pi, steps + 1)
+    path = centre + radius * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+    return Scene("circle-track", np.zeros((0, 3)), _curl(spec, -0.5, 0.2), path[0].copy(), path=path)
+
+
+def _narrow(spec: ArmSpec, rng: np.random.Generator) -> Scene:
+    del rng
+    # Two circles leave a gap of four link widths; the straight start threads it and the
+    # target lies beyond it, off the axis.
+    r = 0.08 * spec.reach / _REF_REACH
+    gap = 4.0 * spec.link_width
+    cx = 0.3 * spec.reach / _REF_REACH
+    half = r + 0.5 * gap
+    obstacles = np.array([[cx, half, r], [cx, -half, r]])
+    return Scene("narrow", obstacles, _curl(spec, 0.0, 0.0), _scaled(spec, [0.52, 0.1]))
+
+
+def random_scene(
+    spec: ArmSpec,
+    rng: np.random.Generator,
+    n_obstacles: int | None = None,
+    max_obstacles: int = 5,
+    clearance_min: float = 0.02,
+) -> Scene:
+    """A random scene, collision-free and reachable by construction.
+
+    The start ``q0`` is a mild curl; the target is the end effector of a random
+    collision-free goal posture; then circles are drawn and kept only where both
+    postures keep ``clearance_min`` from them and the target keeps twice that.
+
+    Args:
+        spec: The arm.
+        rng: Random generator (the environment's ``np_random``).
+        n_obstacles: Number of circles; drawn from ``0..max_obstacles`` when ``None``.
+        max_obstacles: Upper bound for the drawn number.
+        clearance_min: Clearance kept by both postures [m].
+    """
+    scale = spec.reach / _REF_REACH
+    if n_obstacles is None:
+        n_obstacles = int(rng.integers(0, max_obstacles + 1))
+    lim = spec.joint_limit
+    q0 = np.clip(rng.uniform(-0.25, 0.25, spec.n_links), -lim, lim)
+    q0[0] = rng.uniform(-0.8, 0.8) * min(lim, 1.2)
+    while True:
+        q_goal = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * 6.0 / max(spec.n_links, 6)
+        q_goal[0] = rng.uniform(-lim, lim)
+        target = chain_points(q_goal, spec.link_length)[-1]
+        far = np.linalg.norm(target - chain_points(q0, spec.link_length)[-1]) > 0.15 * spec.reach
+        if far and np.hypot(*target) > 0.25 * spec.reach and self_clearance(q_goal, spec) > spec.link_width:
+            break
+    circles: list[list[float]] = []
+    tries = 0
+    while len(circles) < n_obstacles and tries < 1000:
+        tries += 1
+        radius = rng.uniform(0.02, 0.06) * scale
+        dist = rng.uniform(0.2, 0.95) * spec.reach
+        ang = rng.uniform(-math.pi * 0.75, math.pi * 0.75)
+        c = [dist * math.cos(ang), dist * math.sin(ang), radius]
+        arr = np.asarray([c])
+        if clearance(np.stack((q0, q_goal)), spec, arr).min() < clearance_min:
+            continue
+        if np.hypot(*(target - arr[0, :2])) - radius < 2.0 * clearance_min:
+            continue
+        if circles and np.any(np.hypot(*(np.asarray(circles)[:, :2] - arr[0, :2]).T) < np.asarray(circles)[:, 2] + radius):
+            continue
+        circles.append(c)
+    return Scene("random", as_obstacles(circles), q0, target)
+
+
+SCENARIOS = {
+    "random": random_scene,
+    "paper-single": _paper_single,
+    "paper-multi": _paper_multi,
+    "circle-track": _circle_track,
+    "narrow": _narrow,
+}
+
+
+def make_scene(name: str, spec: ArmSpec, rng: np.random.Generator, **kwargs: object) -> Scene:
+    """The scene of scenario ``name`` (one of :data:`SCENARIOS`) for ``spec``, drawn with ``rng``."""
+    if name not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
+    return SCENARIOS[name](spec, rng, **kwargs)

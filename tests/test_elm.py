@@ -1,0 +1,130 @@
+"""ELM inverse kinematics: round trips, paper eq. (3), limits and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines import elm
+from hrm_gym import ArmSpec
+from hrm_gym.kinematics import forward, within_limits
+
+CASES = [(6, 2), (6, 3), (12, 2), (12, 3), (12, 4), (30, 3), (30, 5)]
+
+
+def _arm(n: int) -> ArmSpec:
+    return ArmSpec(n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
+
+
+def _random_queries(spec: ArmSpec, k: int, rng: np.random.Generator, size: int = 500):
+    r = rng.uniform(0.05, 1.0, size) * spec.reach
+    a = rng.uniform(-math.pi, math.pi, size)
+    targets = np.column_stack((r * np.cos(a), r * np.sin(a)))
+    beta = rng.uniform(-1, 1, size) * elm.beta_range(spec, k)
+    elbow = rng.choice([-1, 1], size)
+    return targets, beta, elbow
+
+
+@pytest.mark.parametrize(("n", "k"), CASES)
+def test_round_trip_batch_and_scalar(n: int, k: int, rng: np.random.Generator) -> None:
+    spec = _arm(n)
+    targets, beta, elbow = _random_queries(spec, k, rng)
+    q, ok = elm.solve_batch(targets, spec, k, beta, elbow)
+    assert q.shape == (500, n) and ok.shape == (500,)
+    assert ok.sum() >= 25, "too few reachable queries to test anything"
+    np.testing.assert_allclose(forward(q[ok], spec)[:, -1], targets[ok], atol=1e-9)
+    assert np.all(within_limits(q[ok], spec))
+    for i in range(60):
+        res = elm.solve(targets[i], spec, k, beta[i], int(elbow[i]))
+        assert res.ok == ok[i]
+        if res.ok:
+            np.testing.assert_allclose(res.q, q[i], atol=1e-12)
+            assert res.reason == ""
+        else:
+            assert res.reason
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.2, -0.3, 0.7])
+@pytest.mark.parametrize("elbow", [1, -1])
+def test_paper_equation_3(spec: ArmSpec, beta: float, elbow: int) -> None:
+    res = elm.solve([0.42, 0.12], spec, group=2, beta=beta, elbow=elbow)
+    q, th, al = res.q, res.theta, res.alpha
+    assert q[0] == pytest.approx(al + beta, abs=1e-12)
+    for j in (1, 3, 5):
+        assert q[j] == pytest.approx(-2 * beta, abs=1e-12)
+    for j in (2, 4):
+        assert q[j] == pytest.approx(2 * beta - th, abs=1e-12)
+    # Paper eq. (1): three equivalent links of length 2 l0 cos(beta) at alpha, alpha - theta, alpha - 2 theta.
+    length = 2 * 0.1 * math.cos(beta)
+    x = sum(length * math.cos(al - j * th) for j in range(3))
+    y = sum(length * math.sin(al - j * th) for j in range(3))
+    assert (x, y) == pytest.approx((0.42, 0.12), abs=1e-12)
+
+
+def test_chord_lengths_closed_forms(spec: ArmSpec) -> None:
+    b = np.linspace(-0.7, 0.7, 9)
+    np.testing.assert_allclose(elm.chord_length(spec, 2, b), 2 * 0.1 * np.cos(b), atol=1e-15)
+    np.testing.assert_allclose(elm.chord_length(spec, 3, b), 0.1 * (1 + 2 * np.cos(b)), atol=1e-15)
+    # k = 2: the middle vertex leaves the chord by l0 sin(beta).
+    np.testing.assert_allclose(elm.chord_deviation(spec, 2, b), 0.1 * np.abs(np.sin(b)), atol=1e-15)
+
+
+def test_chord_deviation_bounds_real_links(spec: ArmSpec, rng: np.random.Generator) -> None:
+    for k in (2, 3):
+        for beta in rng.uniform(-1, 1, 10) * elm.beta_range(spec, k):
+            res = elm.solve([0.3, 0.2], spec, k, beta)
+            if not res.ok:
+                continue
+            pts = forward(res.q, spec)
+            dev = elm.chord_deviation(spec, k, beta)
+            for g in range(6 // k):
+                a, b = pts[g * k], pts[(g + 1) * k]
+                u = (b - a) / np.linalg.norm(b - a)
+                off = np.abs(np.cross(u, pts[g * k : (g + 1) * k + 1] - a))
+                assert off.max() <= dev + 1e-12
+
+
+def test_elbows_are_mirror_solutions(spec: ArmSpec) -> None:
+    up, down = elm.solve([0.4, 0.0], spec, 2, 0.1, 1), elm.solve([0.4, 0.0], spec, 2, 0.1, -1)
+    assert up.ok and down.ok
+    assert up.theta == pytest.approx(-down.theta)
+
+
+def test_unreachable_gives_reason_not_exception(spec: ArmSpec) -> None:
+    far = elm.solve([2.0, 0.0], spec)
+    assert not far.ok and "out of reach" in far.reason
+    assert np.all(np.isnan(far.q))
+    # Pointing backwards needs q[0] far beyond 85 deg.
+    back = elm.solve([-0.5, 0.01], spec)
+    assert not back.ok and "limit" in back.reason
+    q, ok = elm.solve_batch([[2.0, 0.0], [0.4, 0.1]], spec)
+    assert ok.tolist() == [False, True]
+
+
+def test_group_sizes_one_and_n(spec: ArmSpec) -> None:
+    for k in (1, 6):
+        res = elm.solve([0.5, 0.05], spec, group=k)
+        assert res.ok
+        np.testing.assert_allclose(forward(res.q, spec)[-1], [0.5, 0.05], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda s: elm.solve([0.3, 0.1], s, group=4), "group"),
+        (lambda s: elm.solve([0.3, 0.1], s, group=0), "group"),
+        (lambda s: elm.solve([float("nan"), 0.1], s), "target"),
+        (lambda s: elm.solve([0.3, 0.1, 0.0], s), "target"),
+        (lambda s: elm.solve([0.3, 0.1], s, beta=float("inf")), "beta"),
+        (lambda s: elm.solve([0.3, 0.1], s, elbow=0), "elbow"),
+        (lambda s: elm.solve_batch(np.zeros((3, 3)), s), "targets"),
+        (lambda s: elm.solve_batch([[np.nan, 0.0]], s), "targets"),
+        (lambda s: elm.solve_batch(np.zeros((3, 2)), s, beta=np.zeros(2)), "beta"),
+        (lambda s: elm.solve_batch(np.zeros((3, 2)), s, group=5), "group"),
+    ],
+)
+def test_bad_input(spec: ArmSpec, call, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        call(spec)

@@ -1,0 +1,92 @@
+"""Clearance and self-collision against brute-force sampling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrm_gym import ArmSpec
+from hrm_gym.geometry import (
+    as_obstacles,
+    clearance,
+    in_collision,
+    link_clearances,
+    segment_segment_distance,
+    self_clearance,
+)
+from hrm_gym.kinematics import forward
+
+
+def _dense_link_points(q: np.ndarray, spec: ArmSpec, per_link: int = 400) -> np.ndarray:
+    pts = forward(q, spec)
+    s = np.linspace(0, 1, per_link)[:, None]
+    return np.concatenate([pts[i] + s * (pts[i + 1] - pts[i]) for i in range(spec.n_links)])
+
+
+def test_clearance_matches_dense_sampling(spec: ArmSpec, rng: np.random.Generator) -> None:
+    for _ in range(30):
+        q = rng.uniform(-spec.joint_limit, spec.joint_limit, 6)
+        obs = np.column_stack((rng.uniform(-0.6, 0.6, (4, 2)), rng.uniform(0.01, 0.08, 4)))
+        dense = _dense_link_points(q, spec)
+        d = np.linalg.norm(dense[:, None, :] - obs[None, :, :2], axis=2) - obs[:, 2]
+        brute = d.min() - spec.link_width / 2
+        # Sampling every 0.25 mm overestimates the distance by at most that spacing.
+        assert clearance(q, spec, obs) == pytest.approx(brute, abs=3e-4)
+        assert clearance(q, spec, obs) <= brute + 1e-12
+
+
+def test_clearance_batch_shape_and_empty(spec: ArmSpec, rng: np.random.Generator) -> None:
+    q = rng.uniform(-1, 1, (3, 5, 6))
+    obs = [[0.3, 0.1, 0.05], [0.1, -0.3, 0.02]]
+    c = clearance(q, spec, obs)
+    assert c.shape == (3, 5)
+    assert link_clearances(q, spec, obs).shape == (3, 5, 6, 2)
+    np.testing.assert_array_equal(c[1, 2], clearance(q[1, 2], spec, obs))
+    assert np.all(np.isinf(clearance(q, spec, None)))
+    assert np.all(np.isinf(clearance(q, spec, np.zeros((0, 3)))))
+
+
+def test_clearance_negative_inside(spec: ArmSpec) -> None:
+    # The straight arm runs through a circle centred on it.
+    assert clearance(np.zeros(6), spec, [[0.3, 0.0, 0.05]]) == pytest.approx(-0.06)
+    assert in_collision(np.zeros(6), spec, [[0.3, 0.0, 0.05]])
+    assert not in_collision(np.zeros(6), spec, [[0.3, 0.2, 0.05]])
+
+
+def test_self_clearance_folded_and_straight(spec: ArmSpec) -> None:
+    assert self_clearance(np.zeros(6), spec) == pytest.approx(0.1 - spec.link_width)
+    # Six joints at 85 deg turn 510 deg: the chain crosses itself.
+    assert self_clearance(np.full(6, spec.joint_limit), spec) < 0
+    assert np.isinf(self_clearance(np.zeros(2), ArmSpec(n_links=2)))
+
+
+def test_self_clearance_matches_dense_sampling(spec: ArmSpec, rng: np.random.Generator) -> None:
+    for _ in range(20):
+        q = rng.uniform(-spec.joint_limit, spec.joint_limit, 6)
+        pts = forward(q, spec)
+        s = np.linspace(0, 1, 300)[:, None]
+        links = [pts[i] + s * (pts[i + 1] - pts[i]) for i in range(6)]
+        brute = min(
+            np.linalg.norm(links[i][:, None] - links[j][None], axis=2).min()
+            for i in range(6)
+            for j in range(i + 2, 6)
+        )
+        assert self_clearance(q, spec) == pytest.approx(brute - spec.link_width, abs=1e-3)
+
+
+def test_segment_segment_distance_cases() -> None:
+    a, b = np.array([0.0, 0.0]), np.array([1.0, 0.0])
+    assert segment_segment_distance(a, b, np.array([0.5, -1.0]), np.array([0.5, 1.0])) == 0.0
+    assert segment_segment_distance(a, b, np.array([2.0, 1.0]), np.array([3.0, 1.0])) == pytest.approx(np.sqrt(2))
+    assert segment_segment_distance(a, b, np.array([0.0, 0.5]), np.array([1.0, 0.5])) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    "obstacles",
+    [np.zeros((2, 2)), [[0.1, 0.1, -0.05]], [[0.1, 0.1, 0.0]], [[np.nan, 0.1, 0.05]], [[0.1, 0.1]]],
+)
+def test_bad_obstacles_rejected(spec: ArmSpec, obstacles: object) -> None:
+    with pytest.raises(ValueError, match="obstacles"):
+        clearance(np.zeros(6), spec, obstacles)
+    with pytest.raises(ValueError, match="obstacles"):
+        as_obstacles(obstacles)

@@ -1,0 +1,87 @@
+"""Forward kinematics, Jacobians and the arm model."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hrm_gym import ArmSpec
+from hrm_gym.kinematics import forward, jacobian, joint_jacobians, within_limits, wrap_angle
+
+
+def test_straight_arm_lies_on_x_axis(spec: ArmSpec) -> None:
+    pts = forward(np.zeros(6), spec)
+    assert pts.shape == (7, 2)
+    np.testing.assert_allclose(pts[:, 0], np.arange(7) * 0.1, atol=1e-15)
+    np.testing.assert_allclose(pts[:, 1], 0.0, atol=1e-15)
+
+
+def test_hand_computed_pose() -> None:
+    spec = ArmSpec(n_links=3, link_length=1.0, joint_limit=math.pi, link_width=0.1)
+    # Up, then left, then down: (0,1), (-1,1), (-1,0).
+    pts = forward([math.pi / 2, math.pi / 2, math.pi / 2], spec)
+    np.testing.assert_allclose(pts, [[0, 0], [0, 1], [-1, 1], [-1, 0]], atol=1e-12)
+
+
+def test_relative_angles_accumulate(spec: ArmSpec) -> None:
+    q = np.array([0.3, -0.2, 0.1, 0.0, 0.4, -0.5])
+    pts = forward(q, spec)
+    phi = np.cumsum(q)
+    steps = np.diff(pts, axis=0)
+    np.testing.assert_allclose(np.arctan2(steps[:, 1], steps[:, 0]), phi, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(steps, axis=1), 0.1, atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", [(), (5,), (3, 4)])
+def test_batch_shape_and_equality(spec: ArmSpec, rng: np.random.Generator, shape: tuple[int, ...]) -> None:
+    q = rng.uniform(-1, 1, shape + (6,))
+    pts = forward(q, spec)
+    assert pts.shape == shape + (7, 2)
+    flat = q.reshape(-1, 6)
+    for i, row in enumerate(flat):
+        np.testing.assert_array_equal(pts.reshape(-1, 7, 2)[i], forward(row, spec))
+
+
+def test_jacobian_matches_finite_differences(spec: ArmSpec, rng: np.random.Generator) -> None:
+    q = rng.uniform(-1, 1, 6)
+    jac = jacobian(q, spec)
+    eps = 1e-7
+    num = np.stack(
+        [(forward(q + eps * e, spec)[-1] - forward(q - eps * e, spec)[-1]) / (2 * eps) for e in np.eye(6)], axis=1
+    )
+    np.testing.assert_allclose(jac, num, atol=1e-7)
+    np.testing.assert_allclose(joint_jacobians(q, spec)[-1], jac, atol=1e-12)
+
+
+def test_within_limits_and_wrap(spec: ArmSpec) -> None:
+    lim = spec.joint_limit
+    assert within_limits(np.full(6, lim), spec)
+    assert not within_limits(np.r_[lim + 1e-3, np.zeros(5)], spec)
+    np.testing.assert_allclose(wrap_angle([3 * math.pi, -3 * math.pi + 0.1]), [-math.pi, -math.pi + 0.1])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"n_links": 0}, "n_links"),
+        ({"n_links": 2.5}, "n_links"),
+        ({"link_length": 0.0}, "link_length"),
+        ({"link_length": -1.0}, "link_length"),
+        ({"link_length": float("nan")}, "link_length"),
+        ({"joint_limit": 0.0}, "joint_limit"),
+        ({"joint_limit": 4.0}, "joint_limit"),
+        ({"link_width": -0.01}, "link_width"),
+        ({"link_width": 0.2}, "link_width"),
+    ],
+)
+def test_armspec_rejects_bad_fields(kwargs: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        ArmSpec(**kwargs)
+
+
+@pytest.mark.parametrize("q", [np.zeros(5), np.zeros((2, 7)), [0, 0, 0, 0, 0, float("nan")], "abc"])
+def test_forward_rejects_bad_q(spec: ArmSpec, q: object) -> None:
+    with pytest.raises(ValueError, match="q"):
+        forward(q, spec)
