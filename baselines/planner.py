@@ -22,6 +22,7 @@ from hrm_gym.geometry import (
     points_clearance,
     points_self_clearance,
     segment_circle_distance,
+    self_clearance_bound,
 )
 from hrm_gym.kinematics import as_joints, chain_points
 from hrm_gym.spec import ArmSpec
@@ -250,14 +251,10 @@ class ELMPlanner:
     def self_free(self, q: Joints) -> np.ndarray:
         """Whether non-adjacent links of each configuration ``(C, n)`` keep ``self_margin`` apart.
 
-        If every link direction lies within ``+-s/2`` of one direction, links two apart
-        are separated along it by a whole link's projection ``l0 cos(s/2)``; where that
-        already exceeds width plus margin, the exact segment test is skipped.
+        Where :func:`~hrm_gym.geometry.self_clearance_bound` already clears the margin,
+        the exact segment test is skipped.
         """
-        phi = np.cumsum(q, axis=-1)
-        span = phi.max(axis=-1) - phi.min(axis=-1)
-        need = self.spec.link_width + self.self_margin
-        sure = (span < math.pi) & (self.spec.link_length * np.cos(0.5 * span) >= need)
+        sure = self_clearance_bound(q, self.spec) >= self.self_margin
         free = sure.copy()
         if not sure.all():
             pts = chain_points(q[~sure], self.spec.link_length)

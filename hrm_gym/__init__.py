@@ -1,12 +1,19 @@
 """hrm_gym: a Gymnasium environment of a planar hyper-redundant (snake) arm among circles.
 
+``gym.make("HRMAvoid-v0")`` and ``gym.make("HRMAvoidGoal-v0")`` after ``import hrm_gym``.
 The arm model (:class:`ArmSpec`), its kinematics (:mod:`hrm_gym.kinematics`) and its
 collision geometry (:mod:`hrm_gym.geometry`) are pure numpy and shared by the
 environment and every planner.
 """
+
+from gymnasium.envs.registration import register, registry
 
 from hrm_gym import geometry, kinematics
 from hrm_gym.spec import ArmSpec
 
 __all__ = ["ArmSpec", "geometry", "kinematics"]
 __version__ = "0.1.0"
+
+for _id, _entry in (("HRMAvoid-v0", "hrm_gym.env:HRMAvoidEnv"), ("HRMAvoidGoal-v0", "hrm_gym.env:HRMAvoidGoalEnv")):
+    if _id not in registry:
+        register(id=_id, entry_point=_entry, max_episode_steps=200)

@@ -26,6 +26,7 @@ __all__ = [
     "points_clearance",
     "self_clearance",
     "points_self_clearance",
+    "self_clearance_bound",
     "in_collision",
 ]
 
@@ -88,26 +89,26 @@ def segment_circle_distance(a: Points, b: Points, circles: Obstacles) -> FloatAr
     return np.sqrt(dx * dx + y * y) - circles[:, 2]
 
 
-def _segments_cross(a: Points, b: Points, c: Points, d: Points) -> np.ndarray:
-    """Whether segments ``a``-``b`` and ``c``-``d`` properly cross (broadcast)."""
-
-    def orient(p: Points, q: Points, r: Points) -> FloatArray:
-        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
-            r[..., 0] - p[..., 0]
-        )
-
-    o1, o2 = orient(a, b, c), orient(a, b, d)
-    o3, o4 = orient(c, d, a), orient(c, d, b)
-    return (o1 * o2 < 0) & (o3 * o4 < 0)
+def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
 def segment_segment_distance(a: Points, b: Points, c: Points, d: Points) -> FloatArray:
-    """Distance between segments ``a``-``b`` and ``c``-``d`` (0 where they cross), broadcast."""
-    dist = np.minimum(
-        np.minimum(point_segment_distance(a, c, d), point_segment_distance(b, c, d)),
-        np.minimum(point_segment_distance(c, a, b), point_segment_distance(d, a, b)),
-    )
-    return np.where(_segments_cross(a, b, c, d), 0.0, dist)
+    """Distance between segments ``a``-``b`` and ``c``-``d`` (0 where they cross), broadcast.
+
+    The smallest of the four endpoint-to-segment distances, in one vectorised call,
+    unless the segments properly cross.
+    """
+    a, b, c, d = np.broadcast_arrays(a, b, c, d)
+    ends = np.stack((a, b, c, d), axis=-2)
+    seg_a = np.stack((c, c, a, a), axis=-2)
+    seg_b = np.stack((d, d, b, b), axis=-2)
+    dist = point_segment_distance(ends, seg_a, seg_b).min(axis=-1)
+    ab, cd = b - a, d - c
+    o1, o2 = _cross(ab, c - a), _cross(ab, d - a)
+    o3, o4 = _cross(cd, a - c), _cross(cd, b - c)
+    crossing = (o1 * o2 < 0) & (o3 * o4 < 0)
+    return np.where(crossing, 0.0, dist)
 
 
 def link_clearances(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) -> FloatArray:
@@ -143,19 +144,53 @@ def clearance(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) -> Float
 
 
 @lru_cache(maxsize=None)
-def _non_adjacent_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+def _pair_tables(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Index tables over the ``(n + 1) x n`` point-to-link matrix for non-adjacent link pairs.
+
+    For each pair ``(i, j)``, ``j >= i + 2``: the four endpoint-to-other-link entries, and
+    the two pairs of orientation entries of the crossing test.
+    """
     i, j = np.triu_indices(n, k=2)
-    return i, j
+    flat = lambda p, link: p * n + link  # noqa: E731
+    ends = np.stack((flat(i, j), flat(i + 1, j), flat(j, i), flat(j + 1, i)), axis=-1)
+    return ends, np.stack((flat(i, j), flat(i + 1, j)), -1), np.stack((flat(j, i), flat(j + 1, i)), -1)
 
 
 def points_self_clearance(points: Points, spec: ArmSpec) -> FloatArray:
-    """Like :func:`self_clearance`, from joint points ``(..., n + 1, 2)`` already computed."""
-    i, j = _non_adjacent_pairs(spec.n_links)
-    if i.size == 0:
+    """Like :func:`self_clearance`, from joint points ``(..., n + 1, 2)`` already computed.
+
+    Every joint point against every link in one vectorised pass; a pair of links is at
+    the smallest of its four endpoint-to-link distances, or 0 where the two cross.
+    """
+    n = spec.n_links
+    if n < 3:
         return np.full(points.shape[:-2], np.inf)
-    a, b = points[..., :-1, :], points[..., 1:, :]
-    d = segment_segment_distance(a[..., i, :], b[..., i, :], a[..., j, :], b[..., j, :])
-    return d.min(axis=-1) - spec.link_width
+    ends, side_i, side_j = _pair_tables(n)
+    a, b = points[..., None, :-1, :], points[..., None, 1:, :]
+    p = points[..., :, None, :]
+    dist = point_segment_distance(p, a, b).reshape(points.shape[:-2] + (-1,))
+    u = b - a
+    w = p - a
+    orient = (u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0]).reshape(dist.shape)
+    pair = dist[..., ends].min(axis=-1)
+    oi, oj = orient[..., side_i], orient[..., side_j]
+    crossing = (oi[..., 0] * oi[..., 1] < 0) & (oj[..., 0] * oj[..., 1] < 0)
+    return np.where(crossing, 0.0, pair).min(axis=-1) - spec.link_width
+
+
+def self_clearance_bound(q: ArrayLike, spec: ArmSpec) -> FloatArray:
+    """A cheap lower bound on :func:`self_clearance`, shape ``(...,)`` [m].
+
+    If every link direction lies within ``+-s/2`` of one direction (``s`` the span of the
+    absolute link angles, below pi), two non-adjacent links are separated along it by at
+    least one whole link between them, projected: ``l0 cos(s/2)``. ``-inf`` otherwise.
+    """
+    phi = np.cumsum(np.asarray(q, dtype=np.float64), axis=-1)
+    span = phi.max(axis=-1) - phi.min(axis=-1)
+    bound = spec.link_length * np.cos(0.5 * np.minimum(span, np.pi)) - spec.link_width
+    return np.where((span < np.pi) & (spec.n_links >= 3), bound, -np.inf) if spec.n_links >= 3 else np.full(
+        span.shape, np.inf
+    )
 
 
 def self_clearance(q: ArrayLike, spec: ArmSpec) -> FloatArray:

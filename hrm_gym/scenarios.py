@@ -129,13 +129,15 @@ def random_scene(
     lim = spec.joint_limit
     q0 = np.clip(rng.uniform(-0.25, 0.25, spec.n_links), -lim, lim)
     q0[0] = rng.uniform(-0.8, 0.8) * min(lim, 1.2)
-    while True:
+    for _ in range(10_000):
         q_goal = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * 6.0 / max(spec.n_links, 6)
         q_goal[0] = rng.uniform(-lim, lim)
         target = chain_points(q_goal, spec.link_length)[-1]
         far = np.linalg.norm(target - chain_points(q0, spec.link_length)[-1]) > 0.15 * spec.reach
-        if far and np.hypot(*target) > 0.25 * spec.reach and self_clearance(q_goal, spec) > spec.link_width:
+        if far and np.hypot(*target) > 0.25 * spec.reach and self_clearance(q_goal, spec) > 0.25 * spec.link_width:
             break
+    else:  # pragma: no cover - only for arms whose links are nearly as wide as long
+        raise RuntimeError("could not draw a goal posture free of self-collision for this arm")
     circles: list[list[float]] = []
     tries = 0
     while len(circles) < n_obstacles and tries < 1000:

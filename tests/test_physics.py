@@ -1,0 +1,101 @@
+"""The pymunk simulation, tested without the environment."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hrm_gym import ArmSpec
+from hrm_gym.physics import ArmSim, PhysicsConfig
+from hrm_gym.scenarios import make_scene
+
+
+def _soak(mode: str, steps: int, seed: int = 0) -> tuple[float, float]:
+    """Random full-scale commands among obstacles: worst limit excess [rad] and pivot drift [m]."""
+    spec = ArmSpec()
+    scene = make_scene("random", spec, np.random.default_rng(seed), n_obstacles=5)
+    cfg = PhysicsConfig()
+    sim = ArmSim(spec, scene.obstacles, scene.q0, cfg)
+    rng = np.random.default_rng(seed)
+    excess = drift = 0.0
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, spec.n_links)
+        if mode == "position":
+            sim.command(sim.targets + 0.05 * a, "position")
+        else:
+            sim.command(a * cfg.max_speed, "velocity")
+        sim.step()
+        q = sim.joint_angles()
+        assert np.all(np.isfinite(q))
+        excess = max(excess, float(np.abs(q).max()) - spec.joint_limit)
+        drift = max(drift, sim.pivot_drift())
+    return excess, drift
+
+
+@pytest.mark.parametrize("mode", ["position", "velocity"])
+def test_limits_and_pivots_hold_under_random_commands(mode: str) -> None:
+    excess, drift = _soak(mode, 10_000)
+    assert excess < math.radians(1.0)
+    assert drift < 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["position", "velocity"])
+def test_soak_one_million_steps(mode: str) -> None:
+    excess, drift = _soak(mode, 1_000_000, seed=1)
+    assert excess < math.radians(1.0)
+    assert drift < 1e-3
+
+
+def test_position_servo_reaches_targets() -> None:
+    spec = ArmSpec()
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig())
+    sim.command(np.full(6, 0.3), "position")
+    for _ in range(60):  # 3 s
+        sim.step()
+    np.testing.assert_allclose(sim.joint_angles(), 0.3, atol=2e-3)
+    np.testing.assert_allclose(sim.joint_speeds(), 0.0, atol=1e-2)
+
+
+def test_velocity_command_holds_speed() -> None:
+    spec = ArmSpec()
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig())
+    sim.command(np.r_[0.5, np.zeros(5)], "velocity")
+    for _ in range(10):
+        sim.step()
+    # Joint 0 turns at the commanded speed; the others hold still relative to their parents.
+    assert sim.joint_speeds()[0] == pytest.approx(0.5, abs=0.02)
+    np.testing.assert_allclose(sim.joint_speeds()[1:], 0.0, atol=0.02)
+
+
+def test_infinite_torque_is_rejected() -> None:
+    with pytest.raises(ValueError, match="max_torque"):
+        PhysicsConfig(max_torque=float("inf"))
+
+
+def test_gravity_pulls_a_limp_arm_down() -> None:
+    spec = ArmSpec()
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig(gravity=9.81, max_torque=0.01))
+    sim.command(np.zeros(6), "position")
+    for _ in range(20):
+        sim.step()
+    assert sim.joint_angles()[0] < -0.2
+
+
+def test_pickle_rebuilds_state() -> None:
+    import pickle
+
+    spec = ArmSpec()
+    sim = ArmSim(spec, np.array([[0.3, 0.3, 0.05]]), np.full(6, 0.1), PhysicsConfig())
+    sim.command(np.full(6, 0.3), "position")
+    for _ in range(5):
+        sim.step()
+    clone = pickle.loads(pickle.dumps(sim))
+    np.testing.assert_array_equal(clone.joint_angles(), sim.joint_angles())
+    np.testing.assert_array_equal(clone.joint_speeds(), sim.joint_speeds())
+    np.testing.assert_array_equal(clone.targets, sim.targets)
+    sim.step()
+    clone.step()
+    np.testing.assert_array_equal(clone.joint_angles(), sim.joint_angles())
