@@ -1,43 +1,51 @@
-"""``make demo``: the planner on the paper's scenes, and the workspace plot."""
+"""``make demo``: the paper's experiments in the pymunk environment, and the suite's headline table."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
-from baselines import elm
-from baselines.planner import ELMPlanner
-from baselines.workspace import plot_workspace, sample_workspace
-from hrm_gym.geometry import clearance
-from hrm_gym.scenarios import make_scene
-from hrm_gym.spec import ArmSpec
+from baselines import figures  # noqa: E402
+from baselines.evaluate import markdown_table, suite, evaluate_policy_on, summarise  # noqa: E402
+from baselines.workspace import plot_workspace, sample_workspace  # noqa: E402
+from hrm_gym.spec import ArmSpec  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Print an ELM solve and plans on the fixed scenes; write the workspace figure."""
+    """Write the figures into ``--out`` and print what they measured, then a small table."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("out"), help="folder for figures")
+    parser.add_argument("--suite", default="tiny", help="suite for the headline table (tiny, small, default)")
     args = parser.parse_args(argv)
+    t0 = time.perf_counter()
     spec = ArmSpec()
-    res = elm.solve([0.45, 0.1], spec, group=2, beta=0.3)
-    print(f"ELM solve of (0.45, 0.1) with k=2, beta=0.3: ok={res.ok} q={np.round(res.q, 4).tolist()}")
-    for name in ("paper-single", "paper-multi", "narrow"):
-        scene = make_scene(name, spec, np.random.default_rng(0))
-        planner = ELMPlanner(spec, scene.obstacles)
-        t0 = time.perf_counter()
-        plan = planner.plan_to(scene.q0, scene.target)
-        ms = (time.perf_counter() - t0) * 1e3
-        end = float(np.linalg.norm(plan.ee[-1] - scene.target))
-        min_clr = float(clearance(plan.q, spec, scene.obstacles).min())
-        print(
-            f"{name:13s} plan_to: ok={plan.ok} rows={len(plan.q)} end error={end:.2e} m "
-            f"min clearance={min_clr:.4f} m time={ms:.1f} ms {plan.reason}"
-        )
-    path = plot_workspace(sample_workspace(spec), spec, args.out / "fig9_workspace.png")
-    print(f"wrote {path}")
+    print(f"Fig. 9  workspace: {plot_workspace(sample_workspace(spec), spec, args.out / 'fig9_workspace.png')}")
+    path, rms = figures.fig13_circle(args.out)
+    print(f"Fig. 13 circular trajectory under position control: RMS error {1e3 * rms:.1f} mm -> {path}")
+    path, clr, ok = figures.fig14_single(args.out)
+    print(f"Fig. 14 one obstacle: reached without contact={ok}, min clearance {1e3 * clr:.1f} mm -> {path}")
+    path, clr, ok = figures.fig15_multi(args.out)
+    print(f"Figs. 15-16 line-arc-line among three obstacles: ok={ok}, min clearance {1e3 * clr:.1f} mm -> {path}")
+    print(f"Animation: {figures.animation(args.out)}")
+    names = ["elm", "dls-avoid", "fabrik", "random"]
+    try:
+        import ompl  # noqa: F401
+
+        names.insert(1, "ompl")
+    except ImportError:
+        print('(ompl not installed: pip install "hrm-gym[ompl]" to add OMPL RRTConnect)')
+    episodes = suite(args.suite)
+    results = []
+    for name in names:
+        results += evaluate_policy_on(name, episodes)
+    rows = [r for r in summarise(results) if r["scenario"] == "random"]
+    print(f"\nSuite '{args.suite}', random scenes ({len([e for e in episodes if e.scenario == 'random'])} episodes):")
+    print(markdown_table(rows))
+    print(f"demo took {time.perf_counter() - t0:.0f} s; full table: python -m baselines.evaluate")
 
 
 if __name__ == "__main__":

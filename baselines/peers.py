@@ -1,4 +1,4 @@
-"""Peer methods for the same tasks as the ELM planner."""
+"""Peer methods for the same tasks as the ELM planner: IK solvers and policies."""
 
 from __future__ import annotations
 
@@ -8,12 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from baselines.elm import _as_target
-from hrm_gym.kinematics import as_joints, chain_points, jacobian
-from hrm_gym.spec import ArmSpec
-from hrm_gym.type_aliases import Joints
+from typing import Any
 
-__all__ = ["IKResult", "dls_ik"]
+from baselines.elm import _as_target
+from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
+from hrm_gym.geometry import points_clearance
+from hrm_gym.kinematics import as_joints, chain_points, jacobian, joint_jacobians
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import Joints, Obstacles, Points
+
+__all__ = ["IKResult", "dls_ik", "fabrik", "DLSAvoidPolicy", "FabrikPolicy", "OMPLPolicy", "RandomPolicy", "POLICIES"]
 
 
 @dataclass(frozen=True)
@@ -82,3 +86,235 @@ def dls_ik(
     if err <= tol:
         return IKResult(q, True, "", max_iter, err)
     return IKResult(q, False, f"did not converge in {max_iter} iterations (error {err:.3g} m)", max_iter, err)
+
+
+# --------------------------------------------------------------------------- FABRIK
+def fabrik(
+    target: ArrayLike,
+    spec: ArmSpec,
+    q0: ArrayLike | None = None,
+    tol: float = 1e-6,
+    max_iter: int = 200,
+) -> IKResult:
+    """FABRIK (forward and backward reaching IK) with the joint limits enforced.
+
+    Each backward pass drags the chain from the target to the base, each forward pass
+    from the base back out; in both passes every link's direction is clamped to
+    ``+-joint_limit`` from its neighbour's, and the forward pass (which fixes the base)
+    makes the result respect the limits exactly.
+
+    Args:
+        target: End-effector position ``(x, y)`` [m].
+        spec: The arm.
+        q0: Start configuration; default a slight curl.
+        tol: Success when the end effector is this close to the target [m].
+        max_iter: Number of backward-forward iterations allowed.
+    """
+    x, y = _as_target(target)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter must be an int >= 1, got {max_iter!r}")
+    q = np.full(spec.n_links, 0.1) if q0 is None else as_joints(q0, spec, "q0")
+    pts = chain_points(q, spec.link_length).copy()
+    goal = np.array([x, y])
+    l0, lim, n = spec.link_length, spec.joint_limit, spec.n_links
+    err = math.inf
+    for it in range(1, max_iter + 1):
+        pts[-1] = goal
+        for i in range(n - 1, -1, -1):
+            d = pts[i] - pts[i + 1]
+            ang = math.atan2(d[1], d[0])
+            if i < n - 1:
+                # Link i points from pts[i] to pts[i + 1]; keep it within the limit of link i + 1.
+                nxt = pts[i + 2] - pts[i + 1]
+                out = math.atan2(nxt[1], nxt[0])
+                rel = (out - (ang + math.pi) + math.pi) % (2 * math.pi) - math.pi
+                rel = min(max(rel, -lim), lim)
+                ang = out - rel - math.pi
+            pts[i] = pts[i + 1] + l0 * np.array([math.cos(ang), math.sin(ang)])
+        pts[0] = 0.0
+        heading = 0.0
+        for i in range(n):
+            d = pts[i + 1] - pts[i]
+            ang = math.atan2(d[1], d[0])
+            rel = (ang - heading + math.pi) % (2 * math.pi) - math.pi
+            rel = min(max(rel, -lim), lim)
+            heading += rel
+            q[i] = rel
+            pts[i + 1] = pts[i] + l0 * np.array([math.cos(heading), math.sin(heading)])
+        err = float(np.linalg.norm(pts[-1] - goal))
+        if err <= tol:
+            return IKResult(q.copy(), True, "", it, err)
+    return IKResult(q.copy(), False, f"did not converge in {max_iter} iterations (error {err:.3g} m)", max_iter, err)
+
+
+# ------------------------------------------------------------------- the policies
+class DLSAvoidPolicy(JointTargetPolicy):
+    """A reactive controller: damped-least-squares IK with null-space obstacle avoidance.
+
+    Each step: end-effector velocity towards the target, ``dq = J# v``, plus, projected
+    into the Jacobian's null space, a repulsion of every link point that comes within
+    ``influence`` of an obstacle (through that point's Jacobian) and a pull to the
+    middle of the joint ranges. Very close to an obstacle the repulsion is applied
+    unprojected too, so safety wins over the task.
+
+    Args:
+        env: The environment.
+        gain: End-effector speed per metre of error [1/s].
+        damping: DLS damping [m].
+        influence: Distance within which obstacles repel [m].
+        repulsion: Repulsion gain [rad/s].
+    """
+
+    name = "dls-avoid"
+
+    def __init__(
+        self, env: Any, gain: float = 2.0, damping: float = 0.05, influence: float = 0.06, repulsion: float = 1.5
+    ) -> None:
+        super().__init__(env)
+        self.gain, self.damping, self.influence, self.repulsion = gain, damping, influence, repulsion
+
+    def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        spec = self.c.spec
+        q = ob.q
+        pts = chain_points(q, spec.link_length)
+        e = ob.target - pts[-1]
+        v = self.gain * e
+        speed = float(np.linalg.norm(v))
+        vmax = 0.5 * spec.reach
+        if speed > vmax:
+            v *= vmax / speed
+        jac = jacobian(q, spec)
+        jjt = jac @ jac.T + self.damping**2 * np.eye(2)
+        pinv = jac.T @ np.linalg.inv(jjt)
+        dq = pinv @ v
+        null = np.eye(spec.n_links) - pinv @ jac
+        rep = self._repulsion(q, pts, ob.obstacles)
+        centre = -0.2 * q / spec.joint_limit
+        dq = dq + null @ (rep + centre)
+        clr = float(points_clearance(pts, spec, ob.obstacles)) if ob.obstacles.shape[0] else math.inf
+        if clr < 0.5 * self.influence:
+            dq = dq + rep
+        return q + dq * self.c.period
+
+    def _repulsion(self, q: Joints, pts: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+        spec = self.c.spec
+        out = np.zeros(spec.n_links)
+        if obstacles.shape[0] == 0:
+            return out
+        jacs = joint_jacobians(q, spec)
+        a, b = pts[:-1], pts[1:]
+        for cx, cy, r in obstacles:
+            c = np.array([cx, cy])
+            ab = b - a
+            t = np.clip(np.einsum("ij,ij->i", c - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+            closest = a + t[:, None] * ab
+            away = closest - c
+            dist = np.linalg.norm(away, axis=1) - r - 0.5 * spec.link_width
+            for j in np.flatnonzero(dist < self.influence):
+                jp = (1.0 - t[j]) * jacs[j] + t[j] * jacs[j + 1]
+                direction = away[j] / max(np.linalg.norm(away[j]), 1e-12)
+                strength = self.repulsion * (self.influence - dist[j]) / self.influence
+                out += strength * (jp.T @ direction) / max(np.linalg.norm(jp.T @ direction), 1e-9)
+        return out
+
+
+class FabrikPolicy(PlanFollowingPolicy):
+    """FABRIK to the target, then a straight joint-space move: IK with no obstacle awareness."""
+
+    name = "fabrik"
+
+    def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        res = fabrik(target, self.c.spec, q0=q, tol=1e-5)
+        return path_rows(q, res.q, self.c.max_delta), res.ok
+
+
+class OMPLPolicy(PlanFollowingPolicy):
+    """OMPL in joint space to a collision-free IK goal, the project's clearance as validity checker.
+
+    The goal posture is the ELM planner's ``configure`` (a collision-free IK solution);
+    the planner (``RRTConnect`` by default, any OMPL geometric planner by name) searches
+    the joint box within the limits; the path is simplified, cut into rows of at most
+    ``max_delta`` and every motion between rows checked as the ELM planner checks its own.
+    Needs the ``ompl`` extra.
+
+    Args:
+        env: The environment.
+        planner: Name of an ``ompl.geometric`` planner, e.g. ``"RRTConnect"``, ``"RRTstar"``, ``"PRM"``.
+        time_limit: Planning time budget [s].
+        margin: Clearance every valid state keeps [m].
+    """
+
+    name = "ompl"
+
+    def __init__(self, env: Any, planner: str = "RRTConnect", time_limit: float = 1.0, margin: float = 0.02) -> None:
+        super().__init__(env)
+        try:
+            from ompl import base as ob
+            from ompl import geometric as og
+            from ompl import util as ou
+        except ImportError as exc:
+            raise ImportError('OMPLPolicy needs the ompl package: pip install "hrm-gym[ompl]"') from exc
+        if not hasattr(og, planner):
+            raise ValueError(f"planner must name an ompl.geometric planner such as 'RRTConnect', got {planner!r}")
+        ou.setLogLevel(ou.LOG_ERROR)
+        self._ob, self._og = ob, og
+        self.planner_name, self.time_limit, self.margin = planner, time_limit, margin
+        self.name = f"ompl-{planner.lower()}"
+
+    def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        from baselines.planner import ELMPlanner
+
+        spec = self.c.spec
+        elm_planner = ELMPlanner(spec, obstacles, margin=self.margin, max_joint_step=self.c.max_delta)
+        goal = elm_planner.configure(target, prev_q=q)
+        if not goal.ok:
+            return q[None].copy(), False
+        rows = self._solve(q, goal.q[0], elm_planner)
+        if rows is None:
+            return q[None].copy(), False
+        return rows, True
+
+    def _solve(self, q_start: Joints, q_goal: Joints, checker: Any) -> Joints | None:
+        ob, og, spec = self._ob, self._og, self.c.spec
+        n = spec.n_links
+        space = ob.RealVectorStateSpace(n)
+        bounds = ob.RealVectorBounds(n)
+        bounds.setLow(-spec.joint_limit)
+        bounds.setHigh(spec.joint_limit)
+        space.setBounds(bounds)
+        setup = og.SimpleSetup(space)
+
+        def valid(state: Any) -> bool:
+            qs = np.array([state[i] for i in range(n)])
+            free, _ = checker._config_free(qs[None])
+            return bool(free[0])
+
+        setup.setStateValidityChecker(valid)
+        si = setup.getSpaceInformation()
+        # Resolution as a fraction of the space's extent: about 0.01 rad per check.
+        si.setStateValidityCheckingResolution(0.01 / (2 * spec.joint_limit * math.sqrt(n)))
+        start, goal = si.allocState(), si.allocState()
+        for i in range(n):
+            start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+        setup.setStartAndGoalStates(start, goal)
+        setup.setPlanner(getattr(og, self.planner_name)(si))
+        if not setup.solve(self.time_limit) or not setup.haveExactSolutionPath():
+            return None
+        setup.simplifySolution(0.2)
+        path = setup.getSolutionPath()
+        keys = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+        rows = [keys[0]]
+        for a, b in zip(keys[:-1], keys[1:]):
+            seg = path_rows(a, b, self.c.max_delta)[1:]
+            if not checker.motion_free_batch(np.vstack((a, seg[:-1])), seg).all():
+                return None
+            rows.extend(seg)
+        return np.array(rows)
+
+
+POLICIES: dict[str, type[JointTargetPolicy]] = {
+    "dls-avoid": DLSAvoidPolicy,
+    "fabrik": FabrikPolicy,
+    "ompl": OMPLPolicy,
+    "random": RandomPolicy,
+}

@@ -43,6 +43,8 @@ class Plan:
         ok: Whether the whole trajectory is collision-free and reaches the goal.
         reason: Empty when ``ok``; otherwise what failed.
         min_clearance: Smallest link-to-obstacle clearance over the rows [m].
+        waypoint_rows: For a path plan, the row at which each waypoint is reached
+            ``(N,)``, -1 for a waypoint left out; else ``None``.
     """
 
     q: Joints
@@ -50,6 +52,7 @@ class Plan:
     ok: bool
     reason: str
     min_clearance: float
+    waypoint_rows: np.ndarray | None = None
 
 
 def motion_substeps(dq: FloatArray, spec: ArmSpec, max_move: float) -> int:
@@ -92,6 +95,8 @@ class ELMPlanner:
             deviation first, and the real links only where that is inconclusive. Off by
             default: with numpy the extra pass costs more than the exact test it saves
             (see ``benchmarks/bench_planner.py``).
+        max_skip: Consecutive route waypoints that ``plan_to`` may leave out where no
+            free posture reaches them (see :meth:`plan_path`).
     """
 
     def __init__(
@@ -105,6 +110,7 @@ class ELMPlanner:
         waypoint_spacing: float = 0.02,
         route_clearance: float = 0.02,
         broad_phase: bool = False,
+        max_skip: int = 10,
     ) -> None:
         if not isinstance(spec, ArmSpec):
             raise ValueError(f"spec must be an ArmSpec, got {type(spec).__name__}")
@@ -130,6 +136,9 @@ class ELMPlanner:
         self.max_joint_step = float(max_joint_step)
         self.waypoint_spacing = float(waypoint_spacing)
         self.route_clearance = float(route_clearance)
+        if isinstance(max_skip, bool) or not isinstance(max_skip, int) or max_skip < 0:
+            raise ValueError(f"max_skip must be an int >= 0, got {max_skip!r}")
+        self.max_skip = max_skip
         self.broad_phase = bool(broad_phase)
         primary = [k for k in self.groups[:2] if k in (2, 3)] or list(self.groups[:1])
         grids = {k: self._beta_grid(k, n_beta) for k in self.groups}
@@ -261,7 +270,7 @@ class ELMPlanner:
             free[~sure] = points_self_clearance(pts, self.spec) >= self.self_margin
         return free
 
-    def _plan(self, rows: list[Joints], ok: bool, reason: str) -> Plan:
+    def _plan(self, rows: list[Joints], ok: bool, reason: str, waypoint_rows: np.ndarray | None = None) -> Plan:
         q = np.array(rows).reshape(-1, self.spec.n_links)
         pts = chain_points(q, self.spec.link_length)
         clr = points_clearance(pts, self.spec, self.obstacles)
@@ -271,6 +280,7 @@ class ELMPlanner:
             ok=ok,
             reason=reason,
             min_clearance=float(clr.min()) if clr.size else math.inf,
+            waypoint_rows=waypoint_rows,
         )
 
     # ------------------------------------------------------------- public API
@@ -394,7 +404,7 @@ class ELMPlanner:
             free0, clr0 = self._config_free(q0[None])
             if not free0[0]:
                 return self._plan([q0], False, f"q_start is in collision (clearance {clr0[0]:.4g} m)")
-        layers: list[tuple[Joints, np.ndarray, FloatArray]] = []  # (q, parent, cost)
+        layers: list[tuple[Joints, np.ndarray, int]] = []  # (postures, parents, waypoint index)
         prev_q: Joints | None = None
         prev_reached = np.zeros(0, dtype=bool)
         prev_cost = np.zeros(0)
@@ -422,12 +432,12 @@ class ELMPlanner:
                     skipped += 1
                     continue
                 why = self._no_config_reason(p) if not free.any() else "every free posture needs a colliding motion"
-                return self._trace(layers, q0, None, False, f"waypoint {i}: {why}")
+                return self._trace(layers, q0, None, len(pts), False, f"waypoint {i}: {why}")
             skipped = 0
-            layers.append((q, parent, cost))
+            layers.append((q, parent, i))
             prev_q, prev_reached, prev_cost = q, reached, cost
         best = int(np.argmin(np.where(prev_reached, prev_cost, np.inf)))
-        return self._trace(layers, q0, best, True, "")
+        return self._trace(layers, q0, best, len(pts), True, "")
 
     def _continue(
         self,
@@ -465,31 +475,34 @@ class ELMPlanner:
 
     def _trace(
         self,
-        layers: list[tuple[Joints, np.ndarray, FloatArray]],
+        layers: list[tuple[Joints, np.ndarray, int]],
         q0: Joints | None,
         best: int | None,
+        n_points: int,
         ok: bool,
         reason: str,
     ) -> Plan:
         """The trajectory ending at posture ``best`` of the last layer, interpolated row by row."""
-        keyframes: list[Joints] = []
+        keyframes: list[tuple[Joints, int]] = []  # (posture, waypoint it reaches or -1)
         if best is not None:
             g = best
-            for li in range(len(layers) - 1, -1, -1):
-                q, parent, _ = layers[li]
-                chain = [q[g]]
+            for q, parent, waypoint in reversed(layers):
+                chain = [(q[g], waypoint)]
                 while parent[g] <= -2:  # posture changes within the layer
                     g = -2 - parent[g]
-                    chain.append(q[g])
+                    chain.append((q[g], -1))
                 keyframes.extend(chain)
                 g = parent[g]
             keyframes.reverse()
         if q0 is not None:
-            keyframes.insert(0, q0)
-        rows: list[Joints] = keyframes[:1]
-        for a, b in zip(keyframes[:-1], keyframes[1:]):
-            rows.extend(self._interpolate(a, b))
-        return self._plan(rows, ok, reason)
+            keyframes.insert(0, (q0, -1))
+        waypoint_rows = np.full(n_points, -1, dtype=np.intp)
+        rows: list[Joints] = []
+        for k, (posture, waypoint) in enumerate(keyframes):
+            rows.extend([posture] if k == 0 else list(self._interpolate(keyframes[k - 1][0], posture)))
+            if waypoint >= 0:
+                waypoint_rows[waypoint] = len(rows) - 1
+        return self._plan(rows, ok, reason, waypoint_rows)
 
     def route(self, start: ArrayLike, goal: ArrayLike, clearance: float | None = None) -> Points | None:
         """Shortest end-effector route from ``start`` to ``goal`` around the inflated circles.
@@ -518,7 +531,9 @@ class ELMPlanner:
         clears the inflated circles, else the shortest line-arc-line route around them
         (circles inflated once, twice and four times as much), following each with a
         few waypoints allowed to be skipped; then a straight joint-space motion to a goal
-        posture. Every motion is checked like any other.
+        posture; then "retract, swing, extend" routes that pull the end effector in to
+        half (then a third) of the reach, around the base either way, and out to the
+        goal. Every motion is checked like any other.
         """
         q0 = as_joints(q_start, self.spec, "q_start")
         goal = paths._as_points(target, "target")[0]
@@ -534,11 +549,31 @@ class ELMPlanner:
             if route is None or any(r.shape == route.shape and np.allclose(r, route) for r in tried):
                 continue
             tried.append(route)
-            plan = self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=4)
+            plan = self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
             if plan.ok:
                 return plan
             first = first or plan
         direct = self.plan_path(goal[None], q_start=q0)
-        if direct.ok or first is None:
+        if direct.ok:
             return direct
+        first = first or direct
+        # Retract, swing, extend: the end effector pulls in towards the base, where the
+        # arm is compact, turns around it on an arc and reaches out to the goal.
+        for fraction in (0.5, 0.35):
+            for long_way in (False, True):
+                route = self._polar_route(start, goal, fraction * self.spec.reach, long_way)
+                plan = self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
+                if plan.ok:
+                    return plan
         return first
+
+    @staticmethod
+    def _polar_route(start: np.ndarray, goal: np.ndarray, radius: float, long_way: bool) -> Points:
+        """In to ``radius`` from ``start``, around the base on that circle, out to ``goal``."""
+        a0, a1 = math.atan2(start[1], start[0]), math.atan2(goal[1], goal[0])
+        turn = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi
+        if long_way:
+            turn -= math.copysign(2.0 * math.pi, turn)
+        inner = radius * np.array([math.cos(a0), math.sin(a0)])
+        around = paths.arc(np.zeros(2), radius, a0, a0 + turn) if abs(turn) > 1e-9 else inner[None]
+        return np.vstack((start, around, goal))

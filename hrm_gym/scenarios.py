@@ -85,7 +85,8 @@ def _paper_multi(spec: ArmSpec, rng: np.random.Generator) -> Scene:
 
 def _circle_track(spec: ArmSpec, rng: np.random.Generator, steps: int = 200) -> Scene:
     del rng
-    centre, radius = _scaled(spec, [0.38, 0.0]), 0.1 * spec.reach / _REF_REACH
+    # Centre and radius chosen so that one ELM posture family covers the whole circle.
+    centre, radius = _scaled(spec, [0.4, 0.0]), 0.1 * spec.reach / _REF_REACH
     ang = np.linspace(0.0, 2.0 * math.pi, steps + 1)
     path = centre + radius * np.stack((np.cos(ang), np.sin(ang)), axis=1)
     return Scene("circle-track", np.zeros((0, 3)), _curl(spec, -0.5, 0.2), path[0].copy(), path=path)

@@ -1,0 +1,144 @@
+"""The ELM expert: the equivalent-links planner acting in ``HRMAvoid`` from observations."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from baselines.planner import ELMPlanner
+from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy
+from hrm_gym.type_aliases import Joints, Obstacles, Points
+
+__all__ = ["ELMExpert", "predict_path"]
+
+
+class ELMExpert(PlanFollowingPolicy):
+    """The expert and baseline policy: :class:`~baselines.planner.ELMPlanner` plans, the arm follows.
+
+    For a target it plans with ``plan_to`` (with ``margin``; again with a quarter link
+    width if that fails); for a moving target (``circle-track``) it solves the ELM
+    posture for the next target point near the last one, one waypoint at a time (see
+    :meth:`track`).
+
+    Args:
+        env: The environment (or vector env); its arm and control constants are read once.
+        margin: Clearance the plans keep [m]; above the planner's minimum, as the
+            simulated arm lags its plan a little.
+        lag: Largest joint lag [rad] at which the next row is commanded.
+        replan_deviation: Joint distance from the plan that triggers a replan [rad].
+        horizon: Steps of a moving target's predicted path planned through.
+    """
+
+    name = "elm"
+
+    def __init__(
+        self,
+        env: Any,
+        margin: float = 0.02,
+        lag: float = 0.12,
+        replan_deviation: float = 0.4,
+        horizon: int = 200,
+    ) -> None:
+        super().__init__(env, lag=lag, replan_deviation=replan_deviation)
+        self.margin, self.horizon = margin, horizon
+        self._planners: dict[bytes, ELMPlanner] = {}
+
+    def planner_for(self, obstacles: Obstacles, margin: float | None = None) -> ELMPlanner:
+        """The planner for a set of obstacles, built once per scene."""
+        margin = self.margin if margin is None else margin
+        key = np.round(obstacles, 9).tobytes() + np.float64(margin).tobytes()
+        if key not in self._planners:
+            if len(self._planners) > 64:
+                self._planners.clear()
+            self._planners[key] = ELMPlanner(self.c.spec, obstacles, margin=margin, max_joint_step=self.c.max_delta)
+        return self._planners[key]
+
+    def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        plan = self.planner_for(obstacles).plan_to(q, target)
+        if not plan.ok:
+            fallback = self.planner_for(obstacles, 0.25 * self.c.spec.link_width).plan_to(q, target)
+            if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
+                plan = fallback
+        return plan.q, plan.ok
+
+    def track(self, slot: EnvSlot, ob: Observation, target: Points) -> Joints:
+        """Joint angles for a target that moves every step (``circle-track``).
+
+        The target's next ``horizon`` positions are predicted from its last three (a
+        circle through them, or a line) and ``plan_path`` plans through them from the
+        last commanded posture; the plan is followed while the target stays on the
+        prediction (within 1 mm) and made again when it leaves it. Where planning fails,
+        the nearest free posture of the next point is taken. In position control the
+        command leads by the servo's lag (velocity feed-forward).
+        """
+        history = slot.extra.setdefault("history", [])
+        history.append(ob.target.copy())
+        del history[:-3]
+        prev = slot.extra.get("last")
+        queue = slot.extra.get("queue", [])
+        expected = slot.extra.get("expected")
+        if expected is not None and float(np.linalg.norm(expected - ob.target)) > 1e-3:
+            queue = []  # the target left the predicted path
+        if not queue:
+            queue = self._plan_ahead(np.array(history), ob, prev)
+        if queue:
+            slot.extra["expected"], q_next = queue.pop(0)
+        else:
+            slot.extra["expected"] = None
+            q_next = self._nearest_posture(ob, target, ob.q if prev is None else prev)
+        slot.extra["queue"] = queue
+        slot.extra["last"] = q_next
+        if self.c.control == "position" and prev is not None:
+            return q_next + (q_next - prev) / (self.c.servo_gain * self.c.period)
+        return q_next
+
+    def _plan_ahead(
+        self, history: np.ndarray, ob: Observation, prev: Joints | None
+    ) -> list[tuple[Points, Joints]]:
+        """(predicted target, posture) for each of the next ``horizon`` steps, or nothing."""
+        points = predict_path(history, self.horizon)
+        radius = np.hypot(points[:, 0], points[:, 1])
+        points = points * np.minimum(1.0, (1 - 1e-9) * self.c.spec.reach / np.maximum(radius, 1e-12))[:, None]
+        t0 = time.perf_counter()
+        plan = self.planner_for(ob.obstacles).plan_path(points, q_start=ob.q if prev is None else prev, max_skip=2)
+        self.planning_times.append(time.perf_counter() - t0)
+        if not plan.ok:
+            return []
+        out, last = [], None
+        for point, r in zip(points, plan.waypoint_rows):
+            last = plan.q[r] if r >= 0 else last
+            if last is not None:
+                out.append((point, last))
+        return out
+
+    def _nearest_posture(self, ob: Observation, target: Points, prev: Joints) -> Joints:
+        radius = float(np.hypot(*target))
+        if radius > self.c.spec.reach:
+            target = target * (self.c.spec.reach / radius) * (1 - 1e-9)
+        cfg = self.planner_for(ob.obstacles).configure(target, prev_q=prev)
+        return cfg.q[0] if cfg.ok else prev
+
+
+def predict_path(history: np.ndarray, steps: int) -> Points:
+    """The next ``steps`` positions of a point moving on a circle (or a line) through its last three."""
+    p = history[-1]
+    if len(history) < 3:
+        step = history[-1] - history[-2] if len(history) == 2 else np.zeros(2)
+        return p + step * np.arange(1, steps + 1)[:, None]
+    a, b, c = history[-3:]
+    d = 2.0 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]))
+    if abs(d) < 1e-12:
+        return p + (c - b) * np.arange(1, steps + 1)[:, None]
+    sa, sb, sc = a @ a, b @ b, c @ c
+    centre = np.array(
+        [
+            sa * (b[1] - c[1]) + sb * (c[1] - a[1]) + sc * (a[1] - b[1]),
+            sa * (c[0] - b[0]) + sb * (a[0] - c[0]) + sc * (b[0] - a[0]),
+        ]
+    ) / d
+    ang_b, ang_c = np.arctan2(*(b - centre)[::-1]), np.arctan2(*(c - centre)[::-1])
+    turn = (ang_c - ang_b + np.pi) % (2 * np.pi) - np.pi
+    ang = ang_c + turn * np.arange(1, steps + 1)
+    return centre + np.linalg.norm(c - centre) * np.stack((np.cos(ang), np.sin(ang)), axis=1)

@@ -1,0 +1,268 @@
+"""Policies over ``HRMAvoid`` observations, with SB3's ``predict`` protocol.
+
+A :class:`JointTargetPolicy` decodes the observation (joint angles, target, obstacles),
+asks its subclass for the joint angles the arm should have next, and turns them into an
+action for either control mode. It keeps one small state per environment of a vector
+env (reset by ``episode_start``), so SB3's ``evaluate_policy`` and the project's own
+evaluation take it like any trained agent.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hrm_gym.kinematics import chain_points
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import Joints, Obstacles, Points
+
+__all__ = ["EnvConstants", "Observation", "JointTargetPolicy", "RandomPolicy", "EnvSlot"]
+
+
+@dataclass(frozen=True)
+class EnvConstants:
+    """What a policy needs to know of the environment beside the observation."""
+
+    spec: ArmSpec
+    max_obstacles: int
+    control: str
+    max_delta: float
+    max_speed: float
+    period: float
+    servo_gain: float
+    goal_env: bool
+
+    @classmethod
+    def from_env(cls, env: Any) -> EnvConstants:
+        """Read them from a Gymnasium env (wrapped or not) or an SB3 / Gymnasium vector env."""
+        if hasattr(env, "get_attr"):  # SB3 VecEnv
+
+            def get(name: str) -> Any:
+                return env.get_attr(name, indices=[0])[0]
+
+        else:
+            base = env.unwrapped if hasattr(env, "unwrapped") else env
+            if hasattr(base, "envs"):  # Gymnasium SyncVectorEnv
+                base = base.envs[0].unwrapped
+            elif not hasattr(base, "spec_arm") and hasattr(env, "get_attr"):
+                base = None
+
+            def get(name: str) -> Any:
+                if base is None or not hasattr(base, name):
+                    raise ValueError(f"env must be an HRMAvoid environment (missing {name!r})")
+                return getattr(base, name)
+
+        physics = get("physics")
+        return cls(
+            spec=get("spec_arm"),
+            max_obstacles=get("max_obstacles"),
+            control=get("control"),
+            max_delta=get("max_delta"),
+            max_speed=physics.max_speed,
+            period=physics.control_period,
+            servo_gain=physics.servo_gain,
+            goal_env=type(get("observation_space")).__name__ == "Dict",
+        )
+
+
+@dataclass
+class Observation:
+    """One decoded observation, in metres and radians."""
+
+    q: Joints
+    speeds: np.ndarray
+    ee: Points
+    target: Points
+    obstacles: Obstacles
+
+
+def decode(obs: np.ndarray | dict[str, np.ndarray], c: EnvConstants) -> Observation:
+    """Decode one (unbatched) observation of ``HRMAvoid-v0`` or ``HRMAvoidGoal-v0``."""
+    n, reach = c.spec.n_links, c.spec.reach
+    if c.goal_env:
+        flat = np.asarray(obs["observation"], dtype=np.float64)
+        target = np.asarray(obs["desired_goal"], dtype=np.float64) * reach
+        ee = flat[3 * n : 3 * n + 2] * reach
+        block = flat[3 * n + 2 :]
+    else:
+        flat = np.asarray(obs, dtype=np.float64)
+        ee = flat[3 * n : 3 * n + 2] * reach
+        target = flat[3 * n + 2 : 3 * n + 4] * reach
+        block = flat[3 * n + 6 :]
+    q = np.arctan2(flat[:n], flat[n : 2 * n])
+    rows = block.reshape(c.max_obstacles, 4)
+    obstacles = rows[rows[:, 3] > 0.5, :3] * reach
+    return Observation(q, flat[2 * n : 3 * n] * c.max_speed, ee, target, obstacles)
+
+
+@dataclass
+class EnvSlot:
+    """A policy's memory of one environment of a (vector) env, cleared at each episode start."""
+
+    servo_target: Joints | None = None
+    obstacles: Obstacles | None = None
+    target: Points | None = None
+    previous_target: Points | None = None
+    plan: Joints | None = None
+    plan_ok: bool = False
+    index: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class JointTargetPolicy:
+    """Base of the planner and controller policies: from desired joint angles to actions.
+
+    Subclasses implement :meth:`desired`. Args:
+        env: The environment (or vector env) the policy acts in.
+    """
+
+    name = "joint-target"
+
+    def __init__(self, env: Any) -> None:
+        self.c = EnvConstants.from_env(env)
+        self.slots: list[EnvSlot] = []
+        self.decision_times: list[float] = []
+        self.planning_times: list[float] = []
+
+    # -------------------------------------------------------------- protocol
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Actions for one observation ``(D,)`` or a batch ``(B, D)`` (dicts of such for goal envs)."""
+        del deterministic
+        first = observation["observation"] if isinstance(observation, dict) else observation
+        first = np.asarray(first)
+        batched = first.ndim == 2
+        count = first.shape[0] if batched else 1
+        while len(self.slots) < count:
+            self.slots.append(EnvSlot())
+        starts = np.ones(count, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(count)
+        actions = np.zeros((count, self.c.spec.n_links), dtype=np.float32)
+        for i in range(count):
+            obs_i = {k: np.asarray(v)[i] for k, v in observation.items()} if batched and isinstance(
+                observation, dict
+            ) else (np.asarray(observation)[i] if batched else observation)
+            ob = decode(obs_i, self.c)
+            slot = self.slots[i]
+            if (episode_start is not None and starts[i]) or slot.servo_target is None or self._new_scene(slot, ob):
+                self.slots[i] = slot = EnvSlot(servo_target=ob.q.copy())
+            t0 = time.perf_counter()
+            q_des = self.desired(slot, ob)
+            actions[i] = self._to_action(slot, ob, q_des)
+            self.decision_times.append(time.perf_counter() - t0)
+        return (actions if batched else actions[0]), state
+
+    def __call__(self, observation: Any, state: Any = None, episode_start: Any = None) -> tuple[np.ndarray, Any]:
+        return self.predict(observation, state, episode_start)
+
+    def _new_scene(self, slot: EnvSlot, ob: Observation) -> bool:
+        """Without ``episode_start``: a change of obstacles means a new episode."""
+        return slot.obstacles is not None and (
+            slot.obstacles.shape != ob.obstacles.shape or not np.allclose(slot.obstacles, ob.obstacles, atol=1e-6)
+        )
+
+    def _to_action(self, slot: EnvSlot, ob: Observation, q_des: Joints) -> np.ndarray:
+        lim = self.c.spec.joint_limit
+        q_des = np.clip(q_des, -lim, lim)
+        if self.c.control == "position":
+            a = np.clip((q_des - slot.servo_target) / self.c.max_delta, -1.0, 1.0)
+            slot.servo_target = np.clip(slot.servo_target + a * self.c.max_delta, -lim, lim)
+        else:
+            a = np.clip((q_des - ob.q) / (self.c.period * self.c.max_speed), -1.0, 1.0)
+        slot.obstacles = ob.obstacles
+        return a.astype(np.float32)
+
+    # ------------------------------------------------------------- subclass
+    def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        """The joint angles the arm should head for now."""
+        raise NotImplementedError
+
+
+class PlanFollowingPolicy(JointTargetPolicy):
+    """A policy that plans a joint trajectory and follows it row by row.
+
+    It replans when there is no plan, the target moves, or the arm falls more than
+    ``replan_deviation`` behind the plan; it waits (holds the row) while the arm lags
+    by more than ``lag``. A target that moves every step (``circle-track``) is tracked
+    with :meth:`track` instead.
+
+    Args:
+        env: The environment.
+        lag: Largest joint lag [rad] at which the next row is commanded.
+        replan_deviation: Joint distance from the commanded row that triggers a replan [rad].
+    """
+
+    def __init__(self, env: Any, lag: float = 0.12, replan_deviation: float = 0.4) -> None:
+        super().__init__(env)
+        self.lag, self.replan_deviation = lag, replan_deviation
+
+    def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        moving = slot.target is not None and float(np.linalg.norm(ob.target - slot.target)) > 1e-6
+        if moving or slot.extra.get("tracking", False):
+            slot.extra["tracking"] = True
+            step = ob.target - slot.target if slot.target is not None else np.zeros(2)
+            slot.target = ob.target.copy()
+            return self.track(slot, ob, ob.target + step)
+        slot.target = ob.target.copy()
+        if slot.plan is not None and np.abs(ob.q - slot.plan[slot.index]).max() > self.replan_deviation:
+            slot.plan = None
+        if slot.plan is None:
+            t0 = time.perf_counter()
+            slot.plan, slot.plan_ok = self.plan(ob.q, ob.target, ob.obstacles)
+            self.planning_times.append(time.perf_counter() - t0)
+            slot.index = 0
+            if slot.plan.shape[0] == 0:
+                slot.plan = ob.q[None].copy()
+        if np.abs(ob.q - slot.plan[slot.index]).max() <= self.lag and slot.index < slot.plan.shape[0] - 1:
+            slot.index += 1
+        return slot.plan[slot.index]
+
+    def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        """A joint trajectory ``(T, n)`` from ``q`` to the target, and whether it is complete."""
+        raise NotImplementedError
+
+    def track(self, slot: EnvSlot, ob: Observation, target: Points) -> Joints:
+        """Joint angles for a moving target; default: plan to it and take the last row."""
+        rows, _ = self.plan(ob.q, target, ob.obstacles)
+        return rows[-1] if rows.shape[0] else ob.q
+
+
+class RandomPolicy(JointTargetPolicy):
+    """Uniform random actions: the floor of every table.
+
+    Args:
+        env: The environment.
+        seed: Seed of its generator.
+    """
+
+    name = "random"
+
+    def __init__(self, env: Any, seed: int = 0) -> None:
+        super().__init__(env)
+        self.rng = np.random.default_rng(seed)
+
+    def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        n = self.c.spec.n_links
+        if self.c.control == "position":
+            return slot.servo_target + self.rng.uniform(-1, 1, n) * self.c.max_delta
+        return ob.q + self.rng.uniform(-1, 1, n) * self.c.max_speed * self.c.period
+
+
+def end_effector(q: Joints, spec: ArmSpec) -> Points:
+    """End-effector position of one configuration (a shortcut for the policies)."""
+    return chain_points(q, spec.link_length)[-1]
+
+
+def path_rows(q_from: Joints, q_to: Joints, step: float) -> Joints:
+    """Straight joint-space rows from ``q_from`` to ``q_to``, at most ``step`` apart in any joint."""
+    count = max(1, int(math.ceil(np.abs(q_to - q_from).max() / step)))
+    t = np.linspace(0.0, 1.0, count + 1)[:, None]
+    return q_from + t * (q_to - q_from)
