@@ -524,7 +524,7 @@ class ELMPlanner:
         inflated[:, 2] += pad
         return paths.tangent_route(s, g, inflated)
 
-    def plan_to(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
+    def plan_to(self, q_start: ArrayLike, target: ArrayLike, shortcut: bool = True) -> Plan:
         """Point to point: from ``q_start`` until the end effector is on ``target``.
 
         Tries, in order, until one is free: the straight end-effector line when it
@@ -533,8 +533,36 @@ class ELMPlanner:
         few waypoints allowed to be skipped; then a straight joint-space motion to a goal
         posture; then "retract, swing, extend" routes that pull the end effector in to
         half (then a third) of the reach, around the base either way, and out to the
-        goal. Every motion is checked like any other.
+        goal. Every motion is checked like any other. With ``shortcut``, the found
+        trajectory is then shortened (see :meth:`shortcut`).
         """
+        plan = self._plan_to(q_start, target)
+        return self.shortcut(plan) if shortcut and plan.ok else plan
+
+    def shortcut(self, plan: Plan, candidates: int = 8) -> Plan:
+        """Shorten a joint trajectory by straight joint moves that skip ahead where they are free.
+
+        From each kept row, the farthest of ``candidates`` rows ahead (spread towards the
+        end) that a checked straight motion reaches is kept next; the rows between are
+        dropped and the kept ones interpolated again. The end effector then leaves the
+        route between kept rows, so this is for point-to-point plans, not path following.
+        """
+        q = plan.q
+        if q.shape[0] <= 2:
+            return plan
+        kept = [0]
+        while kept[-1] < q.shape[0] - 1:
+            i = kept[-1]
+            ahead = np.unique(np.linspace(i + 1, q.shape[0] - 1, candidates).round().astype(int))
+            free = self.motion_free_batch(np.broadcast_to(q[i], (ahead.size, q.shape[1])), q[ahead])
+            kept.append(int(ahead[free].max()) if free.any() else i + 1)
+        rows: list[Joints] = [q[0]]
+        for a, b in zip(kept[:-1], kept[1:]):
+            rows.extend(self._interpolate(q[a], q[b]))
+        return self._plan(rows, True, "")
+
+    def _plan_to(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
+        """:meth:`plan_to` before shortcutting."""
         q0 = as_joints(q_start, self.spec, "q_start")
         goal = paths._as_points(target, "target")[0]
         free, clr = self._config_free(q0[None])

@@ -104,6 +104,14 @@ def _narrow(spec: ArmSpec, rng: np.random.Generator) -> Scene:
     return Scene("narrow", obstacles, _curl(spec, 0.0, 0.0), _scaled(spec, [0.52, 0.1]))
 
 
+def _straight_motion(q_from: Joints, q_to: Joints, spec: ArmSpec, max_move: float = 0.005) -> Joints:
+    """Samples of the straight joint motion, so dense that no link point moves more than ``max_move``."""
+    lever = spec.link_length * np.arange(spec.n_links, 0, -1)
+    count = max(2, int(math.ceil(float(np.abs(q_to - q_from) @ lever) / max_move)) + 1)
+    t = np.linspace(0.0, 1.0, count)[:, None]
+    return q_from + t * (q_to - q_from)
+
+
 def random_scene(
     spec: ArmSpec,
     rng: np.random.Generator,
@@ -111,11 +119,14 @@ def random_scene(
     max_obstacles: int = 5,
     clearance_min: float = 0.02,
 ) -> Scene:
-    """A random scene, collision-free and reachable by construction.
+    """A random scene, solvable by construction.
 
-    The start ``q0`` is a mild curl; the target is the end effector of a random
-    collision-free goal posture; then circles are drawn and kept only where both
-    postures keep ``clearance_min`` from them and the target keeps twice that.
+    The start ``q0`` is a mild curl; the target is the end effector of a random goal
+    posture; the straight joint-space motion between the two is the witness. Circles
+    are drawn and kept only where the whole witness motion keeps ``clearance_min`` from
+    them (so a collision-free motion from start to target exists) and the target keeps
+    twice that. Up to 1000 circles are drawn for the ``n_obstacles`` kept; in a crowded
+    draw fewer may remain.
 
     Args:
         spec: The arm.
@@ -135,7 +146,10 @@ def random_scene(
         q_goal[0] = rng.uniform(-lim, lim)
         target = chain_points(q_goal, spec.link_length)[-1]
         far = np.linalg.norm(target - chain_points(q0, spec.link_length)[-1]) > 0.15 * spec.reach
-        if far and np.hypot(*target) > 0.25 * spec.reach and self_clearance(q_goal, spec) > 0.25 * spec.link_width:
+        if not (far and np.hypot(*target) > 0.25 * spec.reach):
+            continue
+        witness = _straight_motion(q0, q_goal, spec)
+        if self_clearance(witness, spec).min() > 0.25 * spec.link_width:
             break
     else:  # pragma: no cover - only for arms whose links are nearly as wide as long
         raise RuntimeError("could not draw a goal posture free of self-collision for this arm")
@@ -148,7 +162,7 @@ def random_scene(
         ang = rng.uniform(-math.pi * 0.75, math.pi * 0.75)
         c = [dist * math.cos(ang), dist * math.sin(ang), radius]
         arr = np.asarray([c])
-        if clearance(np.stack((q0, q_goal)), spec, arr).min() < clearance_min:
+        if clearance(witness, spec, arr).min() < clearance_min:
             continue
         if np.hypot(*(target - arr[0, :2])) - radius < 2.0 * clearance_min:
             continue

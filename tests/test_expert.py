@@ -1,0 +1,157 @@
+"""The ELM expert and the peer policies, acting in the environment."""
+
+from __future__ import annotations
+
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import hrm_gym  # noqa: F401
+from baselines.expert import ELMExpert, predict_path
+from baselines.peers import DLSAvoidPolicy, FabrikPolicy, RandomPolicy, fabrik
+from hrm_gym import ArmSpec
+from hrm_gym.kinematics import forward
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+
+def _success_rate_through_evaluate_policy(policy_factory, n_envs: int, episodes: int, seed: int, **env_kwargs):
+    venv = DummyVecEnv([lambda: Monitor(gym.make("HRMAvoid-v0", **env_kwargs)) for _ in range(n_envs)])
+    venv.seed(seed)
+    policy = policy_factory(venv)
+    outcomes: list[tuple[bool, bool]] = []
+    touched = [False] * n_envs
+
+    def record(local: dict, _: dict) -> None:
+        i, info = local["i"], local["info"]
+        touched[i] |= bool(info.get("collision", False))
+        if local["done"]:
+            outcomes.append((bool(info.get("is_success", False)), touched[i]))
+            touched[i] = False
+
+    evaluate_policy(policy, venv, n_eval_episodes=episodes, deterministic=True, callback=record, warn=False)
+    venv.close()
+    return outcomes
+
+
+def test_expert_reaches_random_targets_in_a_vector_env() -> None:
+    # Measured: 100 % of 100 episodes (seeds 0..99, position control); 90 % leaves margin.
+    outcomes = _success_rate_through_evaluate_policy(ELMExpert, n_envs=4, episodes=24, seed=1000)
+    assert len(outcomes) >= 24
+    success = np.mean([ok and not touched for ok, touched in outcomes])
+    assert success >= 0.9
+    assert not any(touched for _, touched in outcomes)
+
+
+def test_expert_in_velocity_control() -> None:
+    outcomes = _success_rate_through_evaluate_policy(ELMExpert, 2, 8, 2000, control="velocity")
+    assert np.mean([ok and not touched for ok, touched in outcomes]) >= 0.75
+
+
+@pytest.mark.parametrize("scenario", ["paper-single", "paper-multi", "narrow"])
+def test_expert_solves_the_paper_scenes(scenario: str) -> None:
+    env = gym.make("HRMAvoid-v0", scenario=scenario)
+    expert = ELMExpert(env)
+    obs, _ = env.reset(seed=0)
+    done, touched = False, False
+    while not done:
+        action, _ = expert.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        done, touched = term or trunc, touched or info["collision"]
+    assert info["is_success"] and not touched
+
+
+def test_expert_tracks_the_circle() -> None:
+    env = gym.make("HRMAvoid-v0", scenario="circle-track")
+    expert = ELMExpert(env)
+    obs, _ = env.reset(seed=0)
+    errors = []
+    for _ in range(200):
+        action, _ = expert.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        errors.append(info["distance"])
+        assert not info["collision"]
+    # After the approach (first 2 s), the end effector stays on the circle.
+    assert np.sqrt(np.mean(np.square(errors[40:]))) < 0.01
+
+
+def test_expert_works_on_the_goal_env_and_batches() -> None:
+    env = gym.make("HRMAvoidGoal-v0")
+    expert = ELMExpert(env)
+    obs, _ = env.reset(seed=0)
+    action, state = expert.predict(obs)
+    assert env.action_space.contains(action) and state is None
+    batch = {k: np.stack([v, v]) for k, v in obs.items()}
+    actions, _ = expert.predict(batch, episode_start=np.array([True, True]))
+    assert actions.shape == (2, 6) and actions.dtype == np.float32
+
+
+def test_predict_path_continues_a_circle() -> None:
+    ang = np.linspace(0, 0.3, 4)
+    pts = np.c_[np.cos(ang), np.sin(ang)]
+    future = predict_path(pts[:3], 1)
+    np.testing.assert_allclose(future[0], pts[3], atol=1e-12)
+
+
+@pytest.mark.parametrize("policy_cls", [DLSAvoidPolicy, FabrikPolicy, RandomPolicy])
+def test_peers_give_valid_actions(policy_cls) -> None:
+    env = gym.make("HRMAvoid-v0", n_obstacles=3)
+    policy = policy_cls(env)
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        action, _ = policy.predict(obs)
+        assert env.action_space.contains(action)
+        obs, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            obs, _ = env.reset()
+
+
+def _open_scene(policy_cls, **kwargs) -> bool:
+    env = gym.make("HRMAvoid-v0")
+    policy = policy_cls(env, **kwargs)
+    obs, _ = env.reset(options={"obstacles": np.zeros((0, 3)), "target": [0.35, 0.25], "q0": np.zeros(6)})
+    for _ in range(200):
+        action, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    return bool(info["is_success"])
+
+
+@pytest.mark.parametrize("policy_cls", [DLSAvoidPolicy, FabrikPolicy, ELMExpert])
+def test_peers_solve_an_open_scene(policy_cls) -> None:
+    assert _open_scene(policy_cls)
+
+
+def test_ompl_solves_an_open_scene() -> None:
+    pytest.importorskip("ompl")
+    from baselines.peers import OMPLPolicy
+
+    assert _open_scene(OMPLPolicy)
+
+
+def test_ompl_rejects_unknown_planner() -> None:
+    pytest.importorskip("ompl")
+    from baselines.peers import OMPLPolicy
+
+    with pytest.raises(ValueError, match="planner"):
+        OMPLPolicy(gym.make("HRMAvoid-v0"), planner="NoSuchPlanner")
+
+
+def test_fabrik_respects_limits_and_converges(rng: np.random.Generator) -> None:
+    spec = ArmSpec()
+    hits = 0
+    for _ in range(30):
+        q = rng.uniform(-0.6, 0.6, 6)
+        target = forward(q, spec)[-1]
+        res = fabrik(target, spec)
+        assert np.all(np.abs(res.q) <= spec.joint_limit + 1e-12)
+        if res.ok:
+            hits += 1
+            np.testing.assert_allclose(forward(res.q, spec)[-1], target, atol=1e-5)
+    assert hits >= 25
