@@ -2,9 +2,10 @@
 
     python benchmarks/bench_env.py [--quick]
 
-Env steps/s for n = 6, 12, 30 in one process, against a bare pymunk loop stepping the
-same bodies with the same substeps and servo law (``ArmSim.step`` alone), and the ratio;
-then ``gym.make_vec`` with two async workers.
+Env steps/s for n = 6, 12, 30 in one process (``step()`` calls; resets timed apart),
+against a bare pymunk loop stepping the same bodies with the same substeps and servo law
+(``ArmSim.step`` alone), and the ratio; then ``gym.make_vec`` with two workers, sync and
+async (resets included there, as the vector env resets itself).
 """
 
 from __future__ import annotations
@@ -21,17 +22,22 @@ from hrm_gym.physics import ArmSim
 from hrm_gym.scenarios import make_scene
 
 
-def env_rate(n: int, steps: int) -> float:
-    """Steps per second of ``gym.make("HRMAvoid-v0")`` under random actions, resets included."""
+def env_rate(n: int, steps: int) -> tuple[float, float]:
+    """``step()`` calls per second of ``gym.make("HRMAvoid-v0")`` under random actions, and the
+    median ``reset()`` time [ms] (timed apart: random actions end episodes early)."""
     env = gym.make("HRMAvoid-v0", n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n)).astype(np.float32)
-    t0 = time.perf_counter()
+    stepping, resets = 0.0, []
     for a in actions:
+        t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step(a)
+        stepping += time.perf_counter() - t0
         if term or trunc:
+            t0 = time.perf_counter()
             env.reset()
-    return steps / (time.perf_counter() - t0)
+            resets.append(time.perf_counter() - t0)
+    return steps / stepping, 1e3 * statistics.median(resets) if resets else float("nan")
 
 
 def bare_rate(n: int, steps: int) -> float:
@@ -69,9 +75,13 @@ def main() -> None:
     args = parser.parse_args()
     steps, reps = (1000, 1) if args.quick else (4000, 3)
     for n in (6, 12, 30):
-        env = statistics.median(env_rate(n, steps) for _ in range(reps))
+        runs = [env_rate(n, steps) for _ in range(reps)]
+        env, reset_ms = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
         bare = statistics.median(bare_rate(n, steps) for _ in range(reps))
-        print(f"n={n:2d}  env {env:8.0f} steps/s   bare pymunk loop {bare:8.0f} steps/s   env/bare {env / bare:.2f}")
+        print(
+            f"n={n:2d}  env {env:8.0f} steps/s   bare pymunk loop {bare:8.0f} steps/s   env/bare {env / bare:.2f}"
+            f"   reset {reset_ms:5.1f} ms"
+        )
     for mode in ("sync", "async"):
         print(f"make_vec {mode:5s}, 2 envs, n=6: {vec_rate(steps, mode):8.0f} steps/s")
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hrm_gym.geometry import as_obstacles, clearance, self_clearance
+from hrm_gym.geometry import as_obstacles, link_clearances, self_clearance, self_clearance_bound
 from hrm_gym.kinematics import chain_points
 from hrm_gym.paths import line_arc_line
 from hrm_gym.spec import ArmSpec
@@ -20,6 +20,7 @@ from hrm_gym.type_aliases import Joints, Obstacles, Points
 __all__ = ["Scene", "SCENARIOS", "make_scene", "random_scene"]
 
 _REF_REACH = 0.6
+_CHUNK = 50
 
 
 @dataclass(frozen=True)
@@ -71,16 +72,12 @@ def _paper_multi(spec: ArmSpec, rng: np.random.Generator) -> Scene:
     del rng
     xy = _scaled(spec, [[0.47, 0.02], [0.22, 0.33], [0.2, -0.34]])
     radii = _scaled(spec, [[0.05], [0.04], [0.04]])
-    start, goal = _scaled(spec, [0.42, -0.2]), _scaled(spec, [0.38, 0.25])
-    # Around the first circle on its base side, clockwise: the far side lies at the edge of reach.
-    from_paths = line_arc_line(start, goal, xy[0], radii[0, 0] + 0.04 * spec.reach / _REF_REACH, side=-1)
-    return Scene(
-        "paper-multi",
-        np.hstack((xy, radii)),
-        _curl(spec, -0.9, 0.2),
-        goal,
-        waypoints=from_paths,
-    )
+    q0 = _curl(spec, -0.6, 0.15)
+    start, goal = chain_points(q0, spec.link_length)[-1], _scaled(spec, [0.45, 0.25])
+    # Line - arc - line around the first circle (inflated by 4 cm) on its base side,
+    # clockwise: its far side lies at the edge of the reach.
+    waypoints = line_arc_line(start, goal, xy[0], radii[0, 0] + 0.04 * spec.reach / _REF_REACH, side=-1)
+    return Scene("paper-multi", np.hstack((xy, radii)), q0, goal, waypoints=waypoints)
 
 
 def _circle_track(spec: ArmSpec, rng: np.random.Generator, steps: int = 200) -> Scene:
@@ -104,12 +101,34 @@ def _narrow(spec: ArmSpec, rng: np.random.Generator) -> Scene:
     return Scene("narrow", obstacles, _curl(spec, 0.0, 0.0), _scaled(spec, [0.52, 0.1]))
 
 
-def _straight_motion(q_from: Joints, q_to: Joints, spec: ArmSpec, max_move: float = 0.005) -> Joints:
+def _straight_motion(q_from: Joints, q_to: Joints, spec: ArmSpec, max_move: float = 0.01) -> Joints:
     """Samples of the straight joint motion, so dense that no link point moves more than ``max_move``."""
     lever = spec.link_length * np.arange(spec.n_links, 0, -1)
     count = max(2, int(math.ceil(float(np.abs(q_to - q_from) @ lever) / max_move)) + 1)
     t = np.linspace(0.0, 1.0, count)[:, None]
     return q_from + t * (q_to - q_from)
+
+
+def _self_clear(q: Joints, spec: ArmSpec, margin: float) -> bool:
+    """Whether every configuration keeps ``margin`` between non-adjacent links (cheap bound first)."""
+    unsure = self_clearance_bound(q, spec) < margin
+    return not unsure.any() or bool(self_clearance(q[unsure], spec).min() > margin)
+
+
+def _clearance_to_each(q: Joints, spec: ArmSpec, circles: Obstacles) -> np.ndarray:
+    """Smallest clearance of the configurations ``q`` ``(T, n)`` to each circle, ``(K,)``."""
+    return link_clearances(q, spec, circles).min(axis=(0, 1))
+
+
+def _candidates_ok(
+    cand: Obstacles, witness: Joints, target: Points, spec: ArmSpec, clearance_min: float
+) -> np.ndarray:
+    """Which candidate circles keep ``clearance_min`` from the witness and twice that from the target."""
+    ok = np.hypot(*(target - cand[:, :2]).T) - cand[:, 2] >= 2.0 * clearance_min
+    ok &= np.hypot(cand[:, 0], cand[:, 1]) - cand[:, 2] > 2.0 * clearance_min  # off the base
+    if ok.any():
+        ok[ok] = _clearance_to_each(witness, spec, cand[ok]) >= clearance_min
+    return ok
 
 
 def random_scene(
@@ -119,21 +138,23 @@ def random_scene(
     max_obstacles: int = 5,
     clearance_min: float = 0.02,
 ) -> Scene:
-    """A random scene, solvable by construction.
+    """A random scene, solvable by construction but not by a straight joint move.
 
     The start ``q0`` is a mild curl; the target is the end effector of a random goal
-    posture; the straight joint-space motion between the two is the witness. Circles
-    are drawn and kept only where the whole witness motion keeps ``clearance_min`` from
-    them (so a collision-free motion from start to target exists) and the target keeps
-    twice that. Up to 1000 circles are drawn for the ``n_obstacles`` kept; in a crowded
-    draw fewer may remain.
+    posture. The witness is a motion from ``q0`` through a random middle posture to the
+    goal posture, straight in joint space on each leg. Circles are drawn and kept only
+    where the whole witness keeps ``clearance_min`` from them (so a collision-free
+    motion from start to target exists) and the target keeps twice that; the first
+    circle is drawn across the straight joint-space motion from start to goal where one
+    fits, so that going straight in joint space collides. 1000 candidate circles are
+    drawn for the ``n_obstacles`` kept; in a crowded draw fewer may remain.
 
     Args:
         spec: The arm.
         rng: Random generator (the environment's ``np_random``).
         n_obstacles: Number of circles; drawn from ``0..max_obstacles`` when ``None``.
         max_obstacles: Upper bound for the drawn number.
-        clearance_min: Clearance kept by both postures [m].
+        clearance_min: Clearance kept along the witness [m].
     """
     scale = spec.reach / _REF_REACH
     if n_obstacles is None:
@@ -141,34 +162,50 @@ def random_scene(
     lim = spec.joint_limit
     q0 = np.clip(rng.uniform(-0.25, 0.25, spec.n_links), -lim, lim)
     q0[0] = rng.uniform(-0.8, 0.8) * min(lim, 1.2)
+    shrink = 6.0 / max(spec.n_links, 6)
     for _ in range(10_000):
-        q_goal = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * 6.0 / max(spec.n_links, 6)
+        q_goal = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * shrink
         q_goal[0] = rng.uniform(-lim, lim)
+        q_mid = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * shrink
+        q_mid[0] = rng.uniform(-lim, lim)
         target = chain_points(q_goal, spec.link_length)[-1]
         far = np.linalg.norm(target - chain_points(q0, spec.link_length)[-1]) > 0.15 * spec.reach
         if not (far and np.hypot(*target) > 0.25 * spec.reach):
             continue
-        witness = _straight_motion(q0, q_goal, spec)
-        if self_clearance(witness, spec).min() > 0.25 * spec.link_width:
+        # Sampled so no link point moves more than clearance_min between samples: the whole
+        # motion then keeps at least half of clearance_min.
+        legs = (_straight_motion(q0, q_mid, spec, clearance_min), _straight_motion(q_mid, q_goal, spec, clearance_min))
+        witness = np.vstack(legs)
+        if _self_clear(witness, spec, 0.25 * spec.link_width):
             break
     else:  # pragma: no cover - only for arms whose links are nearly as wide as long
         raise RuntimeError("could not draw a goal posture free of self-collision for this arm")
-    circles: list[list[float]] = []
-    tries = 0
-    while len(circles) < n_obstacles and tries < 1000:
-        tries += 1
-        radius = rng.uniform(0.02, 0.06) * scale
-        dist = rng.uniform(0.2, 0.95) * spec.reach
-        ang = rng.uniform(-math.pi * 0.75, math.pi * 0.75)
-        c = [dist * math.cos(ang), dist * math.sin(ang), radius]
-        arr = np.asarray([c])
-        if clearance(witness, spec, arr).min() < clearance_min:
-            continue
-        if np.hypot(*(target - arr[0, :2])) - radius < 2.0 * clearance_min:
-            continue
-        if circles and np.any(np.hypot(*(np.asarray(circles)[:, :2] - arr[0, :2]).T) < np.asarray(circles)[:, 2] + radius):
-            continue
-        circles.append(c)
+    direct = _straight_motion(q0, q_goal, spec, clearance_min)
+    circles: list[np.ndarray] = []
+    if n_obstacles > 0:
+        # The first circle sits on a link point of the straight joint move (so that move
+        # collides), where it keeps clear of the witness.
+        pts = chain_points(direct[rng.integers(0, len(direct), _CHUNK)], spec.link_length)
+        links = rng.integers(0, spec.n_links, _CHUNK)
+        s = rng.uniform(0.0, 1.0, _CHUNK)[:, None]
+        rows = np.arange(_CHUNK)
+        centres = (1 - s) * pts[rows, links] + s * pts[rows, links + 1]
+        cand = np.column_stack((centres, rng.uniform(0.02, 0.06, _CHUNK) * scale))
+        ok = _candidates_ok(cand, witness, target, spec, clearance_min)
+        if ok.any():
+            circles.append(cand[np.flatnonzero(ok)[0]])
+    for _ in range(1000 // _CHUNK):  # the others anywhere, tested in chunks
+        if len(circles) >= n_obstacles:
+            break
+        dist = rng.uniform(0.2, 0.95, _CHUNK) * spec.reach
+        ang = rng.uniform(-0.75 * math.pi, 0.75 * math.pi, _CHUNK)
+        cand = np.column_stack((dist * np.cos(ang), dist * np.sin(ang), rng.uniform(0.02, 0.06, _CHUNK) * scale))
+        for c in cand[_candidates_ok(cand, witness, target, spec, clearance_min)]:
+            if len(circles) >= n_obstacles:
+                break
+            if circles and np.any(np.hypot(*(np.asarray(circles)[:, :2] - c[:2]).T) < np.asarray(circles)[:, 2] + c[2]):
+                continue
+            circles.append(c)
     return Scene("random", as_obstacles(circles), q0, target)
 
 

@@ -216,7 +216,8 @@ def test_bad_actions_and_scenes() -> None:
 def test_collision_flag_agrees_with_clearance() -> None:
     """``info["collision"]`` (pymunk contacts) against the geometry at the end of each step.
 
-    Tolerance: a contact during a step may bounce the arm back by a few mm by its end (5 mm allowed).
+    Tolerance: a contact early in a step may leave the arm separated again by its end, by
+    up to what a link point travels in a step (here at most about 1 cm).
     """
     env = gym.make("HRMAvoid-v0", control="velocity", terminate_on_collision=False, n_obstacles=5)
     rng = np.random.default_rng(0)
@@ -233,5 +234,20 @@ def test_collision_flag_agrees_with_clearance() -> None:
                 assert info["collision"]
             if info["collision"]:
                 collisions += 1
-                assert min(c, s) <= 0.005
+                assert min(c, s) <= 0.01
     assert collisions >= 10, "the rollout should touch something to test anything"
+
+
+def test_record_video(tmp_path) -> None:
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    folder = tmp_path / "videos"
+    env = RecordVideo(
+        gym.make("HRMAvoid-v0", render_mode="rgb_array"), str(folder), episode_trigger=lambda e: True, disable_logger=True
+    )
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(env.action_space.sample())
+    env.close()
+    assert [p.suffix for p in folder.iterdir()] == [".mp4"]
