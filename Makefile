@@ -2,7 +2,7 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS ?= all,test
+EXTRAS ?= all,test,ompl
 
 .PHONY: demo test bench install clean
 

@@ -19,7 +19,7 @@ def main(argv: list[str] | None = None) -> None:
     """Write the figures into ``--out`` and print what they measured, then a small table."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("out"), help="folder for figures")
-    parser.add_argument("--suite", default="tiny", help="suite for the headline table (tiny, small, default)")
+    parser.add_argument("--suite", default="small", help="suite for the headline table (tiny, small, default)")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     spec = ArmSpec()
