@@ -139,6 +139,9 @@ class SB3Policy:
 
     def __init__(self, path: str, algo: str) -> None:
         import stable_baselines3 as sb3
+        import torch
+
+        torch.set_num_threads(1)  # small MLPs on the CPU: one thread is fastest
 
         classes = {name.lower(): getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG", "DQN")}
         try:
@@ -151,6 +154,10 @@ class SB3Policy:
             raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
         self.model = classes[algo.lower()].load(path, device="cpu")
         self.goal = type(self.model.observation_space).__name__ == "Dict"
+
+    def fits(self, env: gym.Env) -> bool:
+        """Whether the model was trained on observations of this env's shape (its arm)."""
+        return self.model.observation_space == env.observation_space
 
     def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
@@ -288,7 +295,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     args = parser.parse_args(argv)
     episodes = [e for e in suite(args.suite) if e.n_links in args.n_links]
-    jobs: list[tuple[str, Callable[[gym.Env], Any] | None, bool]] = []
+    jobs: list[tuple[str, Callable[[gym.Env], Any] | None, bool, list[Episode]]] = []
     for name in args.policies:
         if name.startswith("ompl"):
             try:
@@ -296,17 +303,21 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
             except ImportError:
                 print(f'skipping {name}: the ompl package is not installed (pip install "hrm-gym[ompl]")')
                 continue
-        jobs.append((name, None, False))
+        jobs.append((name, None, False, episodes))
     for spec in args.model:
         algo, _, path = spec.partition(":")
         if not path:
             raise SystemExit(f"--model takes ALGO:PATH.zip, got {spec!r}")
         model = SB3Policy(path, algo)
-        jobs.append((f"{algo}:{Path(path).parent.name}/{Path(path).stem}", lambda env, m=model: m, model.goal))
-    bar = _progress_bar(len(jobs) * len(episodes))
+        arms = [n for n in args.n_links if model.fits(make_env(Episode("random", 0, n), goal=model.goal))]
+        if not arms:
+            raise SystemExit(f"{spec}: its observation space fits none of the arms {args.n_links}")
+        mine = [e for e in episodes if e.n_links in arms]
+        jobs.append((f"{algo}:{Path(path).parent.name}/{Path(path).stem}", lambda env, m=model: m, model.goal, mine))
+    bar = _progress_bar(sum(len(job[3]) for job in jobs))
     results: list[EpisodeResult] = []
-    for name, factory, goal in jobs:
-        results += evaluate_policy_on(name, episodes, factory, goal, progress=bar.update if bar else None)
+    for name, factory, goal, eps in jobs:
+        results += evaluate_policy_on(name, eps, factory, goal, progress=bar.update if bar else None)
     if bar:
         bar.close()
     rows = write_outputs(results, args.out)

@@ -49,3 +49,26 @@ def test_figures_are_pngs_of_the_expected_size(tmp_path, make, shape) -> None:
     path = make(tmp_path)
     assert path.suffix == ".png"
     assert imageio.imread(path).shape[:2] == shape
+
+
+def test_cli_scores_an_sb3_model(tmp_path) -> None:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", gym.make("HRMAvoid-v0"), n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    path = tmp_path / "ppo_tiny.zip"
+    model.save(path)
+    rows = evaluate.main(
+        ["--suite", "tiny", "--policies", "--model", f"ppo:{path}", "--out", str(tmp_path / "res")]
+    )
+    # Trained on the 6-link arm, so scored only there.
+    assert {r["policy"] for r in rows} == {f"ppo:{tmp_path.name}/ppo_tiny"}
+    assert sum(r["episodes"] for r in rows) == 3 + 4
+
+
+def test_cli_rejects_a_malformed_model_argument(tmp_path) -> None:
+    with pytest.raises(SystemExit):
+        evaluate.main(["--suite", "tiny", "--policies", "--model", "nocolon.zip", "--out", str(tmp_path)])
