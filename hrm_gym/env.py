@@ -270,7 +270,8 @@ class HRMAvoidEnv(gym.Env):
         self._sim.command(scene.q0, "position" if self.control == "position" else "velocity")
         if self.control == "velocity":
             self._sim.command(np.zeros(self.spec_arm.n_links), "velocity")
-        self._obstacle_block = self._encode_obstacles(self.obstacles)
+        self._obs_buf = np.zeros(self._obs_low.shape, dtype=np.float32)
+        self._obs_buf[3 * self.spec_arm.n_links + 6 :] = self._encode_obstacles(self.obstacles)
         if self._renderer is not None:
             self._renderer.reset()
         self._read_state()
@@ -333,19 +334,16 @@ class HRMAvoidEnv(gym.Env):
         return block.ravel()
 
     def _observation(self) -> np.ndarray:
-        q, r = self.joint_angles, self._reach
-        flat = np.concatenate(
-            (
-                np.sin(q),
-                np.cos(q),
-                self._speeds / self.physics.max_speed,
-                self._ee / r,
-                self.target / r,
-                (self.target - self._ee) / r,
-                self._obstacle_block,
-            )
-        )
-        return np.minimum(np.maximum(flat, self._obs_low), self._obs_high).astype(np.float32)
+        # Only the speeds can leave their bounds: the positions lie within the reach (the
+        # target is checked against it) and the obstacle block is written once per reset.
+        q, r, n, buf = self.joint_angles, self._reach, self.spec_arm.n_links, self._obs_buf
+        buf[:n] = np.sin(q)
+        buf[n : 2 * n] = np.cos(q)
+        buf[2 * n : 3 * n] = np.minimum(np.maximum(self._speeds / self.physics.max_speed, -5.0), 5.0)
+        buf[3 * n : 3 * n + 2] = self._ee / r
+        buf[3 * n + 2 : 3 * n + 4] = self.target / r
+        buf[3 * n + 4 : 3 * n + 6] = (self.target - self._ee) / r
+        return buf.copy()
 
     def _reward_terms(self, action: np.ndarray, collision: bool, success: bool) -> dict[str, float]:
         w = self.weights
@@ -355,7 +353,7 @@ class HRMAvoidEnv(gym.Env):
             distance = 0.0 if success else -w["distance"]
         return {
             "distance": distance,
-            "control": -w["control"] * float(np.mean(action * action)),
+            "control": -w["control"] * float(action @ action) / action.size,
             "collision": -w["collision"] if collision else 0.0,
             "success": w["success"] if success else 0.0,
         }
