@@ -164,7 +164,7 @@ def fig15_multi(out: Path) -> tuple[Path, float, bool]:
     min_clr = float(clearance(run.q, spec, run.obstacles).min())
     plt = pyplot()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 6))
-    inflate = scene.waypoints is not None and 0.04
+    inflate = 0.04 * spec.reach / 0.6  # as the scene's line-arc-line path is built
     _draw_scene(ax, run.obstacles, inflate)
     ax.plot(scene.waypoints[:, 0], scene.waypoints[:, 1], "k--", lw=1.2, label="planned line-arc-line")
     ax.plot(run.ee[:, 0], run.ee[:, 1], "tab:red", lw=1.5, label="end effector (pymunk)")

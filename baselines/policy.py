@@ -39,20 +39,20 @@ class EnvConstants:
     @classmethod
     def from_env(cls, env: Any) -> EnvConstants:
         """Read them from a Gymnasium env (wrapped or not) or an SB3 / Gymnasium vector env."""
-        if hasattr(env, "get_attr"):  # SB3 VecEnv
+        if hasattr(env, "get_attr") and not hasattr(env, "envs"):  # subprocess vector envs
 
             def get(name: str) -> Any:
-                return env.get_attr(name, indices=[0])[0]
+                try:
+                    return env.get_attr(name, indices=[0])[0]  # SB3's SubprocVecEnv
+                except TypeError:
+                    return env.get_attr(name)[0]  # Gymnasium's AsyncVectorEnv
 
         else:
-            base = env.unwrapped if hasattr(env, "unwrapped") else env
-            if hasattr(base, "envs"):  # Gymnasium SyncVectorEnv
-                base = base.envs[0].unwrapped
-            elif not hasattr(base, "spec_arm") and hasattr(env, "get_attr"):
-                base = None
+            base = env.envs[0] if hasattr(env, "envs") else env  # SB3 DummyVecEnv or Gymnasium sync vector
+            base = base.unwrapped if hasattr(base, "unwrapped") else base
 
             def get(name: str) -> Any:
-                if base is None or not hasattr(base, name):
+                if not hasattr(base, name):
                     raise ValueError(f"env must be an HRMAvoid environment (missing {name!r})")
                 return getattr(base, name)
 

@@ -155,3 +155,12 @@ def test_fabrik_respects_limits_and_converges(rng: np.random.Generator) -> None:
             hits += 1
             np.testing.assert_allclose(forward(res.q, spec)[-1], target, atol=1e-5)
     assert hits >= 25
+
+
+def test_expert_reads_constants_from_vector_envs() -> None:
+    envs = gym.make_vec("HRMAvoid-v0", num_envs=2, vectorization_mode="async")
+    expert = ELMExpert(envs)
+    obs, _ = envs.reset(seed=0)
+    actions, _ = expert.predict(obs)
+    assert actions.shape == (2, 6)
+    envs.close()
