@@ -24,7 +24,7 @@ from hrm_gym.geometry import (
     segment_circle_distance,
     self_clearance_bound,
 )
-from hrm_gym.kinematics import as_joints, chain_points
+from hrm_gym.kinematics import as_joints, chain_points, max_point_travel
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Points
 
@@ -56,15 +56,9 @@ class Plan:
 
 
 def motion_substeps(dq: FloatArray, spec: ArmSpec, max_move: float) -> int:
-    """Samples needed along a joint motion ``dq`` so no link point moves more than ``max_move``.
-
-    Rotating joint ``i`` by ``d`` moves a point at distance ``rho`` from it by at most
-    ``rho * |d|``, and the farthest point beyond joint ``i`` is ``(n - i) * l0`` away.
-    """
-    n = spec.n_links
-    lever = spec.link_length * np.arange(n, 0, -1)
-    bound = float(np.abs(dq) @ lever)
-    return max(1, int(math.ceil(bound / max_move)))
+    """Samples needed along a joint motion ``dq`` so no link point moves more than ``max_move``
+    between them (see :func:`~hrm_gym.kinematics.max_point_travel`)."""
+    return max(1, int(math.ceil(float(max_point_travel(dq, spec)) / max_move)))
 
 
 def _default_groups(n: int) -> tuple[int, ...]:
@@ -323,8 +317,8 @@ class ELMPlanner:
         if pairs == 0:
             return np.zeros(0, dtype=bool)
         dq = q_to - q_from
-        lever = self.spec.link_length * np.arange(self.spec.n_links, 0, -1)
-        counts = np.maximum(np.ceil(np.abs(dq) @ lever / (0.5 * self.spec.link_width)), 1).astype(np.intp)
+        travel = max_point_travel(dq, self.spec)
+        counts = np.maximum(np.ceil(travel / (0.5 * self.spec.link_width)), 1).astype(np.intp)
         pair = np.repeat(np.arange(pairs), counts)
         first = np.cumsum(counts) - counts
         t = (np.arange(pair.size) - first[pair] + 1) / counts[pair]

@@ -20,6 +20,7 @@ __all__ = [
     "link_segments",
     "joint_jacobians",
     "jacobian",
+    "max_point_travel",
     "within_limits",
     "clip_to_limits",
     "wrap_angle",
@@ -106,6 +107,17 @@ def jacobian(q: ArrayLike, spec: ArmSpec) -> FloatArray:
     phi = np.cumsum(q, axis=-1)
     perp = spec.link_length * np.stack((-np.sin(phi), np.cos(phi)), axis=-2)
     return np.cumsum(perp[..., ::-1], axis=-1)[..., ::-1]
+
+
+def max_point_travel(dq: ArrayLike, spec: ArmSpec) -> FloatArray:
+    """Bound on how far any link point moves along a straight joint motion ``dq`` ``(..., n)`` [m].
+
+    Rotating joint ``i`` by ``d`` moves a point at distance ``rho`` from it by at most
+    ``rho * |d|``, and the farthest point beyond joint ``i`` is ``(n - i) * l0`` away;
+    the bound is the sum over the joints. Shape ``(...,)``.
+    """
+    lever = spec.link_length * np.arange(spec.n_links, 0, -1)
+    return np.abs(np.asarray(dq, dtype=np.float64)) @ lever
 
 
 def within_limits(q: ArrayLike, spec: ArmSpec, tol: float = 1e-9) -> BoolArray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hrm_gym.geometry import as_obstacles, link_clearances, self_clearance, self_clearance_bound
-from hrm_gym.kinematics import chain_points
+from hrm_gym.kinematics import chain_points, max_point_travel
 from hrm_gym.paths import line_arc_line
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
@@ -103,8 +103,7 @@ def _narrow(spec: ArmSpec, rng: np.random.Generator) -> Scene:
 
 def _straight_motion(q_from: Joints, q_to: Joints, spec: ArmSpec, max_move: float = 0.01) -> Joints:
     """Samples of the straight joint motion, so dense that no link point moves more than ``max_move``."""
-    lever = spec.link_length * np.arange(spec.n_links, 0, -1)
-    count = max(2, int(math.ceil(float(np.abs(q_to - q_from) @ lever) / max_move)) + 1)
+    count = max(2, int(math.ceil(float(max_point_travel(q_to - q_from, spec)) / max_move)) + 1)
     t = np.linspace(0.0, 1.0, count)[:, None]
     return q_from + t * (q_to - q_from)
 
