@@ -40,6 +40,7 @@ __all__ = [
     "chord_deviation",
     "beta_range",
     "REASONS",
+    "as_target",
 ]
 
 #: Failure codes of the vectorised solver, by number.
@@ -306,7 +307,8 @@ def solve_grid(
     return ELMGrid(spec, group, beta, elbow).solve(x, y)
 
 
-def _as_target(target: ArrayLike, name: str = "target") -> tuple[float, float]:
+def as_target(target: ArrayLike, name: str = "target") -> tuple[float, float]:
+    """``target`` as two finite floats ``(x, y)``, or ``ValueError`` naming ``name``."""
     try:
         arr = np.asarray(target, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -378,7 +380,7 @@ def solve(
             non-finite beta or an elbow other than +-1.
     """
     k = check_group(spec, group)
-    x, y = _as_target(target)
+    x, y = as_target(target)
     _check_beta(beta)
     _check_elbow(elbow)
     n, m = spec.n_links, spec.n_links // k

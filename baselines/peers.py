@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from typing import Any
 
-from baselines.elm import _as_target
+from baselines.elm import as_target
 from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
 from hrm_gym.geometry import points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, jacobian, joint_jacobians
@@ -60,7 +60,7 @@ def dls_ik(
         tol: Success when the end effector is this close to the target [m].
         max_iter: Iteration budget.
     """
-    x, y = _as_target(target)
+    x, y = as_target(target)
     if not (math.isfinite(damping) and damping >= 0):
         raise ValueError(f"damping must be a finite number >= 0, got {damping!r}")
     if not (math.isfinite(tol) and tol > 0):
@@ -110,7 +110,7 @@ def fabrik(
         tol: Success when the end effector is this close to the target [m].
         max_iter: Number of backward-forward iterations allowed.
     """
-    x, y = _as_target(target)
+    x, y = as_target(target)
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter must be an int >= 1, got {max_iter!r}")
     q = np.full(spec.n_links, 0.1) if q0 is None else as_joints(q0, spec, "q0")

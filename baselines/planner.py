@@ -209,7 +209,7 @@ class ELMPlanner:
         Returns:
             ``(q, clearance)`` with shapes ``(C, n)`` and ``(C,)``.
         """
-        x, y = elm._as_target(target)
+        x, y = elm.as_target(target)
         for tier in self._tiers:
             sols = [(grid, grid.solve(x, y), dev) for grid, dev in tier]
             q = np.concatenate([sol.q[sol.ok] for _, sol, _ in sols])
@@ -294,7 +294,7 @@ class ELMPlanner:
         return self._plan([q[best[0]]], True, "")
 
     def _no_config_reason(self, target: ArrayLike) -> str:
-        x, y = elm._as_target(target)
+        x, y = elm.as_target(target)
         if math.hypot(x, y) > self.spec.reach:
             return f"target ({x:.4g}, {y:.4g}) is beyond the arm's reach {self.spec.reach:.4g} m"
         return (
@@ -390,7 +390,7 @@ class ELMPlanner:
             A :class:`Plan`. Consecutive rows differ by at most ``max_joint_step``, and
             every motion between rows was checked for collision.
         """
-        pts = paths._as_points(points, "points")
+        pts = paths.as_points(points, "points")
         if isinstance(max_skip, bool) or not isinstance(max_skip, int) or max_skip < 0:
             raise ValueError(f"max_skip must be an int >= 0, got {max_skip!r}")
         q0 = None if q_start is None else as_joints(q_start, self.spec, "q_start")
@@ -504,7 +504,7 @@ class ELMPlanner:
         Circles are inflated by ``margin + link_width / 2 + route_clearance`` (or by
         ``clearance``), but never so much that they swallow the start or the goal.
         """
-        s, g = paths._as_points(start, "start")[0], paths._as_points(goal, "goal")[0]
+        s, g = paths.as_points(start, "start")[0], paths.as_points(goal, "goal")[0]
         obs = self.obstacles
         if obs.shape[0] == 0:
             return paths.line(s, g)
@@ -558,7 +558,7 @@ class ELMPlanner:
     def _plan_to(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
         """:meth:`plan_to` before shortcutting."""
         q0 = as_joints(q_start, self.spec, "q_start")
-        goal = paths._as_points(target, "target")[0]
+        goal = paths.as_points(target, "target")[0]
         free, clr = self._config_free(q0[None])
         if not free[0]:
             return self._plan([q0], False, f"q_start is in collision (clearance {clr[0]:.4g} m)")

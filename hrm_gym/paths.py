@@ -16,6 +16,7 @@ from hrm_gym.geometry import as_obstacles, point_segment_distance
 from hrm_gym.type_aliases import Obstacles, Points
 
 __all__ = [
+    "as_points",
     "resample",
     "path_length",
     "line",
@@ -31,7 +32,8 @@ __all__ = [
 ARC_STEP = math.radians(2.0)
 
 
-def _as_points(points: ArrayLike, name: str, min_points: int = 1) -> Points:
+def as_points(points: ArrayLike, name: str, min_points: int = 1) -> Points:
+    """``points`` as a float array ``(N, 2)`` (a single ``(2,)`` point becomes ``(1, 2)``), or ``ValueError``."""
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -53,7 +55,7 @@ def _positive(name: str, value: float) -> float:
 
 def path_length(points: ArrayLike) -> float:
     """Length of the polyline through ``points`` [m]."""
-    pts = _as_points(points, "points")
+    pts = as_points(points, "points")
     return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
 
@@ -64,7 +66,7 @@ def resample(points: ArrayLike, spacing: float) -> Points:
         points: Polyline vertices ``(N, 2)``.
         spacing: Largest distance between consecutive output points [m].
     """
-    pts = _as_points(points, "points")
+    pts = as_points(points, "points")
     spacing = _positive("spacing", spacing)
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     s = np.concatenate(([0.0], np.cumsum(seg)))
@@ -80,12 +82,12 @@ def resample(points: ArrayLike, spacing: float) -> Points:
 
 def line(start: ArrayLike, end: ArrayLike) -> Points:
     """The segment from ``start`` to ``end`` as a two-point polyline."""
-    return np.vstack((_as_points(start, "start"), _as_points(end, "end")))
+    return np.vstack((as_points(start, "start"), as_points(end, "end")))
 
 
 def arc(centre: ArrayLike, radius: float, start_angle: float, end_angle: float) -> Points:
     """Arc of a circle from ``start_angle`` to ``end_angle`` [rad], counter-clockwise if increasing."""
-    c = _as_points(centre, "centre")[0]
+    c = as_points(centre, "centre")[0]
     radius = _positive("radius", radius)
     count = max(2, int(math.ceil(abs(end_angle - start_angle) / ARC_STEP)) + 1)
     a = np.linspace(start_angle, end_angle, count)
@@ -99,7 +101,7 @@ def circle(centre: ArrayLike, radius: float, start_angle: float = 0.0, turns: fl
 
 def polyline(vertices: ArrayLike) -> Points:
     """The polyline through ``vertices`` ``(N, 2)``, N >= 2."""
-    return _as_points(vertices, "vertices", min_points=2).copy()
+    return as_points(vertices, "vertices", min_points=2).copy()
 
 
 def _tangent_angles(p: np.ndarray, c: np.ndarray, r: float) -> list[float]:
@@ -120,8 +122,8 @@ def line_arc_line(start: ArrayLike, goal: ArrayLike, centre: ArrayLike, radius: 
         centre, radius: The (inflated) circle to pass.
         side: ``+1`` travels around the circle counter-clockwise, ``-1`` clockwise.
     """
-    s, g = _as_points(start, "start")[0], _as_points(goal, "goal")[0]
-    c = _as_points(centre, "centre")[0]
+    s, g = as_points(start, "start")[0], as_points(goal, "goal")[0]
+    c = as_points(centre, "centre")[0]
     radius = _positive("radius", radius)
     if side not in (1, -1):
         raise ValueError(f"side must be +1 or -1, got {side!r}")
@@ -185,7 +187,7 @@ def tangent_route(start: ArrayLike, goal: ArrayLike, circles: ArrayLike | None) 
         The route as a polyline ``(N, 2)``, or ``None`` when start or goal lies inside a
         circle or no route exists.
     """
-    s, g = _as_points(start, "start")[0], _as_points(goal, "goal")[0]
+    s, g = as_points(start, "start")[0], as_points(goal, "goal")[0]
     obs = as_obstacles(circles, "circles")
     if obs.shape[0] and (
         np.any(np.hypot(*(s - obs[:, :2]).T) < obs[:, 2]) or np.any(np.hypot(*(g - obs[:, :2]).T) < obs[:, 2])
