@@ -41,6 +41,7 @@ __all__ = [
     "beta_range",
     "REASONS",
     "as_target",
+    "check_group",
 ]
 
 #: Failure codes of the vectorised solver, by number.
