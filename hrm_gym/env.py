@@ -181,11 +181,7 @@ class HRMAvoidEnv(gym.Env):
         self._reach = reach
         self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
-        self._obs_low = self._flat_low()
-        self._obs_high = -self._obs_low
-        self._obs_high[self._presence_slice()] = 1.0
-        self._obs_low[self._presence_slice()] = 0.0
-        self._obs_low[self._radius_slice()] = 0.0
+        self._obs_size = self._flat_bounds()[0].size
 
         self._sim: ArmSim | None = None
         self._renderer = None
@@ -196,26 +192,20 @@ class HRMAvoidEnv(gym.Env):
         self._t = 0
 
     # ---------------------------------------------------------------- spaces
-    def _flat_low(self) -> np.ndarray:
+    def _flat_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Low and high bounds of the flat observation (see the table in the class docstring)."""
         n, k = self.spec_arm.n_links, self.max_obstacles
-        return -np.concatenate(
+        high = np.concatenate(
             [np.ones(2 * n), np.full(n, 5.0), np.full(4, 1.5), np.full(2, 3.0), np.tile([2.0, 2.0, 1.0, 1.0], k)]
         ).astype(np.float32)
-
-    def _presence_slice(self) -> slice:
-        start = 3 * self.spec_arm.n_links + 6 + 3
-        return slice(start, None, 4)
-
-    def _radius_slice(self) -> slice:
-        start = 3 * self.spec_arm.n_links + 6 + 2
-        return slice(start, None, 4)
+        low = -high
+        obstacle_block = 3 * n + 6
+        low[obstacle_block + 2 :: 4] = 0.0  # radius
+        low[obstacle_block + 3 :: 4] = 0.0  # presence flag
+        return low, high
 
     def _make_observation_space(self) -> spaces.Space:
-        low = self._flat_low()
-        high = -low
-        high[self._presence_slice()] = 1.0
-        low[self._presence_slice()] = 0.0
-        low[self._radius_slice()] = 0.0
+        low, high = self._flat_bounds()
         return spaces.Box(low, high, dtype=np.float32)
 
     # ----------------------------------------------------------------- scene
@@ -270,7 +260,7 @@ class HRMAvoidEnv(gym.Env):
         self._sim.command(scene.q0, "position" if self.control == "position" else "velocity")
         if self.control == "velocity":
             self._sim.command(np.zeros(self.spec_arm.n_links), "velocity")
-        self._obs_buf = np.zeros(self._obs_low.shape, dtype=np.float32)
+        self._obs_buf = np.zeros(self._obs_size, dtype=np.float32)
         self._obs_buf[3 * self.spec_arm.n_links + 6 :] = self._encode_obstacles(self.obstacles)
         if self._renderer is not None:
             self._renderer.reset()
