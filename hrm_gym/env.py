@@ -397,8 +397,8 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
     :meth:`compute_reward`: the distance term (dense or sparse) plus the success term,
     and the collision term read from ``info["collision"]`` where an info is given (pass
     ``copy_info_dict=True`` to SB3's ``HerReplayBuffer`` to keep it); the control term
-    is left out, as it is not a function of the goal. See :class:`HRMAvoidEnv` for the
-    rest.
+    is left out, as it is not a function of the goal (``info["reward_<term>"]`` still
+    report the ``HRMAvoid-v0`` terms). See :class:`HRMAvoidEnv` for the rest.
     """
 
     def _make_observation_space(self) -> spaces.Space:
