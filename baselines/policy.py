@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from hrm_gym.kinematics import chain_points
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
@@ -254,11 +253,6 @@ class RandomPolicy(JointTargetPolicy):
         if self.c.control == "position":
             return slot.servo_target + self.rng.uniform(-1, 1, n) * self.c.max_delta
         return ob.q + self.rng.uniform(-1, 1, n) * self.c.max_speed * self.c.period
-
-
-def end_effector(q: Joints, spec: ArmSpec) -> Points:
-    """End-effector position of one configuration (a shortcut for the policies)."""
-    return chain_points(q, spec.link_length)[-1]
 
 
 def path_rows(q_from: Joints, q_to: Joints, step: float) -> Joints:

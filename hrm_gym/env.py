@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike
 
-from hrm_gym.geometry import as_obstacles, points_clearance, points_self_clearance
+from hrm_gym.geometry import as_obstacles, in_collision, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points
 from hrm_gym.physics import CONTROL_MODES, ArmSim, PhysicsConfig
 from hrm_gym.scenarios import SCENARIOS, Scene, make_scene
@@ -240,8 +240,7 @@ class HRMAvoidEnv(gym.Env):
             raise ValueError(
                 f"the scene has {scene.obstacles.shape[0]} obstacles, more than max_obstacles={self.max_obstacles}"
             )
-        pts = chain_points(scene.q0, self.spec_arm.link_length)
-        if points_clearance(pts, self.spec_arm, scene.obstacles) < 0 or points_self_clearance(pts, self.spec_arm) < 0:
+        if in_collision(scene.q0, self.spec_arm, scene.obstacles):
             raise ValueError("the start posture q0 collides with an obstacle or with itself")
 
     # ------------------------------------------------------------------- api
