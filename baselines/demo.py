@@ -10,7 +10,7 @@ from pathlib import Path
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 from baselines import figures  # noqa: E402
-from baselines.evaluate import markdown_table, suite, evaluate_policy_on, summarise  # noqa: E402
+from baselines.evaluate import evaluate_policy_on, markdown_table, suite, summarise  # noqa: E402
 from baselines.workspace import plot_workspace, sample_workspace  # noqa: E402
 from hrm_gym.spec import ArmSpec  # noqa: E402
 

@@ -19,8 +19,8 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import NamedTuple
+from functools import cache
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -171,7 +171,7 @@ def chord_deviation(spec: ArmSpec, group: int, beta: ArrayLike) -> FloatArray:
     return dev
 
 
-@lru_cache(maxsize=None)
+@cache
 def _ratio_table(m: int, size: int = 4097) -> tuple[FloatArray, FloatArray]:
     """``(ratio, t)`` on a grid of the monotone branch ``t in [0, 2 pi / m]``, ratio increasing."""
     t = np.linspace(2.0 * math.pi / m, 0.0, size)
@@ -253,6 +253,8 @@ class ELMGrid:
         spec, k, m, n = self.spec, self.k, self.m, self.spec.n_links
         x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
         r = np.hypot(x, y)
+        length: Any
+        reach: Any
         if m == 1:
             # One equivalent link: its length must equal the distance, which fixes beta.
             ratio = r / spec.link_length
@@ -289,7 +291,9 @@ class ELMGrid:
 
 def _fit(a: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
     """``a`` broadcast to ``shape``, without a copy or a call where it already fits."""
-    return a if np.shape(a) == shape else np.broadcast_to(a, shape)
+    if isinstance(a, np.ndarray) and a.shape == shape:
+        return a
+    return np.broadcast_to(a, shape)
 
 
 def solve_grid(
@@ -350,7 +354,7 @@ def _invert_ratio_scalar(m: int, rho: float) -> float:
     return t
 
 
-@lru_cache(maxsize=None)
+@cache
 def _ratio_table_lists(m: int) -> tuple[list[float], list[float]]:
     table_rho, table_t = _ratio_table(m)
     return table_rho.tolist(), table_t.tolist()
@@ -387,9 +391,7 @@ def solve(
     n, m = spec.n_links, spec.n_links // k
     if k == 1 or m == 1:
         sol = solve_grid(x, y, spec, k, beta, elbow)
-        return _result(
-            sol.q, bool(sol.ok), int(sol.code), float(sol.alpha), float(sol.theta), float(sol.beta), k, spec
-        )
+        return _result(sol.q, bool(sol.ok), int(sol.code), float(sol.alpha), float(sol.theta), float(sol.beta), k, spec)
     b = float(beta)
     r = math.hypot(x, y)
     if k == 2:
@@ -431,10 +433,7 @@ def _result(
         reason = f"beta={beta:.4g} rad outside the range where the equivalent link has length"
     elif code == _LIMIT:
         over = np.flatnonzero(np.abs(q) > spec.joint_limit + 1e-12)
-        reason = (
-            f"joint q[{int(over[0])}]={q[over[0]]:.4g} rad breaks its limit "
-            f"+-{spec.joint_limit:.4g} rad"
-        )
+        reason = f"joint q[{int(over[0])}]={q[over[0]]:.4g} rad breaks its limit +-{spec.joint_limit:.4g} rad"
     return ELMResult(q=q, ok=ok, reason=reason, alpha=alpha, theta=theta, beta=beta, group=group)
 
 

@@ -15,14 +15,16 @@ import json
 import math
 import statistics
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from hrm_gym.env import unwrap
 
 __all__ = ["Episode", "ARMS", "suite", "evaluate_policy_on", "summarise", "main", "make_policy"]
 
@@ -84,8 +86,8 @@ def make_env(episode: Episode, goal: bool = False, **kwargs: Any) -> gym.Env:
 def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> EpisodeResult:
     """Roll out one episode with ``policy.predict`` and measure it."""
     obs, info = env.reset(seed=episode.seed)
-    base = env.unwrapped
-    q_prev, ee_prev = base.joint_angles.copy(), base._ee.copy()
+    base = unwrap(env)
+    q_prev, ee_prev = base.joint_angles.copy(), base.end_effector.copy()
     ee_len = q_len = 0.0
     errors: list[float] = []
     decisions: list[float] = []
@@ -105,9 +107,9 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
         errors.append(float(info["distance"]))
         if info["is_success"] and math.isnan(reached):
             reached = steps
-        ee_len += float(np.linalg.norm(base._ee - ee_prev))
+        ee_len += float(np.linalg.norm(base.end_effector - ee_prev))
         q_len += float(np.linalg.norm(base.joint_angles - q_prev))
-        q_prev, ee_prev = base.joint_angles.copy(), base._ee.copy()
+        q_prev, ee_prev = base.joint_angles.copy(), base.end_effector.copy()
     plans = getattr(policy, "planning_times", [])[plans_before:]
     tracking = episode.scenario == "circle-track"
     return EpisodeResult(
@@ -147,7 +149,13 @@ class SB3Policy:
         try:
             import sb3_contrib
 
-            classes.update({name.lower(): getattr(sb3_contrib, name) for name in ("TQC", "TRPO", "CrossQ") if hasattr(sb3_contrib, name)})
+            classes.update(
+                {
+                    name.lower(): getattr(sb3_contrib, name)
+                    for name in ("TQC", "TRPO", "CrossQ")
+                    if hasattr(sb3_contrib, name)
+                }
+            )
         except ImportError:
             pass
         if algo.lower() not in classes:
@@ -176,7 +184,9 @@ def make_policy(name: str, env: gym.Env) -> Any:
         return OMPLPolicy(env, planner=known.get(planner.lower(), planner))
     if name in POLICIES:
         return POLICIES[name](env)
-    raise ValueError(f"policy must be one of ['elm', 'dls-avoid', 'fabrik', 'ompl', 'ompl-<planner>', 'random'], got {name!r}")
+    raise ValueError(
+        f"policy must be one of ['elm', 'dls-avoid', 'fabrik', 'ompl', 'ompl-<planner>', 'random'], got {name!r}"
+    )
 
 
 def evaluate_policy_on(
@@ -275,6 +285,16 @@ def write_outputs(results: list[EpisodeResult], out: Path) -> list[dict[str, Any
     return rows
 
 
+def _constant(policy: Any) -> Callable[[gym.Env], Any]:
+    """A policy factory that ignores the env and returns ``policy`` (an already loaded model)."""
+
+    def factory(env: gym.Env) -> Any:
+        del env
+        return policy
+
+    return factory
+
+
 def _progress_bar(total: int) -> Any:
     try:
         from tqdm import tqdm
@@ -313,7 +333,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         if not arms:
             raise SystemExit(f"{spec}: its observation space fits none of the arms {args.n_links}")
         mine = [e for e in episodes if e.n_links in arms]
-        jobs.append((f"{algo}:{Path(path).parent.name}/{Path(path).stem}", lambda env, m=model: m, model.goal, mine))
+        jobs.append((f"{algo}:{Path(path).parent.name}/{Path(path).stem}", _constant(model), model.goal, mine))
     bar = _progress_bar(sum(len(job[3]) for job in jobs))
     results: list[EpisodeResult] = []
     for name, factory, goal, eps in jobs:

@@ -56,6 +56,7 @@ class ELMExpert(PlanFollowingPolicy):
         return self._planners[key]
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        """``plan_to`` with the margin, and with a quarter link width where that fails."""
         plan = self.planner_for(obstacles).plan_to(q, target)
         if not plan.ok:
             fallback = self.planner_for(obstacles, 0.25 * self.c.spec.link_width).plan_to(q, target)
@@ -94,9 +95,7 @@ class ELMExpert(PlanFollowingPolicy):
             return q_next + (q_next - prev) / (self.c.servo_gain * self.c.period)
         return q_next
 
-    def _plan_ahead(
-        self, history: np.ndarray, ob: Observation, prev: Joints | None
-    ) -> list[tuple[Points, Joints]]:
+    def _plan_ahead(self, history: np.ndarray, ob: Observation, prev: Joints | None) -> list[tuple[Points, Joints]]:
         """(predicted target, posture) for each of the next ``horizon`` steps, or nothing."""
         points = predict_path(history, self.horizon)
         radius = np.hypot(points[:, 0], points[:, 1])
@@ -104,7 +103,7 @@ class ELMExpert(PlanFollowingPolicy):
         t0 = time.perf_counter()
         plan = self.planner_for(ob.obstacles).plan_path(points, q_start=ob.q if prev is None else prev, max_skip=2)
         self.planning_times.append(time.perf_counter() - t0)
-        if not plan.ok:
+        if not plan.ok or plan.waypoint_rows is None:
             return []
         out, last = [], None
         for point, r in zip(points, plan.waypoint_rows):
@@ -132,12 +131,15 @@ def predict_path(history: np.ndarray, steps: int) -> Points:
     if abs(d) < 1e-12:
         return p + (c - b) * np.arange(1, steps + 1)[:, None]
     sa, sb, sc = a @ a, b @ b, c @ c
-    centre = np.array(
-        [
-            sa * (b[1] - c[1]) + sb * (c[1] - a[1]) + sc * (a[1] - b[1]),
-            sa * (c[0] - b[0]) + sb * (a[0] - c[0]) + sc * (b[0] - a[0]),
-        ]
-    ) / d
+    centre = (
+        np.array(
+            [
+                sa * (b[1] - c[1]) + sb * (c[1] - a[1]) + sc * (a[1] - b[1]),
+                sa * (c[0] - b[0]) + sb * (a[0] - c[0]) + sc * (b[0] - a[0]),
+            ]
+        )
+        / d
+    )
     ang_b, ang_c = np.arctan2(*(b - centre)[::-1]), np.arctan2(*(c - centre)[::-1])
     turn = (ang_c - ang_b + np.pi) % (2 * np.pi) - np.pi
     ang = ang_c + turn * np.arange(1, steps + 1)

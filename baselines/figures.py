@@ -21,6 +21,7 @@ from baselines.expert import ELMExpert
 from baselines.planner import ELMPlanner
 from baselines.policy import PlanFollowingPolicy
 from hrm_gym import paths
+from hrm_gym.env import unwrap
 from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
 from hrm_gym.type_aliases import Joints, Obstacles, Points
@@ -55,11 +56,13 @@ class FixedPlan(PlanFollowingPolicy):
 def rollout(env: gym.Env, policy: Any, seed: int = 0, frames: bool = False) -> Rollout:
     """Run one episode of ``policy`` in ``env`` and record it."""
     obs, _ = env.reset(seed=seed)
-    base = env.unwrapped
-    qs, ees, tgts, images = [base.joint_angles.copy()], [base._ee.copy()], [base.target.copy()], []
+    base = unwrap(env)
+    qs, ees, tgts = [base.joint_angles.copy()], [base.end_effector], [base.target.copy()]
+    images: list[np.ndarray] = []
     if frames:
-        images.append(env.render())
-    collision, done, start, info = False, False, np.array([True]), {}
+        images.append(np.asarray(env.render()))
+    collision, done, start = False, False, np.array([True])
+    info: dict[str, Any] = {}
     while not done:
         action, _ = policy.predict(obs, episode_start=start)
         start = np.array([False])
@@ -67,10 +70,10 @@ def rollout(env: gym.Env, policy: Any, seed: int = 0, frames: bool = False) -> R
         done = term or trunc
         collision |= info["collision"]
         qs.append(base.joint_angles.copy())
-        ees.append(base._ee.copy())
+        ees.append(base.end_effector)
         tgts.append(base.target.copy())
         if frames:
-            images.append(env.render())
+            images.append(np.asarray(env.render()))
     return Rollout(
         np.array(qs), np.array(ees), np.array(tgts), base.obstacles.copy(), collision, bool(info["is_success"]), images
     )
@@ -108,21 +111,21 @@ def fig13_circle(out: Path, n_links: int = 6) -> tuple[Path, float]:
 
     The error is measured from the step the end effector first reaches the moving target.
     """
-    kwargs = {6: {}, 12: {"n_links": 12, "link_length": 0.05, "link_width": 0.012}}[n_links]
+    kwargs: dict[str, Any] = {6: {}, 12: {"n_links": 12, "link_length": 0.05, "link_width": 0.012}}[n_links]
     env = gym.make("HRMAvoid-v0", scenario="circle-track", **kwargs)
     run = rollout(env, ELMExpert(env))
     err = np.linalg.norm(run.ee - run.targets, axis=1)
-    first = int(np.argmax(err <= env.unwrapped.success_threshold))
+    first = int(np.argmax(err <= unwrap(env).success_threshold))
     rms = float(np.sqrt(np.mean(err[first:] ** 2)))
     plt = pyplot()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 5))
     ax.plot(run.targets[:, 0], run.targets[:, 1], "k--", lw=1.5, label="desired")
     ax.plot(run.ee[:, 0], run.ee[:, 1], "tab:blue", lw=1.2, label="measured (pymunk)")
-    _snapshots(ax, run.q[first:], env.unwrapped.spec_arm, count=6)
+    _snapshots(ax, run.q[first:], unwrap(env).spec_arm, count=6)
     _draw_scene(ax, run.obstacles, 0.0)
     ax.legend(loc="lower left")
     ax.set_title(f"Circular trajectory, {n_links} links, position control")
-    t = np.arange(len(err)) * env.unwrapped.physics.control_period
+    t = np.arange(len(err)) * unwrap(env).physics.control_period
     ax2.plot(t, 1e3 * err, "tab:blue")
     ax2.axvline(t[first], color="0.5", ls=":", label="first reached")
     ax2.set_xlabel("time [s]")
@@ -137,7 +140,7 @@ def fig14_single(out: Path) -> tuple[Path, float, bool]:
     """Fig. 14: one obstacle, the expert's avoiding motion; returns (path, min clearance, success)."""
     env = gym.make("HRMAvoid-v0", scenario="paper-single")
     run = rollout(env, ELMExpert(env))
-    spec = env.unwrapped.spec_arm
+    spec = unwrap(env).spec_arm
     min_clr = float(clearance(run.q, spec, run.obstacles).min())
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -155,8 +158,9 @@ def fig15_multi(out: Path) -> tuple[Path, float, bool]:
     """Figs. 15-16: the line-arc-line path among several obstacles, planned and run in pymunk."""
     env = gym.make("HRMAvoid-v0", scenario="paper-multi")
     env.reset(seed=0)
-    base = env.unwrapped
-    spec, scene = base.spec_arm, base._scene
+    base = unwrap(env)
+    spec, scene = base.spec_arm, base.scene
+    assert scene is not None and scene.waypoints is not None
     planner = ELMPlanner(spec, scene.obstacles, margin=0.02, max_joint_step=base.max_delta)
     points = paths.resample(scene.waypoints, planner.waypoint_spacing)
     plan = planner.plan_path(points, q_start=scene.q0)
@@ -186,5 +190,5 @@ def animation(out: Path, every: int = 2) -> Path:
     env.close()
     path = out / "paper_multi.gif"
     path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(path, run.frames[::every], duration=every * env.unwrapped.physics.control_period, loop=0)
+    imageio.mimsave(path, list(run.frames[::every]), duration=every * unwrap(env).physics.control_period, loop=0)
     return path

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-
-from typing import Any
 
 from baselines.elm import as_target
 from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
@@ -174,6 +173,7 @@ class DLSAvoidPolicy(JointTargetPolicy):
         self.gain, self.damping, self.influence, self.repulsion = gain, damping, influence, repulsion
 
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        """One damped least-squares step towards the target, with the null-space push away from circles."""
         spec = self.c.spec
         q = ob.q
         pts = chain_points(q, spec.link_length)
@@ -224,6 +224,7 @@ class FabrikPolicy(PlanFollowingPolicy):
     name = "fabrik"
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        """FABRIK's posture for the target, reached by a straight joint move (obstacles ignored)."""
         res = fabrik(target, self.c.spec, q0=q, tol=1e-5)
         return path_rows(q, res.q, self.c.max_delta), res.ok
 
@@ -262,6 +263,7 @@ class OMPLPolicy(PlanFollowingPolicy):
         self.name = f"ompl-{planner.lower()}"
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
+        """An OMPL joint-space plan to a collision-free ELM posture of the target."""
         from baselines.planner import ELMPlanner
 
         spec = self.c.spec

@@ -56,8 +56,10 @@ class Plan:
 
 
 def motion_substeps(dq: FloatArray, spec: ArmSpec, max_move: float) -> int:
-    """Samples needed along a joint motion ``dq`` so no link point moves more than ``max_move``
-    between them (see :func:`~hrm_gym.kinematics.max_point_travel`)."""
+    """Samples needed along a joint motion ``dq`` so no link point moves more than ``max_move`` between them.
+
+    See :func:`~hrm_gym.kinematics.max_point_travel`.
+    """
     return max(1, int(math.ceil(float(max_point_travel(dq, spec)) / max_move)))
 
 
@@ -177,10 +179,6 @@ class ELMPlanner:
         """Whether each configuration keeps ``margin`` to obstacles and to itself, and its clearance."""
         clr = self.clearance_of(q)
         return (clr >= self.margin) & self.self_free(q), clr
-
-    def motion_free(self, q_from: Joints, q_to: Joints) -> bool:
-        """Whether the straight joint motion ``q_from -> q_to`` keeps the margins at every sample."""
-        return bool(self.motion_free_batch(q_from[None], q_to[None])[0])
 
     def _broad_phase(self, sol: elm.GridSolution, k: int, deviation: FloatArray) -> FloatArray:
         """A lower bound on the clearance of every ``ok`` candidate, from its equivalent links.
@@ -336,9 +334,7 @@ class ELMPlanner:
             free[idx] = ok
         return q, free
 
-    def _expand(
-        self, q: Joints, free: np.ndarray, reached: np.ndarray, parent: np.ndarray, cost: FloatArray
-    ) -> None:
+    def _expand(self, q: Joints, free: np.ndarray, reached: np.ndarray, parent: np.ndarray, cost: FloatArray) -> None:
         """Reach more free postures of one layer by posture changes (next beta, other elbow), in place.
 
         ``parent[g]`` becomes ``-2 - h`` for a posture reached from posture ``h`` of the same layer.
@@ -380,7 +376,7 @@ class ELMPlanner:
         from the reached posture at the last waypoint with the least joint motion.
 
         Args:
-            points: End-effector waypoints ``(N, 2)`` [m], e.g. from :mod:`baselines.paths`.
+            points: End-effector waypoints ``(N, 2)`` [m], e.g. from :mod:`hrm_gym.paths`.
             q_start: Where the arm starts; the first move from it is checked too.
             max_skip: Consecutive intermediate waypoints that may be left out where no
                 free posture is reachable; the motion then goes on to the next one. The
@@ -412,12 +408,12 @@ class ELMPlanner:
             if prev_q is None and q0 is None:
                 reached[:] = free
                 cost[free] = 0.0
-            elif prev_q is None:
+            elif prev_q is None and q0 is not None:
                 idx = np.flatnonzero(free)
                 ok = self.motion_free_batch(np.broadcast_to(q0, (idx.size, q0.size)), q[idx])
                 reached[idx[ok]] = True
                 cost[idx[ok]] = np.abs(q[idx[ok]] - q0).sum(axis=1)
-            else:
+            elif prev_q is not None:
                 self._continue(prev_q, prev_reached, prev_cost, q, free, reached, parent, cost)
             if reached.any():
                 self._expand(q, free, reached, parent, cost)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from hrm_gym.layout import ObservationLayout
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
@@ -34,6 +35,7 @@ class EnvConstants:
     period: float
     servo_gain: float
     goal_env: bool
+    layout: ObservationLayout
 
     @classmethod
     def from_env(cls, env: Any) -> EnvConstants:
@@ -65,6 +67,7 @@ class EnvConstants:
             period=physics.control_period,
             servo_gain=physics.servo_gain,
             goal_env=type(get("observation_space")).__name__ == "Dict",
+            layout=get("layout"),
         )
 
 
@@ -80,22 +83,18 @@ class Observation:
 
 
 def decode(obs: np.ndarray | dict[str, np.ndarray], c: EnvConstants) -> Observation:
-    """Decode one (unbatched) observation of ``HRMAvoid-v0`` or ``HRMAvoidGoal-v0``."""
-    n, reach = c.spec.n_links, c.spec.reach
-    if c.goal_env:
-        flat = np.asarray(obs["observation"], dtype=np.float64)
+    """Decode one (unbatched) observation of ``HRMAvoid-v0`` or ``HRMAvoidGoal-v0`` with the env's layout."""
+    reach = c.spec.reach
+    if isinstance(obs, dict):
+        parts = c.layout.decode(np.asarray(obs["observation"], dtype=np.float64))
         target = np.asarray(obs["desired_goal"], dtype=np.float64) * reach
-        ee = flat[3 * n : 3 * n + 2] * reach
-        block = flat[3 * n + 2 :]
     else:
-        flat = np.asarray(obs, dtype=np.float64)
-        ee = flat[3 * n : 3 * n + 2] * reach
-        target = flat[3 * n + 2 : 3 * n + 4] * reach
-        block = flat[3 * n + 6 :]
-    q = np.arctan2(flat[:n], flat[n : 2 * n])
-    rows = block.reshape(c.max_obstacles, 4)
+        parts = c.layout.decode(np.asarray(obs, dtype=np.float64))
+        target = parts["target"] * reach
+    q = np.arctan2(parts["sin_q"], parts["cos_q"])
+    rows = parts["obstacles"].reshape(c.max_obstacles, 4)
     obstacles = rows[rows[:, 3] > 0.5, :3] * reach
-    return Observation(q, flat[2 * n : 3 * n] * c.max_speed, ee, target, obstacles)
+    return Observation(q, parts["speed"] * c.max_speed, parts["ee"] * reach, target, obstacles)
 
 
 @dataclass
@@ -105,9 +104,7 @@ class EnvSlot:
     servo_target: Joints | None = None
     obstacles: Obstacles | None = None
     target: Points | None = None
-    previous_target: Points | None = None
     plan: Joints | None = None
-    plan_ok: bool = False
     index: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -146,9 +143,11 @@ class JointTargetPolicy:
         starts = np.ones(count, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(count)
         actions = np.zeros((count, self.c.spec.n_links), dtype=np.float32)
         for i in range(count):
-            obs_i = {k: np.asarray(v)[i] for k, v in observation.items()} if batched and isinstance(
-                observation, dict
-            ) else (np.asarray(observation)[i] if batched else observation)
+            obs_i = (
+                {k: np.asarray(v)[i] for k, v in observation.items()}
+                if batched and isinstance(observation, dict)
+                else (np.asarray(observation)[i] if batched else observation)
+            )
             ob = decode(obs_i, self.c)
             slot = self.slots[i]
             if (episode_start is not None and starts[i]) or slot.servo_target is None or self._new_scene(slot, ob):
@@ -160,6 +159,7 @@ class JointTargetPolicy:
         return (actions if batched else actions[0]), state
 
     def __call__(self, observation: Any, state: Any = None, episode_start: Any = None) -> tuple[np.ndarray, Any]:
+        """The same as :meth:`predict` (SB3's ``evaluate_policy`` also takes a callable)."""
         return self.predict(observation, state, episode_start)
 
     def _new_scene(self, slot: EnvSlot, ob: Observation) -> bool:
@@ -171,6 +171,8 @@ class JointTargetPolicy:
     def _to_action(self, slot: EnvSlot, ob: Observation, q_des: Joints) -> np.ndarray:
         lim = self.c.spec.joint_limit
         q_des = np.clip(q_des, -lim, lim)
+        if slot.servo_target is None:
+            slot.servo_target = ob.q.copy()
         if self.c.control == "position":
             a = np.clip((q_des - slot.servo_target) / self.c.max_delta, -1.0, 1.0)
             slot.servo_target = np.clip(slot.servo_target + a * self.c.max_delta, -lim, lim)
@@ -215,7 +217,7 @@ class PlanFollowingPolicy(JointTargetPolicy):
             slot.plan = None
         if slot.plan is None:
             t0 = time.perf_counter()
-            slot.plan, slot.plan_ok = self.plan(ob.q, ob.target, ob.obstacles)
+            slot.plan, _ = self.plan(ob.q, ob.target, ob.obstacles)
             self.planning_times.append(time.perf_counter() - t0)
             slot.index = 0
             if slot.plan.shape[0] == 0:
@@ -249,8 +251,9 @@ class RandomPolicy(JointTargetPolicy):
         self.rng = np.random.default_rng(seed)
 
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        """A random step of the servo targets (or of the joints, in velocity control)."""
         n = self.c.spec.n_links
-        if self.c.control == "position":
+        if self.c.control == "position" and slot.servo_target is not None:
             return slot.servo_target + self.rng.uniform(-1, 1, n) * self.c.max_delta
         return ob.q + self.rng.uniform(-1, 1, n) * self.c.max_speed * self.c.period
 

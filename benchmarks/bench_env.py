@@ -18,13 +18,16 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from hrm_gym.env import unwrap
 from hrm_gym.physics import ArmSim
 from hrm_gym.scenarios import make_scene
 
 
 def env_rate(n: int, steps: int) -> tuple[float, float]:
-    """``step()`` calls per second of ``gym.make("HRMAvoid-v0")`` under random actions, and the
-    median ``reset()`` time [ms] (timed apart: random actions end episodes early)."""
+    """``step()`` calls per second of ``gym.make("HRMAvoid-v0")`` under random actions, and ``reset()`` [ms].
+
+    The median ``reset()`` time is timed apart: random actions end episodes early.
+    """
     env = gym.make("HRMAvoid-v0", n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n)).astype(np.float32)
@@ -44,7 +47,7 @@ def bare_rate(n: int, steps: int) -> float:
     """Steps per second of the same pymunk bodies, substeps and servo, with no env around them."""
     env = gym.make("HRMAvoid-v0", n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
     env.reset(seed=0)
-    base = env.unwrapped
+    base = unwrap(env)
     scene = make_scene("random", base.spec_arm, np.random.default_rng(0))
     sim = ArmSim(base.spec_arm, scene.obstacles, scene.q0, base.physics)
     deltas = np.random.default_rng(0).uniform(-1, 1, (steps, n)) * base.max_delta

@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from typing import Callable
+from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
@@ -50,8 +51,8 @@ def bench_solve(n: int, quick: bool) -> None:
     """Scalar and batched ELM against DLS on the same targets."""
     spec = arm(n)
     targets = reachable_targets(spec, 50 if quick else 200)
-    t_elm = [per_call_us(lambda t=t: elm.solve(t, spec, 2, 0.2), 20) for t in targets]
-    t_dls = [per_call_us(lambda t=t: dls_ik(t, spec), 3) for t in targets[:50]]
+    t_elm = [per_call_us(partial(elm.solve, t, spec, 2, 0.2), 20) for t in targets]
+    t_dls = [per_call_us(partial(dls_ik, t, spec), 3) for t in targets[:50]]
     dls_ok = np.mean([dls_ik(t, spec).ok for t in targets[:50]])
     batch = np.resize(targets, (100_000, 2))
     reps = 3 if quick else 7
@@ -77,7 +78,7 @@ def bench_configure(n_circles: int, quick: bool) -> None:
         for seed in range(20 if quick else 60):
             scene = make_scene("random", spec, np.random.default_rng(seed), n_obstacles=n_circles)
             planner = ELMPlanner(spec, scene.obstacles, broad_phase=broad)
-            times.append(per_call_us(lambda: planner.configure(scene.target), 10))
+            times.append(per_call_us(partial(planner.configure, scene.target), 10))
         res[broad] = statistics.median(times)
     print(
         f"configure, {n_circles} circles: {res[False] / 1e3:6.3f} ms exact test   "

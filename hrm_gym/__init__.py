@@ -10,10 +10,15 @@ from gymnasium.envs.registration import register, registry
 
 from hrm_gym import geometry, kinematics
 from hrm_gym.spec import ArmSpec
+from hrm_gym.task import MAX_EPISODE_STEPS
 
-__all__ = ["ArmSpec", "geometry", "kinematics"]
+__all__ = ["ArmSpec", "MAX_EPISODE_STEPS", "geometry", "kinematics"]
 __version__ = "0.1.0"
 
+
+# The passive checker is off: a reset that raises on bad options (as it should) before the
+# checker's first check leaves gymnasium's PassiveEnvChecker broken for the next step.
+# The environments are checked by gymnasium's full check_env in the tests instead.
 for _id, _entry in (("HRMAvoid-v0", "hrm_gym.env:HRMAvoidEnv"), ("HRMAvoidGoal-v0", "hrm_gym.env:HRMAvoidGoalEnv")):
     if _id not in registry:
-        register(id=_id, entry_point=_entry, max_episode_steps=200)
+        register(id=_id, entry_point=_entry, max_episode_steps=MAX_EPISODE_STEPS, disable_env_checker=True)

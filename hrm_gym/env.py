@@ -10,23 +10,21 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike
 
+from hrm_gym import checks
 from hrm_gym.geometry import as_obstacles, in_collision, points_clearance
-from hrm_gym.kinematics import as_joints, chain_points
-from hrm_gym.physics import CONTROL_MODES, ArmSim, PhysicsConfig
+from hrm_gym.kinematics import as_joints, chain_points, closest_reach
+from hrm_gym.layout import SPEED_BOUND, ObservationLayout
+from hrm_gym.physics import ArmSim, PhysicsConfig
+from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms
 from hrm_gym.scenarios import SCENARIOS, Scene, make_scene
 from hrm_gym.spec import ArmSpec
+from hrm_gym.task import MAX_EPISODE_STEPS, TaskConfig
 
-__all__ = ["HRMAvoidEnv", "HRMAvoidGoalEnv", "REWARD_TYPES"]
+__all__ = ["HRMAvoidEnv", "HRMAvoidGoalEnv", "N_LINKS_RANGE", "unwrap"]
 
-REWARD_TYPES = ("dense", "sparse")
-_N_LINKS_RANGE = (2, 64)
-
-
-def _number(name: str, value: Any, low: float = 0.0, strict: bool = True) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (value <= low if strict else value < low):
-        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {low}, got {value!r}")
-    return float(value)
+#: Arm sizes the environment accepts.
+N_LINKS_RANGE = (2, 64)
+_OPTION_KEYS = ("scenario", "obstacles", "target", "q0")
 
 
 class HRMAvoidEnv(gym.Env):
@@ -36,9 +34,9 @@ class HRMAvoidEnv(gym.Env):
     An arm of ``n_links`` equal links (six of 0.1 m by default) is fixed at the origin of
     a horizontal plane, each joint within ``+-joint_limit`` (85 deg). It is simulated by
     pymunk: the links are rigid bodies joined by pivots with rotary limits, non-adjacent
-    links collide with each other, and the circular obstacles are static. The task is the
-    one the equivalent-links method of Wang et al. solves: reach the target (or follow a
-    moving one) without touching an obstacle.
+    links collide with each other, every link collides with the static circular
+    obstacles. The task is the one the equivalent-links method of Wang et al. solves:
+    reach the target (or follow a moving one) without touching an obstacle.
 
     ## Action Space
     ``Box(-1, 1, (n_links,), float32)``. With ``control="position"`` (default), the
@@ -49,29 +47,47 @@ class HRMAvoidEnv(gym.Env):
     ``[-1, 1]`` are clipped.
 
     ## Observation Space
-    ``Box`` of ``float32``, ``3 n + 6 + 4 max_obstacles`` values; positions are divided
-    by the arm's reach ``R = n_links * link_length``:
+    ``Box`` of ``float32`` described by :attr:`layout` (an
+    :class:`~hrm_gym.layout.ObservationLayout`; ``layout.observation_structure`` gives
+    the size of each block). Positions are divided by the reach ``R = n_links *
+    link_length``; with ``n`` joints and ``K = max_obstacles``, in position control:
 
-    | Num | Observation | Min | Max |
-    |-----|-------------|-----|-----|
-    | 0 .. n-1 | sin of joint angle i | -1 | 1 |
-    | n .. 2n-1 | cos of joint angle i | -1 | 1 |
-    | 2n .. 3n-1 | joint speed i / ``max_speed`` | -5 | 5 |
-    | 3n, 3n+1 | end effector x, y / R | -1.5 | 1.5 |
-    | 3n+2, 3n+3 | target x, y / R | -1.5 | 1.5 |
-    | 3n+4, 3n+5 | (target - end effector) x, y / R | -3 | 3 |
-    | 3n+6+4j .. +3 | obstacle j: x / R, y / R, radius / R, present (1) or padding (0) | -2, -2, 0, 0 | 2, 2, 1, 1 |
+    | Num | Name | Observation | Min | Max |
+    |-----|------|-------------|-----|-----|
+    | 0 .. n-1 | sin_q | sin of joint angle i | -1 | 1 |
+    | n .. 2n-1 | cos_q | cos of joint angle i | -1 | 1 |
+    | 2n .. 3n-1 | speed | joint speed i / ``max_speed`` (clipped) | -2 | 2 |
+    | 3n .. 4n-1 | servo | servo target i / ``joint_limit`` | -1 | 1 |
+    | 4n, 4n+1 | ee | end effector x, y / R | -1 | 1 |
+    | 4n+2, 4n+3 | target | target x, y / R | -1 | 1 |
+    | 4n+4, 4n+5 | delta | (target - end effector) x, y / R | -2 | 2 |
+    | 4n+6+4j .. +3 | obstacles | circle j: x / R, y / R, radius / R, 1 (0: padding) | -2, -2, 0, 0 | 2, 2, 1, 1 |
 
-    Obstacles are listed in the scene's order; absent slots are zeros.
+    With ``control="velocity"`` the ``servo`` block is absent (the action sets the
+    speeds directly, so the observation is Markov without it) and the later blocks move
+    up by ``n``. Obstacles are listed in the scene's order; absent slots are zeros.
 
     ## Rewards
-    With ``reward_type="dense"``, the sum of named terms, each weighted by its argument
+    The sum of the named terms of :mod:`hrm_gym.reward`, each weighted by its argument
     and reported in ``info`` as ``reward_<name>``:
-    ``distance = -w_distance * d / R`` (``d`` the end effector's distance to the target),
-    ``control = -w_control * mean(action^2)``, ``collision = -w_collision`` on a step with
-    contact, ``success = +w_success`` on the step that reaches the target. With
-    ``reward_type="sparse"``, ``distance`` is ``-w_distance`` while ``d`` exceeds
-    ``success_threshold`` and 0 after, the other terms unchanged.
+
+    - ``progress = w_progress * (d_prev - d) / R`` (``d`` the end effector's distance to
+      the target): potential-based shaping, so it guides without changing which policy
+      is best; left out with ``reward_type="sparse"``.
+    - ``success = w_success`` on the step that reaches ``success_threshold``, and
+      ``-w_success`` on a step that leaves it again.
+    - ``time = -w_time`` on every step that ends outside the threshold.
+    - ``control = -w_control * mean(action^2)``.
+    - ``collision = -w_collision`` on every step with contact (plus the time cost of the
+      steps left when the contact ends the episode).
+
+    Contact never pays: the progress and success terms sum over an episode to a value
+    fixed by its first and last states, so a contact can only save step costs, at most
+    ``150 * (w_time + w_control) = 3`` in an episode, plus ``2 w_progress + w_success =
+    3`` for one step's change of the potentials; ``w_collision = 10`` is above both
+    (:func:`hrm_gym.reward.collision_bound`). A policy that holds still earns
+    ``-w_time`` a step; one that reaches the target earns about ``d_0 / R + 1`` less its
+    step costs.
 
     ## Starting State
     The scene's start posture at rest. ``scenario`` picks the scene: ``random`` (0..5
@@ -79,13 +95,19 @@ class HRMAvoidEnv(gym.Env):
     construction), ``paper-single``, ``paper-multi``, ``circle-track`` (the target moves
     along a circle, one point per step), ``narrow``. ``reset(options=...)`` takes
     ``"scenario"``, or a scene of your own: ``"obstacles"`` ``(K, 3)``, ``"target"``
-    ``(2,)``, ``"q0"`` ``(n,)`` (any of them; the rest comes from the scenario).
+    ``(2,)``, ``"q0"`` ``(n,)`` (any of them; the rest comes from the scenario). A custom
+    target must lie outside every circle and within ``success_threshold`` of a posture
+    that keeps the joint limits; obstacles within ``2 R`` of the base, radii up to ``R``.
 
     ## Episode End
-    Termination: the end effector is within ``success_threshold`` of the target (not in
-    ``circle-track``, which tracks to the end), or a link touches an obstacle or another
-    link while ``terminate_on_collision`` (default). Truncation: the time limit of the
-    registration, 200 steps (10 s at the default 20 Hz control rate).
+    Termination: the end effector is within ``success_threshold`` of the target while
+    ``terminate_on_success`` (default; not in ``circle-track``, which tracks to the end),
+    or a contact while ``terminate_on_collision`` (default ``False``: pymunk stops a link
+    at an obstacle, and the contact is a cost while the episode goes on, which learns
+    better than ending it, see the README). Truncation: the time limit of the
+    registration, 150 steps (7.5 s at the default 20 Hz control rate; the expert's
+    longest episode of the default suite is 126 steps), or ``gym.make(...,
+    max_episode_steps=N)``.
 
     ## Info
     ``is_success``, ``collision``, ``cost`` (1.0 on a step with contact, else 0.0, as
@@ -97,11 +119,15 @@ class HRMAvoidEnv(gym.Env):
     ## Arguments
     ``gym.make("HRMAvoid-v0", n_links=6, link_length=0.1, joint_limit=radians(85),
     link_width=0.02, scenario="random", n_obstacles=None, max_obstacles=5,
-    control="position", max_delta=0.05, reward_type="dense", w_distance=1.0,
-    w_control=0.01, w_collision=1.0, w_success=10.0, success_threshold=0.02,
-    terminate_on_collision=True, dt=0.005, substeps=10, max_torque=1.0, servo_gain=5.0,
-    max_speed=1.0, link_mass=0.5, gravity=0.0, render_mode=None)``. Lengths in metres,
-    angles in radians, times in seconds; ``gravity`` acts along -y (a vertical plane).
+    control="position", max_delta=0.05, reward_type="dense", w_progress=1.0,
+    w_success=1.0, w_time=0.01, w_control=0.01, w_collision=10.0,
+    success_threshold=0.02, terminate_on_collision=False, terminate_on_success=True,
+    dt=0.005, substeps=10, max_torque=None, servo_gain=5.0, max_speed=1.0,
+    link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
+    radians, times in seconds; ``gravity`` acts along -y (a vertical plane);
+    ``max_torque`` and ``link_mass`` of ``None`` scale with the arm
+    (:class:`~hrm_gym.physics.PhysicsConfig`). :attr:`task` and :attr:`physics` hold
+    them as frozen dataclasses.
 
     ## Version History
     * v0: initial version.
@@ -121,40 +147,40 @@ class HRMAvoidEnv(gym.Env):
         control: str = "position",
         max_delta: float = 0.05,
         reward_type: str = "dense",
-        w_distance: float = 1.0,
+        w_progress: float = 1.0,
+        w_success: float = 1.0,
+        w_time: float = 0.01,
         w_control: float = 0.01,
-        w_collision: float = 1.0,
-        w_success: float = 10.0,
+        w_collision: float = 10.0,
         success_threshold: float = 0.02,
-        terminate_on_collision: bool = True,
+        terminate_on_collision: bool = False,
+        terminate_on_success: bool = True,
         dt: float = 0.005,
         substeps: int = 10,
-        max_torque: float = 1.0,
+        max_torque: float | None = None,
         servo_gain: float = 5.0,
         max_speed: float = 1.0,
-        link_mass: float = 0.5,
+        link_mass: float | None = None,
         gravity: float = 0.0,
         render_mode: str | None = None,
     ) -> None:
-        lo, hi = _N_LINKS_RANGE
-        if isinstance(n_links, bool) or not isinstance(n_links, int) or not lo <= n_links <= hi:
-            raise ValueError(f"n_links must be an int in [{lo}, {hi}], got {n_links!r}")
-        self.spec_arm = ArmSpec(n_links, link_length, joint_limit, link_width)
-        if scenario not in SCENARIOS:
-            raise ValueError(f"scenario must be one of {sorted(SCENARIOS)}, got {scenario!r}")
-        if control not in CONTROL_MODES:
-            raise ValueError(f"control must be one of {list(CONTROL_MODES)}, got {control!r}")
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {list(REWARD_TYPES)}, got {reward_type!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if isinstance(max_obstacles, bool) or not isinstance(max_obstacles, int) or max_obstacles < 0:
-            raise ValueError(f"max_obstacles must be an int >= 0, got {max_obstacles!r}")
-        if n_obstacles is not None and (
-            isinstance(n_obstacles, bool) or not isinstance(n_obstacles, int) or not 0 <= n_obstacles <= max_obstacles
-        ):
-            raise ValueError(f"n_obstacles must be None or an int in [0, max_obstacles={max_obstacles}], got {n_obstacles!r}")
-        self.physics = PhysicsConfig(
+        lo, hi = N_LINKS_RANGE
+        self.spec_arm = ArmSpec(checks.integer("n_links", n_links, lo, hi), link_length, joint_limit, link_width)
+        if render_mode is not None:
+            checks.choice("render_mode", render_mode, self.metadata["render_modes"])
+        reward = RewardConfig(reward_type, w_progress, w_success, w_time, w_control, w_collision, success_threshold)
+        self.task = TaskConfig(
+            scenario,
+            n_obstacles,
+            max_obstacles,
+            control,
+            max_delta,
+            terminate_on_collision,
+            terminate_on_success,
+            reward,
+        )
+        self.physics = PhysicsConfig.for_arm(
+            self.spec_arm,
             dt=dt,
             substeps=substeps,
             link_mass=link_mass,
@@ -163,77 +189,146 @@ class HRMAvoidEnv(gym.Env):
             max_speed=max_speed,
             gravity=gravity,
         )
-        self.scenario, self.n_obstacles, self.max_obstacles = scenario, n_obstacles, max_obstacles
-        self.control, self.reward_type = control, reward_type
-        self.max_delta = _number("max_delta", max_delta)
-        self.weights = {
-            "distance": _number("w_distance", w_distance, strict=False),
-            "control": _number("w_control", w_control, strict=False),
-            "collision": _number("w_collision", w_collision, strict=False),
-            "success": _number("w_success", w_success, strict=False),
-        }
-        self.success_threshold = _number("success_threshold", success_threshold)
-        self.terminate_on_collision = bool(terminate_on_collision)
+        self._check_scene_sampler()
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.physics.control_period}
+        self.layout = ObservationLayout(self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position")
+        self.action_space = spaces.Box(-1.0, 1.0, (self.spec_arm.n_links,), dtype=np.float32)
+        self.observation_space: spaces.Space = self.layout.space()
+        self._success_threshold = self.task.reward.success_threshold
 
-        n, reach = self.spec_arm.n_links, self.spec_arm.reach
-        self._reach = reach
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
-        self.observation_space = self._make_observation_space()
-        self._obs_size = self._flat_bounds()[0].size
-
+        n = self.spec_arm.n_links
         self._sim: ArmSim | None = None
-        self._renderer = None
-        self.obstacles = np.zeros((0, 3))
-        self.target = np.zeros(2)
-        self.joint_angles = np.zeros(n)
+        self._renderer: Any = None
         self._scene: Scene | None = None
         self._t = 0
+        self.obstacles = np.zeros((0, 3))
+        self.target = np.zeros(2)
+        self._set_state(np.zeros(n), np.zeros(n))
+        self._obstacle_block = np.zeros(4 * self.max_obstacles, dtype=np.float32)
 
-    # ---------------------------------------------------------------- spaces
-    def _flat_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Low and high bounds of the flat observation (see the table in the class docstring)."""
-        n, k = self.spec_arm.n_links, self.max_obstacles
-        high = np.concatenate(
-            [np.ones(2 * n), np.full(n, 5.0), np.full(4, 1.5), np.full(2, 3.0), np.tile([2.0, 2.0, 1.0, 1.0], k)]
-        ).astype(np.float32)
-        low = -high
-        obstacle_block = 3 * n + 6
-        low[obstacle_block + 2 :: 4] = 0.0  # radius
-        low[obstacle_block + 3 :: 4] = 0.0  # presence flag
-        return low, high
+    # ------------------------------------------------------------ read-only
+    @property
+    def scenario(self) -> str:
+        """The default scenario."""
+        return self.task.scenario
 
-    def _make_observation_space(self) -> spaces.Space:
-        low, high = self._flat_bounds()
-        return spaces.Box(low, high, dtype=np.float32)
+    @property
+    def max_obstacles(self) -> int:
+        """Obstacle slots of the observation."""
+        return self.task.max_obstacles
 
-    # ----------------------------------------------------------------- scene
-    def _scene_from_options(self, options: dict[str, Any] | None) -> Scene:
-        options = dict(options or {})
-        unknown = set(options) - {"scenario", "obstacles", "target", "q0"}
-        if unknown:
-            raise ValueError(f"options may hold 'scenario', 'obstacles', 'target', 'q0'; got {sorted(unknown)}")
-        name = options.get("scenario", self.scenario)
-        if name not in SCENARIOS:
-            raise ValueError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
-        kwargs = {"n_obstacles": self.n_obstacles, "max_obstacles": self.max_obstacles} if name == "random" else {}
-        scene = make_scene(name, self.spec_arm, self.np_random, **kwargs)
-        if not {"obstacles", "target", "q0"} & set(options):
-            return scene
-        obstacles = as_obstacles(options.get("obstacles", scene.obstacles))
-        target = np.asarray(options.get("target", scene.target), dtype=np.float64)
-        if target.shape != (2,) or not np.all(np.isfinite(target)):
-            raise ValueError(f"options['target'] must be a finite point of shape (2,), got {target!r}")
-        if np.hypot(*target) > self.spec_arm.reach:
+    @property
+    def control(self) -> str:
+        """``"position"`` or ``"velocity"``."""
+        return self.task.control
+
+    @property
+    def max_delta(self) -> float:
+        """Largest servo-target change per step [rad]."""
+        return self.task.max_delta
+
+    @property
+    def reward_type(self) -> str:
+        """``"dense"`` or ``"sparse"``."""
+        return self.task.reward.reward_type
+
+    @property
+    def success_threshold(self) -> float:
+        """Distance to the target that counts as reached [m] (see :meth:`set_success_threshold`)."""
+        return self._success_threshold
+
+    @property
+    def end_effector(self) -> np.ndarray:
+        """End-effector position ``(2,)`` [m] (a copy)."""
+        return self._points[-1].copy()
+
+    @property
+    def joint_points(self) -> np.ndarray:
+        """Positions of the base, every joint and the end effector ``(n + 1, 2)`` [m] (a copy)."""
+        return self._points.copy()
+
+    @property
+    def scene(self) -> Scene | None:
+        """The current episode's scene (``None`` before the first reset)."""
+        return self._scene
+
+    def set_success_threshold(self, value: float) -> None:
+        """Change the success threshold [m] from the next step on, for a curriculum.
+
+        Evaluate at the default: the suite and the shipped evaluation envs build fresh
+        environments with the threshold of ``gym.make``.
+        """
+        self._success_threshold = checks.number("success_threshold", value, low=0.0, low_open=True)
+
+    # ----------------------------------------------------------------- checks
+    def _check_scene_sampler(self) -> None:
+        """Refuse at ``make`` time an arm the ``random`` scenario cannot draw scenes for."""
+        try:
+            make_scene("random", self.spec_arm, np.random.default_rng(0), n_obstacles=0)
+        except RuntimeError as exc:
             raise ValueError(
-                f"options['target'] {target.tolist()} is out of reach: farther than {self.spec_arm.reach:g} m from the base"
-            )
-        q0 = as_joints(options.get("q0", scene.q0), self.spec_arm, "options['q0']")
+                f"the random scenario cannot draw a scene for this arm (link_width={self.spec_arm.link_width:g}, "
+                f"link_length={self.spec_arm.link_length:g}, joint_limit={self.spec_arm.joint_limit:g}): {exc}"
+            ) from exc
+
+    def _scene_from_options(self, options: Any) -> Scene:
+        opts = checks.mapping("options", options, _OPTION_KEYS)
+        name = checks.choice("options['scenario']", opts.get("scenario", self.scenario), SCENARIOS)
+        kwargs: dict[str, Any] = {}
+        if name == "random":
+            kwargs = {"n_obstacles": self.task.n_obstacles, "max_obstacles": self.max_obstacles}
+        scene = make_scene(name, self.spec_arm, self.np_random, **kwargs)
+        if not {"obstacles", "target", "q0"} & set(opts):
+            return scene
+        obstacles = self._check_obstacles(opts.get("obstacles", scene.obstacles))
+        target = self._check_target(opts.get("target", scene.target), obstacles, "target" in opts)
+        q0 = as_joints(opts.get("q0", scene.q0), self.spec_arm, "options['q0']")
         if q0.ndim != 1 or np.any(np.abs(q0) > self.spec_arm.joint_limit + 1e-9):
-            raise ValueError(f"options['q0'] must be (n,) within the joint limits +-{self.spec_arm.joint_limit:.4g} rad")
-        path = scene.path if "target" not in options else None
+            raise ValueError(
+                f"options['q0'] must be (n,) within the joint limits +-{self.spec_arm.joint_limit:.4g} rad"
+            )
+        path = scene.path if "target" not in opts else None
         return Scene("custom", obstacles, q0, target, path=path, waypoints=None)
+
+    def _check_obstacles(self, value: Any) -> np.ndarray:
+        obstacles = as_obstacles(value, "options['obstacles']")
+        reach = self.spec_arm.reach
+        if obstacles.shape[0] > self.max_obstacles:
+            raise ValueError(
+                f"options['obstacles'] has {obstacles.shape[0]} circles, more than max_obstacles={self.max_obstacles}"
+            )
+        if np.any(np.hypot(obstacles[:, 0], obstacles[:, 1]) > 2.0 * reach) or np.any(obstacles[:, 2] > reach):
+            raise ValueError(
+                f"options['obstacles'] must have centres within 2 * reach = {2 * reach:g} m of the base and "
+                f"radii up to the reach {reach:g} m"
+            )
+        return obstacles
+
+    def _check_target(self, value: Any, obstacles: np.ndarray, custom: bool) -> np.ndarray:
+        try:
+            target = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"options['target'] must be a finite point of shape (2,), got {value!r}") from exc
+        if target.shape != (2,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"options['target'] must be a finite point of shape (2,), got {value!r}")
+        if not custom:
+            return target
+        if math.hypot(*target) > self.spec_arm.reach:
+            raise ValueError(
+                f"options['target'] {target.tolist()} is out of reach: "
+                f"farther than {self.spec_arm.reach:g} m from the base"
+            )
+        inside = np.hypot(*(obstacles[:, :2] - target).T) < obstacles[:, 2] if obstacles.size else np.zeros(0, bool)
+        if np.any(inside):
+            raise ValueError(f"options['target'] {target.tolist()} lies inside an obstacle")
+        gap = closest_reach(target, self.spec_arm)
+        if gap > self.task.reward.success_threshold:
+            raise ValueError(
+                f"options['target'] {target.tolist()} is out of reach within the joint limits: the closest "
+                f"posture ends {gap:.3g} m from it, more than success_threshold"
+            )
+        return target
 
     def _check_scene(self, scene: Scene) -> None:
         if scene.obstacles.shape[0] > self.max_obstacles:
@@ -241,12 +336,10 @@ class HRMAvoidEnv(gym.Env):
                 f"the scene has {scene.obstacles.shape[0]} obstacles, more than max_obstacles={self.max_obstacles}"
             )
         if in_collision(scene.q0, self.spec_arm, scene.obstacles):
-            raise ValueError("the start posture q0 collides with an obstacle or with itself")
+            raise ValueError("options['q0']: the start posture collides with an obstacle or with itself")
 
     # ------------------------------------------------------------------- api
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         """Start an episode: draw (or take) the scene and rebuild the simulation."""
         super().reset(seed=seed)
         scene = self._scene_from_options(options)
@@ -256,15 +349,14 @@ class HRMAvoidEnv(gym.Env):
         self.target = scene.target.copy()
         self._t = 0
         self._sim = ArmSim(self.spec_arm, self.obstacles, scene.q0, self.physics)
-        self._sim.command(scene.q0, "position" if self.control == "position" else "velocity")
+        self._sim.command(scene.q0, "position")
         if self.control == "velocity":
             self._sim.command(np.zeros(self.spec_arm.n_links), "velocity")
-        self._obs_buf = np.zeros(self._obs_size, dtype=np.float32)
-        self._obs_buf[3 * self.spec_arm.n_links + 6 :] = self._encode_obstacles(self.obstacles)
+        self._obstacle_block = self._encode_obstacles(self.obstacles)
         if self._renderer is not None:
             self._renderer.reset()
         self._read_state()
-        info = self._info(collision=False, terms={k: 0.0 for k in self.weights})
+        info = self._info(collision=False, terms={k: 0.0 for k in REWARD_TERMS})
         if self.render_mode == "human":
             self.render()
         return self._observation(), info
@@ -279,6 +371,7 @@ class HRMAvoidEnv(gym.Env):
             sim.command(sim.targets + a * self.max_delta, "position")
         else:
             sim.command(a * self.physics.max_speed, "velocity")
+        ee_prev = self._points[-1].copy()
         contacts = sim.step()
         self._t += 1
         if self._scene is not None and self._scene.path is not None:
@@ -286,14 +379,34 @@ class HRMAvoidEnv(gym.Env):
         self._read_state()
         collision = contacts > 0 or self._clearance < 0.0
         success = self._distance <= self.success_threshold
-        terms = self._reward_terms(a, collision, success)
-        reward = float(sum(terms.values()))
         tracking = self._scene is not None and self._scene.path is not None
-        terminated = bool((success and not tracking) or (collision and self.terminate_on_collision))
+        end_on_contact = collision and self.task.terminate_on_collision
+        terminated = bool((success and self.task.terminate_on_success and not tracking) or end_on_contact)
+        steps_left = MAX_EPISODE_STEPS - self._t
+        cost = collision_cost(self.task.reward, collision, end_on_contact, steps_left)
+        terms = self._terms(ee_prev, float(a @ a) / a.size, cost)
         info = self._info(collision, terms)
+        reward = self._reward(info, terms)
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward, terminated, False, info
+
+    def _terms(self, ee_prev: np.ndarray, control: float, cost: float) -> dict[str, float]:
+        """The reward terms of the step just taken (the end effector moved from ``ee_prev``)."""
+        config = self._reward_config()
+        d_prev = math.hypot(*(self.target - ee_prev))
+        terms = reward_terms(config, self.spec_arm.reach, d_prev, self._distance, control, cost)
+        return {k: float(v) for k, v in terms.items()}
+
+    def _reward(self, info: dict[str, Any], terms: dict[str, float]) -> float:
+        del info
+        return float(sum(terms.values()))
+
+    def _reward_config(self) -> RewardConfig:
+        config = self.task.reward
+        if config.success_threshold != self._success_threshold:
+            config = RewardConfig(**{**config.__dict__, "success_threshold": self._success_threshold})
+        return config
 
     def _check_action(self, action: ArrayLike) -> np.ndarray:
         n = self.spec_arm.n_links
@@ -308,44 +421,45 @@ class HRMAvoidEnv(gym.Env):
         return np.minimum(np.maximum(a, -1.0), 1.0)
 
     # --------------------------------------------------------------- helpers
-    def _read_state(self) -> None:
-        self.joint_angles, self._speeds = self._sim.joint_state()
-        self._points = chain_points(self.joint_angles, self.spec_arm.link_length)
-        self._ee = self._points[-1]
-        self._distance = float(math.hypot(*(self.target - self._ee)))
+    def _set_state(self, q: np.ndarray, speeds: np.ndarray) -> None:
+        self.joint_angles, self._speeds = q, speeds
+        self._points = chain_points(q, self.spec_arm.link_length)
+        self._distance = float(math.hypot(*(self.target - self._points[-1])))
         self._clearance = float(points_clearance(self._points, self.spec_arm, self.obstacles))
 
+    def _read_state(self) -> None:
+        assert self._sim is not None
+        self._set_state(*self._sim.joint_state())
+
     def _encode_obstacles(self, obstacles: np.ndarray) -> np.ndarray:
-        block = np.zeros((self.max_obstacles, 4))
+        block = np.zeros((self.max_obstacles, 4), dtype=np.float32)
         k = obstacles.shape[0]
-        block[:k, :3] = obstacles / self._reach
+        block[:k, :3] = obstacles / self.spec_arm.reach
         block[:k, 3] = 1.0
         return block.ravel()
 
-    def _observation(self) -> np.ndarray:
-        # Only the speeds can leave their bounds: the positions lie within the reach (the
-        # target is checked against it) and the obstacle block is written once per reset.
-        q, r, n, buf = self.joint_angles, self._reach, self.spec_arm.n_links, self._obs_buf
-        buf[:n] = np.sin(q)
-        buf[n : 2 * n] = np.cos(q)
-        buf[2 * n : 3 * n] = np.minimum(np.maximum(self._speeds / self.physics.max_speed, -5.0), 5.0)
-        buf[3 * n : 3 * n + 2] = self._ee / r
-        buf[3 * n + 2 : 3 * n + 4] = self.target / r
-        buf[3 * n + 4 : 3 * n + 6] = (self.target - self._ee) / r
-        return buf.copy()
+    def _flat_observation(self) -> np.ndarray:
+        """The observation of :attr:`layout` (all entries within its bounds by construction)."""
+        q, r = self.joint_angles, self.spec_arm.reach
+        buf = np.empty(self.layout.size, dtype=np.float32)
+        sl = self.layout.slices
+        buf[sl["sin_q"]] = np.sin(q)
+        buf[sl["cos_q"]] = np.cos(q)
+        speed = self._speeds / self.physics.max_speed
+        buf[sl["speed"]] = np.minimum(np.maximum(speed, -SPEED_BOUND), SPEED_BOUND)
+        if "servo" in sl:
+            assert self._sim is not None
+            buf[sl["servo"]] = self._sim.targets / self.spec_arm.joint_limit
+        ee = self._points[-1] / r
+        buf[sl["ee"]] = np.minimum(np.maximum(ee, -1.0), 1.0)
+        if "target" in sl:
+            buf[sl["target"]] = self.target / r
+            buf[sl["delta"]] = self.target / r - ee
+        buf[sl["obstacles"]] = self._obstacle_block
+        return buf
 
-    def _reward_terms(self, action: np.ndarray, collision: bool, success: bool) -> dict[str, float]:
-        w = self.weights
-        if self.reward_type == "dense":
-            distance = -w["distance"] * self._distance / self._reach
-        else:
-            distance = 0.0 if success else -w["distance"]
-        return {
-            "distance": distance,
-            "control": -w["control"] * float(action @ action) / action.size,
-            "collision": -w["collision"] if collision else 0.0,
-            "success": w["success"] if success else 0.0,
-        }
+    def _observation(self) -> Any:
+        return self._flat_observation()
 
     def _info(self, collision: bool, terms: dict[str, float]) -> dict[str, Any]:
         info = {
@@ -360,7 +474,10 @@ class HRMAvoidEnv(gym.Env):
 
     # ------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:
-        """Draw the current state: an ``uint8 (H, W, 3)`` array in ``rgb_array`` mode."""
+        """Draw the current state (the straight arm in an empty scene before the first reset).
+
+        Returns an ``uint8 (H, W, 3)`` array in ``rgb_array`` mode.
+        """
         if self.render_mode is None:
             gym.logger.warn('render() needs a render_mode, e.g. gym.make("HRMAvoid-v0", render_mode="rgb_array")')
             return None
@@ -390,69 +507,129 @@ class HRMAvoidEnv(gym.Env):
 class HRMAvoidGoalEnv(HRMAvoidEnv):
     """``HRMAvoid-v0`` with a Dict observation for goal-conditioned learning (HER).
 
-    ``observation`` holds everything of ``HRMAvoid-v0``'s observation but the target
-    and the target offset (so that relabelling a goal is consistent); ``achieved_goal``
-    is the end effector / R and ``desired_goal`` the target / R. The reward is
-    :meth:`compute_reward`: the distance term (dense or sparse) plus the success term,
-    and the collision term read from ``info["collision"]`` where an info is given (pass
-    ``copy_info_dict=True`` to SB3's ``HerReplayBuffer`` to keep it); the control term
-    is left out, as it is not a function of the goal (``info["reward_<term>"]`` still
-    report the ``HRMAvoid-v0`` terms). See :class:`HRMAvoidEnv` for the rest.
+    ``observation`` holds everything of ``HRMAvoid-v0``'s observation but the ``target``
+    and ``delta`` blocks (its :attr:`layout` has ``goal=True``), so that relabelling a
+    goal is consistent; ``achieved_goal`` is the end effector / R and ``desired_goal`` the
+    target / R. The reward is :meth:`compute_reward`, the same function as
+    ``HRMAvoid-v0``'s (:func:`hrm_gym.reward.reward_terms`) on the relabelled goal: the
+    goal-free terms (``control``, ``collision``) and the previous achieved goal are read
+    from ``info`` (``reward_control``, ``reward_collision``,
+    ``previous_achieved_goal``), so SB3's ``HerReplayBuffer`` needs
+    ``copy_info_dict=True``. Within a step the goal is the target after it (for a moving
+    target too).
+
+    ``terminate_on_success`` defaults to ``False`` here, as in Gymnasium-Robotics: with
+    HER, a relabelled transition must not inherit the episode end of the goal it was
+    stored with. Set it to ``True`` for evaluation by episode. SB3's ``check_env`` reads
+    ``compute_reward`` from the env itself: pass ``env.unwrapped``. See
+    :class:`HRMAvoidEnv` for the rest.
     """
 
-    def _make_observation_space(self) -> spaces.Space:
-        box = super()._make_observation_space()
-        n = self.spec_arm.n_links
-        keep = self._goal_free_index(n, box.shape[0])
-        goal = spaces.Box(-1.5, 1.5, (2,), dtype=np.float32)
-        return spaces.Dict(
-            {
-                "observation": spaces.Box(box.low[keep], box.high[keep], dtype=np.float32),
-                "achieved_goal": goal,
-                "desired_goal": goal,
-            }
+    def __init__(self, terminate_on_success: bool = False, **kwargs: Any) -> None:
+        super().__init__(terminate_on_success=terminate_on_success, **kwargs)
+        self.layout = ObservationLayout(
+            self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position", goal=True
         )
+        goal = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.observation_space = spaces.Dict(
+            {"observation": self.layout.space(), "achieved_goal": goal, "desired_goal": goal}
+        )
+        self._previous_goal = np.zeros(2, dtype=np.float32)
 
-    @staticmethod
-    def _goal_free_index(n: int, size: int) -> np.ndarray:
-        drop = {3 * n + 2, 3 * n + 3, 3 * n + 4, 3 * n + 5}
-        return np.array([i for i in range(size) if i not in drop], dtype=np.intp)
+    def _goals(self) -> tuple[np.ndarray, np.ndarray]:
+        """Achieved and desired goal now, ``float32`` ``(2,)`` each."""
+        r = self.spec_arm.reach
+        achieved = np.clip(self._points[-1] / r, -1.0, 1.0).astype(np.float32)
+        return achieved, (self.target / r).astype(np.float32)
 
-    def _observation(self) -> dict[str, np.ndarray]:  # type: ignore[override]
-        flat = super()._observation()
-        keep = self._goal_free_index(self.spec_arm.n_links, flat.shape[0])
-        return {
-            "observation": flat[keep],
-            "achieved_goal": flat[3 * self.spec_arm.n_links : 3 * self.spec_arm.n_links + 2].copy(),
-            "desired_goal": np.clip(self.target / self._reach, -1.5, 1.5).astype(np.float32),
-        }
+    def _observation(self) -> dict[str, np.ndarray]:
+        achieved, desired = self._goals()
+        return {"observation": self._flat_observation(), "achieved_goal": achieved, "desired_goal": desired}
+
+    def _info(self, collision: bool, terms: dict[str, float]) -> dict[str, Any]:
+        info = super()._info(collision, terms)
+        info["previous_achieved_goal"] = self._previous_goal.copy()
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start an episode (see :meth:`HRMAvoidEnv.reset`)."""
+        obs, info = super().reset(seed=seed, options=options)
+        self._previous_goal = obs["achieved_goal"].copy()
+        info["previous_achieved_goal"] = self._previous_goal.copy()
+        return obs, info
 
     def step(self, action: ArrayLike) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        obs, _, terminated, truncated, info = super().step(action)
-        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        """Apply one action (see :meth:`HRMAvoidEnv.step`); the reward is :meth:`compute_reward`."""
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._previous_goal = obs["achieved_goal"].copy()
         return obs, reward, terminated, truncated, info
 
+    def _terms(self, ee_prev: np.ndarray, control: float, cost: float) -> dict[str, float]:
+        del ee_prev  # the previous achieved goal is kept as the observation rounded it
+        achieved, desired = self._goals()
+        terms = self._goal_terms(achieved, desired, self._previous_goal)
+        terms["control"] = np.asarray(-self.task.reward.w_control * control)
+        terms["collision"] = np.asarray(-cost)
+        return {k: float(terms[k]) for k in REWARD_TERMS}
+
+    def _reward(self, info: dict[str, Any], terms: dict[str, float]) -> float:
+        del terms
+        achieved, desired = self._goals()
+        return float(self.compute_reward(achieved, desired, info))
+
+    def _goal_terms(self, achieved: ArrayLike, desired: ArrayLike, previous: ArrayLike) -> dict[str, np.ndarray]:
+        """The goal-dependent terms (``progress``, ``success``, ``time``) by :func:`reward_terms`."""
+        r = self.spec_arm.reach
+        a = np.asarray(achieved, dtype=np.float64)
+        g = np.asarray(desired, dtype=np.float64)
+        p = np.asarray(previous, dtype=np.float64)
+        d = np.linalg.norm(a - g, axis=-1) * r
+        d_prev = np.linalg.norm(p - g, axis=-1) * r
+        return reward_terms(self._reward_config(), r, d_prev, d, 0.0, 0.0)
+
     def compute_reward(self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any) -> np.ndarray:
-        """Reward for goals of shape ``(2,)`` or ``(B, 2)``; ``info`` a dict, or a sequence of ``B`` dicts.
+        """The reward of transitions for goals of shape ``(2,)`` or ``(B, 2)``.
+
+        Args:
+            achieved_goal: End effector / R after the step.
+            desired_goal: Target / R, possibly relabelled.
+            info: The step's info dict, a sequence (or object array) of ``B`` of them, or
+                a dict of arrays (a Gymnasium vector env's); each must hold
+                ``previous_achieved_goal``, ``reward_control`` and ``reward_collision``.
 
         Returns:
-            ``float32`` of shape ``()`` or ``(B,)``.
+            ``float64`` of shape ``()`` or ``(B,)``, equal to what ``step()`` returned for
+            the same transition and goal.
         """
         a = np.asarray(achieved_goal, dtype=np.float64)
-        g = np.asarray(desired_goal, dtype=np.float64)
-        d = np.linalg.norm(a - g, axis=-1) * self._reach
-        w = self.weights
-        success = d <= self.success_threshold
-        if self.reward_type == "dense":
-            reward = -w["distance"] * d / self._reach
-        else:
-            reward = np.where(success, 0.0, -w["distance"])
-        reward = reward + np.where(success, w["success"], 0.0)
+        batch = a.shape[:-1]
+        terms = self._goal_terms(a, desired_goal, _info_array(info, "previous_achieved_goal", batch))
+        terms["control"] = _info_array(info, "reward_control", batch)
+        terms["collision"] = _info_array(info, "reward_collision", batch)
+        total = np.zeros(batch)
+        for k in REWARD_TERMS:
+            total = total + terms[k]
+        return total
+
+
+def _info_array(info: Any, key: str, batch: tuple[int, ...]) -> np.ndarray:
+    """``info[key]`` from one info dict, a sequence of ``B`` of them or a dict of arrays, as ``float64``."""
+    try:
         if isinstance(info, dict):
-            collision = np.asarray(bool(info.get("collision", False)))
-        elif info is None:
-            collision = np.zeros(d.shape, dtype=bool)
-        else:
-            collision = np.array([bool(i.get("collision", False)) for i in info]).reshape(d.shape)
-        reward = reward - w["collision"] * collision
-        return np.asarray(reward, dtype=np.float32)
+            return np.asarray(info[key], dtype=np.float64)
+        items = np.asarray(info, dtype=object).reshape(-1)
+        values = np.asarray([np.asarray(i[key], dtype=np.float64) for i in items])
+    except (KeyError, TypeError, IndexError) as exc:
+        raise ValueError(
+            f"compute_reward needs info[{key!r}] of each transition; with SB3's HerReplayBuffer pass "
+            "replay_buffer_kwargs=dict(copy_info_dict=True)"
+        ) from exc
+    return values.reshape(batch + values.shape[1:])
+
+
+def unwrap(env: gym.Env) -> HRMAvoidEnv:
+    """The :class:`HRMAvoidEnv` inside ``env`` (wrapped or not), or a ``ValueError``."""
+    base = env.unwrapped
+    if not isinstance(base, HRMAvoidEnv):
+        raise ValueError(f"env must be an HRMAvoid environment, got {type(base).__name__}")
+    return base

@@ -7,7 +7,7 @@ surface to surface: negative when the shapes overlap.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -73,7 +73,8 @@ def segment_circle_distance(a: Points, b: Points, circles: Obstacles) -> FloatAr
     """Distance from each segment to each circle's surface.
 
     Args:
-        a, b: Segment ends, shape ``(..., S, 2)``.
+        a: Segment starts, shape ``(..., S, 2)``.
+        b: Segment ends, same shape.
         circles: ``(K, 3)`` rows ``(x, y, radius)``.
 
     Returns:
@@ -143,7 +144,7 @@ def clearance(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) -> Float
     return points_clearance(chain_points(q, spec.link_length), spec, as_obstacles(obstacles))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _pair_tables(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Index tables over the ``(n + 1) x n`` point-to-link matrix for non-adjacent link pairs.
 
@@ -188,8 +189,10 @@ def self_clearance_bound(q: ArrayLike, spec: ArmSpec) -> FloatArray:
     phi = np.cumsum(np.asarray(q, dtype=np.float64), axis=-1)
     span = phi.max(axis=-1) - phi.min(axis=-1)
     bound = spec.link_length * np.cos(0.5 * np.minimum(span, np.pi)) - spec.link_width
-    return np.where((span < np.pi) & (spec.n_links >= 3), bound, -np.inf) if spec.n_links >= 3 else np.full(
-        span.shape, np.inf
+    return (
+        np.where((span < np.pi) & (spec.n_links >= 3), bound, -np.inf)
+        if spec.n_links >= 3
+        else np.full(span.shape, np.inf)
     )
 
 
@@ -202,9 +205,7 @@ def self_clearance(q: ArrayLike, spec: ArmSpec) -> FloatArray:
     return points_self_clearance(chain_points(q, spec.link_length), spec)
 
 
-def in_collision(
-    q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None, margin: float = 0.0
-) -> np.ndarray:
+def in_collision(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None, margin: float = 0.0) -> np.ndarray:
     """Whether a link comes within ``margin`` of an obstacle or touches a non-adjacent link."""
     q = as_joints(q, spec)
     pts = chain_points(q, spec.link_length)

@@ -16,13 +16,11 @@ __all__ = [
     "as_joints",
     "chain_points",
     "forward",
-    "end_effector",
-    "link_segments",
     "joint_jacobians",
     "jacobian",
     "max_point_travel",
     "within_limits",
-    "clip_to_limits",
+    "closest_reach",
     "wrap_angle",
     "sample_joints",
 ]
@@ -35,9 +33,7 @@ def as_joints(q: ArrayLike, spec: ArmSpec, name: str = "q") -> Joints:
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a numeric array of shape (..., {spec.n_links})") from exc
     if arr.ndim == 0 or arr.shape[-1] != spec.n_links:
-        raise ValueError(
-            f"{name} must have shape (..., {spec.n_links}) for n_links={spec.n_links}, got {arr.shape}"
-        )
+        raise ValueError(f"{name} must have shape (..., {spec.n_links}) for n_links={spec.n_links}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr
@@ -68,16 +64,6 @@ def forward(q: ArrayLike, spec: ArmSpec) -> Points:
         Positions of shape ``(..., n + 1, 2)`` [m]: the base first, the end effector last.
     """
     return chain_points(as_joints(q, spec), spec.link_length)
-
-
-def end_effector(q: ArrayLike, spec: ArmSpec) -> Points:
-    """End-effector position, shape ``(..., 2)`` [m]."""
-    return forward(q, spec)[..., -1, :]
-
-
-def link_segments(points: Points) -> tuple[Points, Points]:
-    """Split joint positions ``(..., n + 1, 2)`` into link starts and ends, each ``(..., n, 2)``."""
-    return points[..., :-1, :], points[..., 1:, :]
 
 
 def joint_jacobians(q: ArrayLike, spec: ArmSpec) -> FloatArray:
@@ -126,11 +112,6 @@ def within_limits(q: ArrayLike, spec: ArmSpec, tol: float = 1e-9) -> BoolArray:
     return np.all(np.abs(q) <= spec.joint_limit + tol, axis=-1)
 
 
-def clip_to_limits(q: ArrayLike, spec: ArmSpec) -> Joints:
-    """``q`` clipped into the joint limits."""
-    return np.clip(as_joints(q, spec), -spec.joint_limit, spec.joint_limit)
-
-
 def wrap_angle(angle: ArrayLike) -> FloatArray:
     """Angles wrapped into ``[-pi, pi)``."""
     a = np.asarray(angle, dtype=np.float64)
@@ -140,3 +121,36 @@ def wrap_angle(angle: ArrayLike) -> FloatArray:
 def sample_joints(spec: ArmSpec, size: int, rng: np.random.Generator) -> Joints:
     """``size`` configurations drawn uniformly within the joint limits, shape ``(size, n)``."""
     return rng.uniform(-spec.joint_limit, spec.joint_limit, size=(size, spec.n_links))
+
+
+def closest_reach(target: Points, spec: ArmSpec, starts: int = 24, iterations: int = 80) -> float:
+    """How close the end effector can come to ``target`` ``(2,)`` with every joint within its limits [m].
+
+    Damped least squares projected onto the limits, from ``starts`` postures at once
+    (straight, curled both ways, and seeded random ones), keeping the best; 0 up to
+    the solver's tolerance for a target inside the limited workspace.
+    """
+    n, lim = spec.n_links, spec.joint_limit
+    goal = np.asarray(target, dtype=np.float64)
+    rng = np.random.default_rng(0)
+    heading = float(np.arctan2(goal[1], goal[0]))
+    q = rng.uniform(-lim, lim, (starts, n))
+    q[:, 0] = np.clip(heading + rng.uniform(-lim, lim, starts), -lim, lim)
+    q[0] = 0.0
+    q[0, 0] = np.clip(heading, -lim, lim)
+    for s, sign in ((1, 1.0), (2, -1.0)):
+        q[s] = sign * min(lim, np.pi / n)
+        q[s, 0] = np.clip(heading - sign * 0.5 * (n - 1) * min(lim, np.pi / n), -lim, lim)
+    damping = (0.05 * spec.reach) ** 2
+    best = np.inf
+    for _ in range(iterations):
+        err = goal - chain_points(q, spec.link_length)[:, -1]
+        dist = np.hypot(err[:, 0], err[:, 1])
+        best = min(best, float(dist.min()))
+        if best < 1e-6:
+            break
+        jac = jacobian(q, spec)
+        jjt = jac @ jac.transpose(0, 2, 1) + damping * np.eye(2)
+        step = (jac.transpose(0, 2, 1) @ np.linalg.solve(jjt, err[..., None]))[..., 0]
+        q = np.clip(q + step, -lim, lim)
+    return best

@@ -118,8 +118,10 @@ def line_arc_line(start: ArrayLike, goal: ArrayLike, centre: ArrayLike, radius: 
     """The paper's line-arc-line path: tangent to a circle, around it, tangent to the goal.
 
     Args:
-        start, goal: End points, outside the circle.
-        centre, radius: The (inflated) circle to pass.
+        start: First end point, outside the circle.
+        goal: Last end point, outside the circle.
+        centre: Centre of the (inflated) circle to pass.
+        radius: Its radius.
         side: ``+1`` travels around the circle counter-clockwise, ``-1`` clockwise.
     """
     s, g = as_points(start, "start")[0], as_points(goal, "goal")[0]
@@ -222,6 +224,27 @@ def tangent_route(start: ArrayLike, goal: ArrayLike, circles: ArrayLike | None) 
             for ai, aj in _circle_tangent_angles(obs[i], obs[j]):
                 u, v = add_node(i, ai), add_node(j, aj)
                 connect(u, v)
+    arcs = _arc_edges(obs, on_circle, edges)
+    order = _shortest_path(edges, 0, 1)
+    if order is None:
+        return None
+    pieces = [coords[0][None]]
+    for u, v in zip(order[:-1], order[1:]):
+        if (u, v) in arcs:
+            i, a0, a1 = arcs[(u, v)]
+            pieces.append(arc(obs[i, :2], obs[i, 2], a0, a1)[1:])
+        else:
+            pieces.append(coords[v][None])
+    return np.vstack(pieces)
+
+
+_Edges = dict[int, list[tuple[int, float]]]
+
+
+def _arc_edges(
+    obs: np.ndarray, on_circle: dict[int, list[tuple[float, int]]], edges: _Edges
+) -> dict[tuple[int, int], tuple[int, float, float]]:
+    """Join consecutive tangent points on each circle by their free arcs; the arcs by node pair."""
     arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
     for i, nodes in on_circle.items():
         nodes.sort()
@@ -237,12 +260,17 @@ def tangent_route(start: ArrayLike, goal: ArrayLike, circles: ArrayLike | None) 
             edges[v].append((u, w))
             arcs[(u, v)] = (i, a0, a1)
             arcs[(v, u)] = (i, a1, a0)
-    dist = {0: 0.0}
+    return arcs
+
+
+def _shortest_path(edges: _Edges, source: int, sink: int) -> list[int] | None:
+    """Nodes of the shortest path from ``source`` to ``sink`` (Dijkstra), or ``None``."""
+    dist = {source: 0.0}
     prev: dict[int, int] = {}
-    heap = [(0.0, 0)]
+    heap = [(0.0, source)]
     while heap:
         d, u = heapq.heappop(heap)
-        if u == 1:
+        if u == sink:
             break
         if d > dist.get(u, math.inf):
             continue
@@ -251,17 +279,9 @@ def tangent_route(start: ArrayLike, goal: ArrayLike, circles: ArrayLike | None) 
             if nd < dist.get(v, math.inf):
                 dist[v], prev[v] = nd, u
                 heapq.heappush(heap, (nd, v))
-    if 1 not in prev:
+    if sink not in prev:
         return None
-    order = [1]
-    while order[-1] != 0:
+    order = [sink]
+    while order[-1] != source:
         order.append(prev[order[-1]])
-    order.reverse()
-    pieces = [coords[0][None]]
-    for u, v in zip(order[:-1], order[1:]):
-        if (u, v) in arcs:
-            i, a0, a1 = arcs[(u, v)]
-            pieces.append(arc(obs[i, :2], obs[i, 2], a0, a1)[1:])
-        else:
-            pieces.append(coords[v][None])
-    return np.vstack(pieces)
+    return order[::-1]

@@ -11,17 +11,59 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pymunk
 
+from hrm_gym import checks
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
-__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES"]
+__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "joint_torques"]
 
 CONTROL_MODES = ("position", "velocity")
 _LINK, _OBSTACLE = 1, 2
+#: Fraction of a joint's error left after one second (pymunk's default leaves 0.18 %):
+#: a pivot or limit pushed open by a contact or by gravity closes within a few steps.
+_ERROR_BIAS = 1e-6
+
+
+#: Largest physics time step [s]; beyond it the joint limits and pivots loosen.
+MAX_DT = 0.01
+#: Largest substeps per control step.
+MAX_SUBSTEPS = 100
+#: Largest joint speed command [rad/s].
+MAX_JOINT_SPEED = 10.0
+#: Largest |gravity| [m/s^2] (two Earth g).
+MAX_GRAVITY = 20.0
+#: Default linear density of a link [kg/m] (0.5 kg for a 0.1 m link).
+LINK_DENSITY = 5.0
+#: Angular acceleration the default torques give the straight arm at its base [rad/s^2].
+REFERENCE_ACCELERATION = 5.0
+#: Factor on the torque that holds the straight arm against gravity.
+GRAVITY_MARGIN = 2.0
+
+
+def joint_torques(spec: ArmSpec, link_mass: float, gravity: float) -> FloatArray:
+    """Default motor torques ``(n,)`` [N m]: each joint can turn and hold what it carries.
+
+    For the straight arm turning rigidly about its base at an angular acceleration
+    ``a``, joint ``i`` (at ``x_i`` from the base, links of density ``rho = m / l0`` out to
+    the reach ``L``) must pass on the moment ``a * J_i`` with
+    ``J_i = rho * int_{x_i}^{L} s (s - x_i) ds`` (the inertia about the base for
+    ``i = 0``), and hold the moment ``S_i = rho * int_{x_i}^{L} (s - x_i) ds`` of the
+    links beyond it against gravity. Its torque is
+    ``REFERENCE_ACCELERATION * J_i + GRAVITY_MARGIN * |gravity| * S_i``. For the default
+    six links of 0.5 kg this is 1.8 N m at the base and 0.07 N m at the last joint;
+    the torques grow as ``m L^2`` with the arm.
+    """
+    rho = link_mass / spec.link_length
+    reach = spec.reach
+    x = spec.link_length * np.arange(spec.n_links, dtype=np.float64)
+    rigid = rho * ((reach**3 - x**3) / 3.0 - x * (reach**2 - x**2) / 2.0)
+    moment = rho * 0.5 * (reach - x) ** 2
+    return REFERENCE_ACCELERATION * rigid + GRAVITY_MARGIN * abs(gravity) * moment
 
 
 @dataclass(frozen=True)
@@ -29,51 +71,79 @@ class PhysicsConfig:
     """Physical constants of the simulation.
 
     Attributes:
-        dt: Physics time step [s].
-        substeps: Physics steps per control step.
+        dt: Physics time step [s], in ``(0, MAX_DT]``.
+        substeps: Physics steps per control step, in ``[1, MAX_SUBSTEPS]``.
         link_mass: Mass of each link [kg].
-        max_torque: Largest motor torque [N m]; finite, so the joint limits hold.
+        max_torque: Largest motor torque [N m], one value for every joint, or ``None``
+            for :func:`joint_torques` (what each joint carries, with gravity).
         servo_gain: Position servo gain [1/s]: commanded speed = gain * angle error,
-            updated once per control step.
-        max_speed: Largest commanded joint speed [rad/s].
+            updated once per control step; at most ``1 / control_period``, beyond which
+            the sampled servo overshoots its target.
+        max_speed: Largest commanded joint speed [rad/s], in ``(0, MAX_JOINT_SPEED]``.
+        max_point_speed: Largest speed of any link point the joint commands may add up
+            to [m/s]; ``None`` for ``link_width / (2 dt)``, the most at which a link
+            moves at most half its width in a physics step, so that pymunk's contact
+            test, done once per physics step, cannot miss any circle (it may not exceed it).
         gravity: Acceleration along -y [m/s^2]; 0 for a horizontal plane.
         damping: Fraction of velocity kept per second (pymunk's space damping).
         iterations: Constraint solver iterations per physics step.
-
-    The defaults keep every joint within 0.5 deg of its limit and every pivot within
-    1 mm under random full-scale commands (``tests/test_physics.py``); a larger ``dt``
-    or torque loosens both. In a vertical plane (``gravity=9.81``) the base motor
-    needs several N m to hold the arm: raise ``max_torque`` with it.
     """
 
     dt: float = 0.005
     substeps: int = 10
     link_mass: float = 0.5
-    max_torque: float = 1.0
+    max_torque: float | None = None
     servo_gain: float = 5.0
     max_speed: float = 1.0
+    max_point_speed: float | None = None
     gravity: float = 0.0
     damping: float = 0.5
-    iterations: int = 10
+    iterations: int = 20
 
     def __post_init__(self) -> None:
-        for name in ("dt", "link_mass", "max_torque", "servo_gain", "max_speed"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in ("substeps", "iterations"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-        if not (isinstance(self.gravity, (int, float)) and math.isfinite(self.gravity)):
-            raise ValueError(f"gravity must be a finite number, got {self.gravity!r}")
-        if not (isinstance(self.damping, (int, float)) and 0 < self.damping <= 1):
-            raise ValueError(f"damping must be in (0, 1], got {self.damping!r}")
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        set_("dt", checks.number("dt", self.dt, 0.0, MAX_DT, low_open=True))
+        set_("substeps", checks.integer("substeps", self.substeps, 1, MAX_SUBSTEPS))
+        set_("link_mass", checks.number("link_mass", self.link_mass, 0.0, low_open=True))
+        if self.max_torque is not None:
+            set_("max_torque", checks.number("max_torque", self.max_torque, 0.0, low_open=True))
+        set_("max_speed", checks.number("max_speed", self.max_speed, 0.0, MAX_JOINT_SPEED, low_open=True))
+        gain_max = 1.0 / (self.dt * self.substeps)
+        set_("servo_gain", checks.number("servo_gain", self.servo_gain, 0.0, gain_max, low_open=True))
+        if self.max_point_speed is not None:
+            set_("max_point_speed", checks.number("max_point_speed", self.max_point_speed, 0.0, low_open=True))
+        set_("gravity", checks.number("gravity", self.gravity, -MAX_GRAVITY, MAX_GRAVITY))
+        set_("damping", checks.number("damping", self.damping, 0.0, 1.0, low_open=True))
+        set_("iterations", checks.integer("iterations", self.iterations, 1, 1000))
+
+    @classmethod
+    def for_arm(cls, spec: ArmSpec, link_mass: float | None = None, **kwargs: Any) -> PhysicsConfig:
+        """The config for ``spec``: ``link_mass=None`` gives ``LINK_DENSITY * link_length``."""
+        mass = LINK_DENSITY * spec.link_length if link_mass is None else link_mass
+        return cls(link_mass=mass, **kwargs)
 
     @property
     def control_period(self) -> float:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
+
+    def torques(self, spec: ArmSpec) -> FloatArray:
+        """Motor torque of every joint ``(n,)`` [N m]."""
+        if self.max_torque is not None:
+            return np.full(spec.n_links, self.max_torque)
+        return joint_torques(spec, self.link_mass, self.gravity)
+
+    def point_speed(self, spec: ArmSpec) -> float:
+        """Largest link-point speed the commands may add up to [m/s] (see ``max_point_speed``)."""
+        bound = 0.5 * spec.link_width / self.dt if spec.link_width > 0 else math.inf
+        if self.max_point_speed is None:
+            return bound
+        if self.max_point_speed > bound:
+            raise ValueError(
+                f"max_point_speed must be <= link_width / (2 dt) = {bound:g} m/s for this arm, "
+                f"got {self.max_point_speed!r}"
+            )
+        return self.max_point_speed
 
 
 class ArmSim:
@@ -101,8 +171,12 @@ class ArmSim:
         self.pivots: list[pymunk.PivotJoint] = []
         self.contacts = 0
         self._build_arm(np.asarray(q0, dtype=np.float64))
+        # The obstacles get a static body of their own: link 0 is pinned to the space's
+        # static body with collide_bodies=False, which would drop every link-0 contact.
+        self.ground = pymunk.Body(body_type=pymunk.Body.STATIC)
+        self.space.add(self.ground)
         for x, y, r in np.asarray(obstacles, dtype=np.float64).reshape(-1, 3):
-            shape = pymunk.Circle(self.space.static_body, float(r), offset=(float(x), float(y)))
+            shape = pymunk.Circle(self.ground, float(r), offset=(float(x), float(y)))
             shape.collision_type = _OBSTACLE
             shape.friction = 0.5
             self.space.add(shape)
@@ -122,6 +196,9 @@ class ArmSim:
         moment = pymunk.moment_for_segment(cfg.link_mass, (0, 0), (l0, 0), radius)
         prev = self.space.static_body
         phi, pos = 0.0, (0.0, 0.0)
+        torques = cfg.torques(spec)
+        self._lever = spec.link_length * np.arange(spec.n_links, 0, -1, dtype=np.float64)
+        self._point_speed = cfg.point_speed(spec)
         for i in range(spec.n_links):
             phi += float(q0[i])
             body = pymunk.Body(cfg.link_mass, moment)
@@ -134,7 +211,8 @@ class ArmSim:
             pivot.collide_bodies = False
             limit = pymunk.RotaryLimitJoint(prev, body, -spec.joint_limit, spec.joint_limit)
             motor = pymunk.SimpleMotor(prev, body, 0.0)
-            motor.max_force = cfg.max_torque
+            motor.max_force = float(torques[i])
+            pivot.error_bias = limit.error_bias = _ERROR_BIAS
             self.space.add(body, shape, pivot, limit, motor)
             self.bodies.append(body)
             self.pivots.append(pivot)
@@ -149,8 +227,11 @@ class ArmSim:
 
     # --------------------------------------------------------------- pickling
     def __getstate__(self) -> dict:
-        """The build and every command since it: pymunk spaces do not round-trip bit-exactly,
-        but replaying the same commands on the same build does."""
+        """The build and every command since it.
+
+        pymunk spaces do not round-trip bit-exactly, but replaying the same commands on
+        the same build does.
+        """
         return {
             "spec": self.spec,
             "config": self.config,
@@ -160,7 +241,7 @@ class ArmSim:
         }
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["spec"], state["obstacles"], state["q0"], state["config"])
+        ArmSim.__init__(self, state["spec"], state["obstacles"], state["q0"], state["config"])
         for mode, values in state["log"]:
             if mode == "step":
                 self.step()
@@ -224,6 +305,10 @@ class ArmSim:
             rates = self.speeds
         lim, period = self.spec.joint_limit, cfg.control_period
         rates = np.minimum(np.maximum(rates, (-lim - q) / period), (lim - q) / period)
+        # Scale the whole command down where its link points would outrun the contact test.
+        point_speed = float(np.abs(rates) @ self._lever)
+        if point_speed > self._point_speed:
+            rates = rates * (self._point_speed / point_speed)
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate

@@ -49,8 +49,8 @@ class Renderer:
         self.spec, self.mode, self.size, self.fps, self.outline = spec, mode, size, fps, outline
         self.scale = size / (2.2 * spec.reach)
         self.trail: deque[tuple[int, int]] = deque(maxlen=trail)
-        self._window = None
-        self._clock = None
+        self._window: Any = None
+        self._clock: Any = None
 
     def reset(self) -> None:
         """Forget the trail (a new episode)."""

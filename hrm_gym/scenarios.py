@@ -80,7 +80,7 @@ def _paper_multi(spec: ArmSpec, rng: np.random.Generator) -> Scene:
     return Scene("paper-multi", np.hstack((xy, radii)), q0, goal, waypoints=waypoints)
 
 
-def _circle_track(spec: ArmSpec, rng: np.random.Generator, steps: int = 200) -> Scene:
+def _circle_track(spec: ArmSpec, rng: np.random.Generator, steps: int = 150) -> Scene:
     del rng
     # Centre and radius chosen so that one ELM posture family covers the whole circle.
     centre, radius = _scaled(spec, [0.4, 0.0]), 0.1 * spec.reach / _REF_REACH
@@ -101,7 +101,7 @@ def _narrow(spec: ArmSpec, rng: np.random.Generator) -> Scene:
     return Scene("narrow", obstacles, _curl(spec, 0.0, 0.0), _scaled(spec, [0.52, 0.1]))
 
 
-def _straight_motion(q_from: Joints, q_to: Joints, spec: ArmSpec, max_move: float = 0.01) -> Joints:
+def _straight_motion(q_from: Joints, q_to: Joints, spec: ArmSpec, max_move: float) -> Joints:
     """Samples of the straight joint motion, so dense that no link point moves more than ``max_move``."""
     count = max(2, int(math.ceil(float(max_point_travel(q_to - q_from, spec)) / max_move)) + 1)
     t = np.linspace(0.0, 1.0, count)[:, None]
@@ -119,9 +119,7 @@ def _clearance_to_each(q: Joints, spec: ArmSpec, circles: Obstacles) -> np.ndarr
     return link_clearances(q, spec, circles).min(axis=(0, 1))
 
 
-def _candidates_ok(
-    cand: Obstacles, witness: Joints, target: Points, spec: ArmSpec, clearance_min: float
-) -> np.ndarray:
+def _candidates_ok(cand: Obstacles, witness: Joints, target: Points, spec: ArmSpec, clearance_min: float) -> np.ndarray:
     """Which candidate circles keep ``clearance_min`` from the witness and twice that from the target."""
     ok = np.hypot(*(target - cand[:, :2]).T) - cand[:, 2] >= 2.0 * clearance_min
     ok &= np.hypot(cand[:, 0], cand[:, 1]) - cand[:, 2] > 2.0 * clearance_min  # off the base
@@ -135,7 +133,7 @@ def random_scene(
     rng: np.random.Generator,
     n_obstacles: int | None = None,
     max_obstacles: int = 5,
-    clearance_min: float = 0.02,
+    clearance_min: float | None = None,
 ) -> Scene:
     """A random scene, solvable by construction but not by a straight joint move.
 
@@ -153,9 +151,11 @@ def random_scene(
         rng: Random generator (the environment's ``np_random``).
         n_obstacles: Number of circles; drawn from ``0..max_obstacles`` when ``None``.
         max_obstacles: Upper bound for the drawn number.
-        clearance_min: Clearance kept along the witness [m].
+        clearance_min: Clearance kept along the witness [m]; ``None`` for 2 cm per 0.6 m of reach.
     """
     scale = spec.reach / _REF_REACH
+    if clearance_min is None:
+        clearance_min = 0.02 * scale
     if n_obstacles is None:
         n_obstacles = int(rng.integers(0, max_obstacles + 1))
     lim = spec.joint_limit

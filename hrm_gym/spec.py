@@ -5,14 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hrm_gym import checks
+
 __all__ = ["ArmSpec"]
-
-
-def _require_finite_positive(name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -37,20 +32,13 @@ class ArmSpec:
     link_width: float = 0.02
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_links, bool) or not isinstance(self.n_links, int):
-            raise ValueError(f"n_links must be an int >= 1, got {self.n_links!r}")
-        if self.n_links < 1:
-            raise ValueError(f"n_links must be an int >= 1, got {self.n_links!r}")
-        _require_finite_positive("link_length", self.link_length)
-        _require_finite_positive("joint_limit", self.joint_limit)
-        if self.joint_limit > math.pi:
-            raise ValueError(f"joint_limit must be in (0, pi], got {self.joint_limit!r}")
-        if isinstance(self.link_width, bool) or not isinstance(self.link_width, (int, float)):
-            raise ValueError(f"link_width must be a real number, got {self.link_width!r}")
-        if not math.isfinite(self.link_width) or not 0 <= self.link_width < self.link_length:
-            raise ValueError(
-                f"link_width must be in [0, link_length={self.link_length}), got {self.link_width!r}"
-            )
+        # Normalise NumPy scalars to Python types, so equal specs compare and hash equal.
+        object.__setattr__(self, "n_links", checks.integer("n_links", self.n_links, low=1))
+        object.__setattr__(self, "link_length", checks.number("link_length", self.link_length, low=0.0, low_open=True))
+        joint_limit = checks.number("joint_limit", self.joint_limit, low=0.0, high=math.pi, low_open=True)
+        object.__setattr__(self, "joint_limit", joint_limit)
+        link_width = checks.number("link_width", self.link_width, low=0.0, high=self.link_length, high_open=True)
+        object.__setattr__(self, "link_width", link_width)
 
     @property
     def reach(self) -> float:

@@ -133,39 +133,69 @@ def test_circle_track_target_moves() -> None:
 
 def test_custom_scene_and_success() -> None:
     env = gym.make("HRMAvoid-v0")
-    q0 = np.zeros(6)
+    q0 = np.r_[0.3, np.zeros(5)]
     _, info = env.reset(options={"obstacles": [[0.3, 0.3, 0.05]], "target": [0.6, 0.0], "q0": q0})
-    assert info["is_success"] and info["distance"] < 1e-9
-    _, reward, terminated, _, info = env.step(np.zeros(6, dtype=np.float32))
-    assert terminated and info["is_success"] and info["reward_success"] == 10.0
-
-
-def test_collision_terminates_and_costs() -> None:
-    env = gym.make("HRMAvoid-v0", control="velocity")
-    env.reset(options={"obstacles": [[0.35, 0.1, 0.05]], "target": [0.3, 0.3], "q0": np.zeros(6)})
-    for _ in range(50):
-        _, reward, terminated, _, info = env.step(np.full(6, 1.0, dtype=np.float32) * np.r_[1, 0, 0, 0, 0, 0])
+    assert not info["is_success"]
+    action = np.r_[-1.0, np.zeros(5)].astype(np.float32)
+    bonuses = []
+    for _ in range(40):
+        _, _, terminated, _, info = env.step(action if env.unwrapped.joint_angles[0] > 0.05 else 0 * action)
+        bonuses.append(info["reward_success"])
         if terminated:
             break
-    assert terminated and info["collision"] and info["cost"] == 1.0 and info["reward_collision"] == -1.0
+    assert terminated and info["is_success"]
+    # Paid once, on the step that reaches the target.
+    assert bonuses[-1] == 1.0 and sum(bonuses) == 1.0
+
+
+def test_contact_costs_without_ending_the_episode() -> None:
+    env = gym.make("HRMAvoid-v0", control="velocity")
+    env.reset(options={"obstacles": [[0.35, 0.1, 0.05]], "target": [0.3, 0.3], "q0": np.zeros(6)})
+    costs = []
+    for _ in range(50):
+        _, _, terminated, _, info = env.step(np.r_[1.0, np.zeros(5)].astype(np.float32))
+        assert not terminated
+        costs.append(info["reward_collision"])
+        if info["collision"]:
+            assert info["cost"] == 1.0 and info["reward_collision"] == -10.0
+    assert costs.count(-10.0) >= 10, "the arm should press on the circle"
+
+
+def test_contact_terminates_when_asked_and_costs_the_steps_left() -> None:
+    env = gym.make("HRMAvoid-v0", control="velocity", terminate_on_collision=True)
+    env.reset(options={"obstacles": [[0.35, 0.1, 0.05]], "target": [0.3, 0.3], "q0": np.zeros(6)})
+    steps = 0
+    while steps < 50:
+        _, _, terminated, _, info = env.step(np.r_[1.0, np.zeros(5)].astype(np.float32))
+        steps += 1
+        if terminated:
+            break
+    assert terminated and info["collision"]
+    assert info["reward_collision"] == pytest.approx(-10.0 - 0.01 * (150 - steps))
 
 
 def test_goal_compute_reward_batches() -> None:
     env = gym.make("HRMAvoidGoal-v0", reward_type="sparse").unwrapped
     obs, info = env.reset(seed=0)
-    a = np.stack([obs["achieved_goal"]] * 4)
-    g = np.stack([obs["desired_goal"], obs["achieved_goal"], obs["desired_goal"], obs["achieved_goal"]])
-    infos = [{"collision": False}, {"collision": False}, {"collision": True}, {}]
-    r = env.compute_reward(a, g, infos)
-    assert r.shape == (4,) and r.dtype == np.float32
-    assert r.tolist() == [-1.0, 10.0, -2.0, 10.0]
+    obs, reward, *_, info = env.step(env.action_space.sample())
+    assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+    a = np.stack([obs["achieved_goal"]] * 3)
+    g = np.stack([obs["desired_goal"], obs["achieved_goal"], obs["desired_goal"]])
+    hit = {**info, "reward_collision": -10.0}
+    for infos in ([info, info, hit], np.array([info, info, hit], dtype=object)):
+        r = env.compute_reward(a, g, infos)
+        assert r.shape == (3,)
+        assert r[0] == reward and r[2] == pytest.approx(reward - 10.0)
+        assert r[1] > r[0]  # relabelled to where the arm is: no step cost (and a success bonus)
+    with pytest.raises(ValueError, match="copy_info_dict"):
+        env.compute_reward(a, g, [{}, {}, {}])
 
 
 def test_make_vec_sync_and_async() -> None:
     for mode in ("sync", "async"):
         envs = gym.make_vec("HRMAvoid-v0", num_envs=2, vectorization_mode=mode)
         obs, _ = envs.reset(seed=0)
-        assert obs.shape == (2, 44)
+        assert obs.shape == (2, 50)
         obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
         assert rew.shape == (2,) and "is_success" in info
         envs.close()
@@ -244,7 +274,10 @@ def test_record_video(tmp_path) -> None:
 
     folder = tmp_path / "videos"
     env = RecordVideo(
-        gym.make("HRMAvoid-v0", render_mode="rgb_array"), str(folder), episode_trigger=lambda e: True, disable_logger=True
+        gym.make("HRMAvoid-v0", render_mode="rgb_array"),
+        str(folder),
+        episode_trigger=lambda e: True,
+        disable_logger=True,
     )
     env.reset(seed=0)
     for _ in range(10):

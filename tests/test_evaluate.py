@@ -61,9 +61,7 @@ def test_cli_scores_an_sb3_model(tmp_path) -> None:
     model.learn(64)
     path = tmp_path / "ppo_tiny.zip"
     model.save(path)
-    rows = evaluate.main(
-        ["--suite", "tiny", "--policies", "--model", f"ppo:{path}", "--out", str(tmp_path / "res")]
-    )
+    rows = evaluate.main(["--suite", "tiny", "--policies", "--model", f"ppo:{path}", "--out", str(tmp_path / "res")])
     # Trained on the 6-link arm, so scored only there.
     assert {r["policy"] for r in rows} == {f"ppo:{tmp_path.name}/ppo_tiny"}
     assert sum(r["episodes"] for r in rows) == 3 + 4

@@ -67,9 +67,7 @@ def test_self_clearance_matches_dense_sampling(spec: ArmSpec, rng: np.random.Gen
         s = np.linspace(0, 1, 300)[:, None]
         links = [pts[i] + s * (pts[i + 1] - pts[i]) for i in range(6)]
         brute = min(
-            np.linalg.norm(links[i][:, None] - links[j][None], axis=2).min()
-            for i in range(6)
-            for j in range(i + 2, 6)
+            np.linalg.norm(links[i][:, None] - links[j][None], axis=2).min() for i in range(6) for j in range(i + 2, 6)
         )
         assert self_clearance(q, spec) == pytest.approx(brute - spec.link_width, abs=1e-3)
 

@@ -47,9 +47,7 @@ def test_tangent_route_avoids_several_circles(rng: np.random.Generator) -> None:
         if route is None:
             continue
         dense = paths.resample(route, 0.001)
-        d = np.linalg.norm(dense[:, None] - circles[None, :, :2], axis=2) - circles[:, 2] * math.cos(
-            paths.ARC_STEP / 2
-        )
+        d = np.linalg.norm(dense[:, None] - circles[None, :, :2], axis=2) - circles[:, 2] * math.cos(paths.ARC_STEP / 2)
         assert d.min() >= -1e-12
         np.testing.assert_allclose(route[0], start)
         np.testing.assert_allclose(route[-1], goal)

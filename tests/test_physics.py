@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from hrm_gym import ArmSpec
-from hrm_gym.physics import ArmSim, PhysicsConfig
+from hrm_gym.geometry import clearance
+from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig
 from hrm_gym.scenarios import make_scene
+from hrm_gym.soak import arm_for
 
 
 def _soak(mode: str, steps: int, seed: int = 0) -> tuple[float, float]:
@@ -99,3 +101,60 @@ def test_pickle_rebuilds_state() -> None:
     sim.step()
     clone.step()
     np.testing.assert_array_equal(clone.joint_angles(), sim.joint_angles())
+
+
+def test_link_0_is_stopped_by_a_circle_like_every_other_link() -> None:
+    spec = ArmSpec()
+    circle = np.array([[0.05, 0.035, 0.01]])  # only link 0 reaches it
+    sim = ArmSim(spec, circle, np.zeros(6), PhysicsConfig())
+    contacts = 0
+    for _ in range(40):
+        sim.command(np.r_[1.0, np.zeros(5)], "velocity")
+        contacts += sim.step()
+    assert contacts > 0
+    assert float(clearance(sim.joint_angles(), spec, circle)) > -0.25 * spec.link_width
+
+
+@pytest.mark.parametrize("n_links", [6, 30])
+def test_the_fastest_allowed_commands_do_not_tunnel_through_a_thin_circle(n_links: int) -> None:
+    spec = arm_for(n_links)
+    tip = spec.reach
+    circle = np.array([[0.7 * tip * math.cos(0.6), 0.7 * tip * math.sin(0.6), 0.001]])
+    cfg = PhysicsConfig.for_arm(spec, max_speed=MAX_JOINT_SPEED, max_torque=50.0)
+    sim = ArmSim(spec, circle, np.zeros(n_links), cfg)
+    contacts = 0
+    for _ in range(30):
+        sim.command(np.r_[MAX_JOINT_SPEED, np.zeros(n_links - 1)], "velocity")
+        contacts += sim.step()
+    # Either the arm is held at the circle or it reported the contact it had on the way.
+    assert contacts > 0
+    assert float(clearance(sim.joint_angles(), spec, circle)) > -spec.link_width
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"dt": 1.0}, "dt"),
+        ({"substeps": 10**6}, "substeps"),
+        ({"gravity": 1e9}, "gravity"),
+        ({"max_speed": 1e9}, "max_speed"),
+    ],
+)
+def test_nonsense_physics_is_refused(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        PhysicsConfig(**kwargs)
+
+
+def test_max_point_speed_above_what_the_contact_test_catches_is_refused() -> None:
+    spec = ArmSpec()
+    with pytest.raises(ValueError, match="max_point_speed"):
+        ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig(max_point_speed=100.0))
+
+
+def test_default_torques_hold_the_arm_against_gravity() -> None:
+    spec = ArmSpec()
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig.for_arm(spec, gravity=9.81))
+    sim.command(np.zeros(6), "position")
+    for _ in range(40):  # 2 s
+        sim.step()
+    assert np.abs(sim.joint_angles()).max() < math.radians(3.0)

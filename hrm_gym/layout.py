@@ -1,0 +1,144 @@
+"""The observation layout of ``HRMAvoid``: names, slices and bounds of the flat observation.
+
+One :class:`ObservationLayout` describes the flat ``Box`` observation; the environment
+builds its space from it and writes the observation through it, and every policy decodes
+an observation with it. ``layout.observation_structure`` maps each name to its shape, as
+Gymnasium's MuJoCo environments publish theirs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["Field", "ObservationLayout", "SPEED_BOUND"]
+
+#: Joint speeds are reported as a fraction of ``max_speed``, clipped to this bound.
+SPEED_BOUND = 2.0
+
+
+@dataclass(frozen=True)
+class Field:
+    """One named block of the observation.
+
+    Attributes:
+        name: Its name.
+        doc: What each entry holds, with its unit or scale.
+        low: Lower bound of every entry ``(size,)``.
+        high: Upper bound of every entry ``(size,)``.
+    """
+
+    name: str
+    doc: str
+    low: np.ndarray
+    high: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of entries."""
+        return int(self.low.size)
+
+
+def _field(name: str, doc: str, size: int, low: float | list[float], high: float | list[float]) -> Field:
+    lo = np.resize(np.asarray(low, dtype=np.float32), size)
+    hi = np.resize(np.asarray(high, dtype=np.float32), size)
+    return Field(name, doc, lo, hi)
+
+
+class ObservationLayout:
+    """Where each quantity sits in the flat observation.
+
+    The blocks, in order (``n`` joints, ``K = max_obstacles``; positions divided by the
+    reach ``R``):
+
+    ``sin_q`` ``(n,)``, ``cos_q`` ``(n,)`` of the joint angles; ``speed`` ``(n,)``, joint
+    speed / ``max_speed``; ``servo`` ``(n,)`` (position control only), the servo target /
+    ``joint_limit``, which the next action changes; ``ee`` ``(2,)`` and ``target`` ``(2,)``
+    / R; ``delta`` ``(2,)``, (target - end effector) / R; ``obstacles`` ``(4 K,)``, per
+    circle x / R, y / R, radius / R and 1 where a circle is present (zeros pad the rest).
+
+    Args:
+        n_links: Number of joints.
+        max_obstacles: Obstacle slots.
+        servo: Whether the servo targets are part of it (position control).
+        goal: The ``observation`` part of the goal env's Dict: without ``target`` and
+            ``delta``, which live in ``desired_goal``.
+    """
+
+    def __init__(self, n_links: int, max_obstacles: int, servo: bool = True, goal: bool = False) -> None:
+        n, k = n_links, max_obstacles
+        self.n_links, self.max_obstacles, self.servo, self.goal = n, k, servo, goal
+        fields = [
+            _field("sin_q", "sin of joint angle i", n, -1.0, 1.0),
+            _field("cos_q", "cos of joint angle i", n, -1.0, 1.0),
+            _field("speed", "joint speed i / max_speed", n, -SPEED_BOUND, SPEED_BOUND),
+        ]
+        if servo:
+            fields.append(_field("servo", "servo target i / joint_limit", n, -1.0, 1.0))
+        fields.append(_field("ee", "end effector x, y / R", 2, -1.0, 1.0))
+        if not goal:
+            fields.append(_field("target", "target x, y / R", 2, -1.0, 1.0))
+            fields.append(_field("delta", "(target - end effector) x, y / R", 2, -2.0, 2.0))
+        fields.append(
+            _field(
+                "obstacles",
+                "circle j: x / R, y / R, radius / R, present (1) or padding (0)",
+                4 * k,
+                [-2.0, -2.0, 0.0, 0.0],
+                [2.0, 2.0, 1.0, 1.0],
+            )
+        )
+        self.fields: tuple[Field, ...] = tuple(fields)
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for f in self.fields:
+            self.slices[f.name] = slice(start, start + f.size)
+            start += f.size
+        self.size = start
+        self.low = np.concatenate([f.low for f in self.fields]).astype(np.float32)
+        self.high = np.concatenate([f.high for f in self.fields]).astype(np.float32)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The block names, in order."""
+        return tuple(f.name for f in self.fields)
+
+    @property
+    def observation_structure(self) -> dict[str, int]:
+        """Size of each block, by name, in order."""
+        return {f.name: f.size for f in self.fields}
+
+    def space(self) -> spaces.Box:
+        """The ``Box`` of this layout."""
+        return spaces.Box(self.low, self.high, dtype=np.float32)
+
+    def decode(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """Every block of an observation ``(..., size)``, by name (views, leading axes kept)."""
+        obs = np.asarray(obs)
+        if obs.shape[-1:] != (self.size,):
+            raise ValueError(f"observation must have shape (..., {self.size}) for this layout, got {obs.shape}")
+        return {name: obs[..., s] for name, s in self.slices.items()}
+
+    def encode(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        """A ``float32`` observation from its blocks (every name of the layout), clipped to the bounds."""
+        missing = set(self.names) - set(values)
+        if missing:
+            raise ValueError(f"values must hold every block of the layout; missing {sorted(missing)}")
+        out = np.empty(self.size, dtype=np.float32)
+        for name, s in self.slices.items():
+            out[s] = values[name]
+        return np.clip(out, self.low, self.high)
+
+    def table(self) -> str:
+        """The layout as a Markdown table (``| Num | Observation | Min | Max |``)."""
+        rows = ["| Num | Name | Observation | Min | Max |", "|-----|------|-------------|-----|-----|"]
+        for f in self.fields:
+            s = self.slices[f.name]
+            lo, hi = np.unique(f.low), np.unique(f.high)
+            rows.append(
+                f"| {s.start} .. {s.stop - 1} | {f.name} | {f.doc} | "
+                f"{', '.join(f'{v:g}' for v in lo)} | {', '.join(f'{v:g}' for v in hi)} |"
+            )
+        return "\n".join(rows)

@@ -1,0 +1,108 @@
+"""Stress runs of the simulation: command patterns, and what they do to limits, pivots and contacts.
+
+Used by the physics tests (short runs) and ``benchmarks/soak.py`` (long ones), so both
+measure the same thing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrm_gym.geometry import points_clearance
+from hrm_gym.kinematics import chain_points, max_point_travel
+from hrm_gym.physics import ArmSim, PhysicsConfig
+from hrm_gym.scenarios import make_scene
+from hrm_gym.spec import ArmSpec
+
+__all__ = ["PATTERNS", "SoakResult", "commands", "soak", "arm_for"]
+
+#: Command patterns: fresh uniform draws each step, a full-scale draw held for 10 steps,
+#: full scale flipping sign every step, and every joint at +1 all the time.
+PATTERNS = ("random", "held", "alternating", "saturated")
+
+
+@dataclass(frozen=True)
+class SoakResult:
+    """Worst figures of one run.
+
+    Attributes:
+        limit_excess: Largest joint angle beyond its limit [rad] (negative: never reached).
+        pivot_drift: Largest gap between the two anchors of any pivot [m].
+        missed_contacts: Steps on which a link swept into a circle by more than a quarter
+            link width with no contact reported.
+        steps: Control steps run.
+    """
+
+    limit_excess: float
+    pivot_drift: float
+    missed_contacts: int
+    steps: int
+
+
+def arm_for(n_links: int) -> ArmSpec:
+    """The suite's arm of ``n_links`` links: reach 0.6 m, link width scaled with the links."""
+    scale = 6.0 / n_links
+    return ArmSpec(n_links, 0.1 * scale, link_width=max(0.02 * scale, 0.003))
+
+
+def commands(pattern: str, n: int, steps: int, rng: np.random.Generator) -> np.ndarray:
+    """``(steps, n)`` actions in ``[-1, 1]`` for one of :data:`PATTERNS`."""
+    if pattern == "random":
+        return rng.uniform(-1.0, 1.0, (steps, n))
+    if pattern == "held":
+        draws = rng.choice([-1.0, 1.0], (steps // 10 + 1, n))
+        return np.repeat(draws, 10, axis=0)[:steps]
+    if pattern == "alternating":
+        sign = np.where(np.arange(steps) % 2 == 0, 1.0, -1.0)[:, None]
+        return sign * rng.choice([-1.0, 1.0], (1, n))
+    if pattern == "saturated":
+        return np.ones((steps, n))
+    raise ValueError(f"pattern must be one of {list(PATTERNS)}, got {pattern!r}")
+
+
+def _swept_clearance(q0: np.ndarray, q1: np.ndarray, spec: ArmSpec, obstacles: np.ndarray) -> float:
+    """Smallest clearance along the straight joint motion ``q0 -> q1``, sampled every quarter link width."""
+    count = max(2, int(math.ceil(float(max_point_travel(q1 - q0, spec)) / (0.25 * spec.link_width))) + 1)
+    t = np.linspace(0.0, 1.0, count)[:, None]
+    pts = chain_points(q0 + t * (q1 - q0), spec.link_length)
+    return float(points_clearance(pts, spec, obstacles).min())
+
+
+def soak(
+    spec: ArmSpec,
+    pattern: str,
+    steps: int,
+    mode: str = "position",
+    n_obstacles: int = 5,
+    gravity: float = 0.0,
+    seed: int = 0,
+    episode: int = 200,
+    max_delta: float = 0.05,
+) -> SoakResult:
+    """Drive the simulation with a command pattern, a new random scene every ``episode`` steps."""
+    rng = np.random.default_rng(seed)
+    cfg = PhysicsConfig.for_arm(spec, link_mass=None, gravity=gravity)
+    excess, drift, missed, done = -math.inf, 0.0, 0, 0
+    while done < steps:
+        scene = make_scene("random", spec, rng, n_obstacles=n_obstacles)
+        sim = ArmSim(spec, scene.obstacles, scene.q0, cfg)
+        sim.command(scene.q0, "position")
+        q = sim.joint_angles()
+        for a in commands(pattern, spec.n_links, min(episode, steps - done), rng):
+            if mode == "position":
+                sim.command(sim.targets + max_delta * a, "position")
+            else:
+                sim.command(a * cfg.max_speed, "velocity")
+            contacts = sim.step()
+            q_new = sim.joint_angles()
+            excess = max(excess, float(np.abs(q_new).max()) - spec.joint_limit)
+            drift = max(drift, sim.pivot_drift())
+            if contacts == 0 and scene.obstacles.size:
+                if _swept_clearance(q, q_new, spec, scene.obstacles) < -0.25 * spec.link_width:
+                    missed += 1
+            q = q_new
+            done += 1
+    return SoakResult(excess, drift, missed, done)

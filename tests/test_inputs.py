@@ -1,0 +1,122 @@
+"""Bad input is refused up front with a ValueError naming the parameter; good input of any numeric type works."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hrm_gym  # noqa: F401
+from hrm_gym import ArmSpec, checks
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"n_links": np.int64(6)},
+        {"link_length": np.float32(0.1)},
+        {"max_obstacles": np.int32(3), "n_obstacles": np.int8(2)},
+        {"terminate_on_collision": np.bool_(True)},
+        {"dt": np.float64(0.004)},
+    ],
+)
+def test_numpy_scalars_are_accepted(kwargs: dict) -> None:
+    env = gym.make("HRMAvoid-v0", **kwargs)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert type(env.unwrapped.spec_arm.n_links) is int
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"dt": True}, "dt"),
+        ({"max_torque": True}, "max_torque"),
+        ({"gravity": True}, "gravity"),
+        ({"max_delta": True}, "max_delta"),
+        ({"terminate_on_collision": "no"}, "terminate_on_collision"),
+        ({"terminate_on_success": 1}, "terminate_on_success"),
+        ({"scenario": ["random"]}, "scenario"),
+        ({"n_links": 6.0}, "n_links"),
+        ({"dt": 1.0}, "dt"),
+        ({"gravity": 1e9}, "gravity"),
+        ({"max_speed": 1e9}, "max_speed"),
+        ({"substeps": 10**6}, "substeps"),
+        ({"servo_gain": 100.0}, "servo_gain"),
+        ({"max_delta": 2.0}, "max_delta"),
+        ({"w_collision": -1.0}, "w_collision"),
+        ({"w_progress": float("nan")}, "w_progress"),
+        ({"link_width": 0.099}, "link_width"),
+        ({"joint_limit": 1e-6}, "joint_limit"),
+        ({"max_obstacles": 1000}, "max_obstacles"),
+    ],
+)
+def test_bad_constructor_arguments_name_the_parameter(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        gym.make("HRMAvoid-v0", **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("options", "name"),
+    [
+        ("abc", "options"),
+        (["random"], "options"),
+        ({"scenario": ["random"]}, "scenario"),
+        ({"goal": [0.3, 0.0]}, "options"),
+        ({"target": ["a", "b"]}, "target"),
+        ({"target": [-0.59, 0.0]}, "target"),  # within the radius, not within the limits
+        ({"obstacles": [[0.3, 0.3, 0.05]], "target": [0.3, 0.3]}, "target"),  # inside a circle
+        ({"obstacles": [[100.0, 100.0, 1.0]]}, "obstacles"),
+        ({"obstacles": [[1e300, 0.0, 1.0]]}, "obstacles"),
+        ({"obstacles": [[0.3, 0.0, 0.05]], "q0": np.zeros(6)}, "q0"),
+    ],
+)
+def test_bad_reset_options_name_the_parameter_and_leave_the_env_usable(options: object, name: str) -> None:
+    env = gym.make("HRMAvoid-v0")
+    with pytest.raises(ValueError, match=name):
+        env.reset(options=options)  # type: ignore[arg-type]
+    obs, _ = env.reset(seed=0)
+    obs, reward, *_ = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs) and math.isfinite(reward)
+
+
+def test_a_target_the_limited_arm_reaches_is_accepted() -> None:
+    env = gym.make("HRMAvoid-v0")
+    env.reset(options={"target": [-0.45, 0.2], "obstacles": []})
+    assert np.allclose(env.unwrapped.target, [-0.45, 0.2])
+
+
+def test_render_before_reset_draws_the_empty_scene() -> None:
+    pytest.importorskip("pygame")
+    env = gym.make("HRMAvoid-v0", render_mode="rgb_array").unwrapped
+    frame = env.render()
+    assert frame is not None and frame.shape == (480, 480, 3) and len(np.unique(frame.reshape(-1, 3), axis=0)) > 2
+
+
+@pytest.mark.parametrize("link_length", [1e3, 1e6])
+def test_arms_of_any_size_draw_scenes(link_length: float) -> None:
+    env = gym.make("HRMAvoid-v0", link_length=link_length, link_width=0.2 * link_length)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize(
+    ("fn", "name"),
+    [
+        (lambda: checks.integer("k", True), "k"),
+        (lambda: checks.integer("k", 2.0), "k"),
+        (lambda: checks.integer("k", 5, 0, 3), r"k must be an int in \[0, 3\]"),
+        (lambda: checks.number("x", "1"), "x"),
+        (lambda: checks.number("x", math.inf), "x"),
+        (lambda: checks.number("x", 0.0, 0.0, low_open=True), r"x must be a finite number > 0"),
+        (lambda: checks.flag("f", 0), "f"),
+        (lambda: checks.choice("c", 3, ["a"]), "c"),
+        (lambda: ArmSpec(n_links=0), "n_links"),
+        (lambda: ArmSpec(link_width=0.2), "link_width"),
+    ],
+)
+def test_checks_name_the_parameter_and_the_allowed_values(fn, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        fn()

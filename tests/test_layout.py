@@ -1,0 +1,87 @@
+"""The observation layout: one description, used by the env to write and by the policies to read."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hrm_gym  # noqa: F401
+from baselines.expert import ELMExpert
+from baselines.policy import EnvConstants, decode
+from hrm_gym.layout import ObservationLayout
+
+
+@pytest.mark.parametrize("servo", [True, False])
+@pytest.mark.parametrize("goal", [True, False])
+def test_round_trip(servo: bool, goal: bool) -> None:
+    layout = ObservationLayout(7, 3, servo=servo, goal=goal)
+    rng = np.random.default_rng(0)
+    values = {f.name: rng.uniform(f.low, f.high).astype(np.float32) for f in layout.fields}
+    obs = layout.encode(values)
+    assert obs.shape == (layout.size,) and layout.space().contains(obs)
+    for name, part in layout.decode(obs).items():
+        np.testing.assert_array_equal(part, values[name])
+    assert sum(layout.observation_structure.values()) == layout.size
+    assert ("servo" in layout.names) == servo and ("target" in layout.names) == (not goal)
+
+
+def test_decode_refuses_another_size() -> None:
+    with pytest.raises(ValueError, match="observation"):
+        ObservationLayout(6, 5).decode(np.zeros(10))
+
+
+@pytest.mark.parametrize("env_id", ["HRMAvoid-v0", "HRMAvoidGoal-v0"])
+@pytest.mark.parametrize("control", ["position", "velocity"])
+def test_policies_decode_what_the_env_wrote(env_id: str, control: str) -> None:
+    env = gym.make(env_id, control=control, n_obstacles=4)
+    base = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    for _ in range(5):
+        obs, *_ = env.step(env.action_space.sample())
+    ob = decode(obs, EnvConstants.from_env(env))
+    np.testing.assert_allclose(ob.q, base.joint_angles, atol=1e-6)
+    np.testing.assert_allclose(ob.ee, base.end_effector, atol=1e-6)
+    np.testing.assert_allclose(ob.target, base.target, atol=1e-6)
+    np.testing.assert_allclose(ob.obstacles, base.obstacles, atol=1e-6)
+    flat = obs["observation"] if isinstance(obs, dict) else obs
+    if control == "position":
+        servo = base.layout.decode(flat)["servo"] * base.spec_arm.joint_limit
+        np.testing.assert_allclose(servo, base._sim.targets, atol=1e-6)
+
+
+def test_the_next_action_moves_what_the_observation_shows() -> None:
+    """Markov in position control: the servo block shifts by the action times max_delta."""
+    env = gym.make("HRMAvoid-v0", n_obstacles=0)
+    obs, _ = env.reset(seed=0)
+    layout, lim = env.unwrapped.layout, env.unwrapped.spec_arm.joint_limit
+    action = np.full(6, 0.5, dtype=np.float32)
+    nxt, *_ = env.step(action)
+    shift = (layout.decode(nxt)["servo"] - layout.decode(obs)["servo"]) * lim
+    np.testing.assert_allclose(shift, 0.5 * 0.05, atol=1e-6)
+
+
+def test_rollouts_stay_inside_the_bounds_with_spread() -> None:
+    """Expert and random rollouts: every entry within its bounds, and the blocks move."""
+    env = gym.make("HRMAvoid-v0", n_obstacles=5)
+    layout = env.unwrapped.layout
+    rows = []
+    for seed in range(4):
+        for policy in ("expert", "random"):
+            obs, _ = env.reset(seed=seed)
+            expert = ELMExpert(env)
+            done = False
+            while not done:
+                action = expert.predict(obs)[0] if policy == "expert" else env.action_space.sample()
+                obs, _, terminated, truncated, _ = env.step(action)
+                rows.append(obs)
+                done = terminated or truncated
+    data = np.array(rows)
+    assert np.all(data >= layout.low) and np.all(data <= layout.high)
+    parts = layout.decode(data)
+    for name in ("sin_q", "cos_q", "speed", "servo", "ee", "delta"):
+        assert parts[name].std(axis=0).min() > 0.01, name
+    # Joint speeds reach the commanded maximum (1) but rarely more: the bound (2) leaves room
+    # for contacts without clipping often.
+    speed = np.abs(parts["speed"])
+    assert 0.5 < np.quantile(speed, 0.99) < 0.6 * layout.high[layout.slices["speed"]][0]
