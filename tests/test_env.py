@@ -107,7 +107,11 @@ def test_render_human_headless() -> None:
     env = gym.make("HRMAvoid-v0", render_mode="human")
     env.reset(seed=0)
     env.step(env.action_space.sample())
+    renderer = env.unwrapped._renderer
+    assert renderer is not None and renderer._window is not None  # a (dummy) window was drawn to
+    assert len(renderer.trail) == 2  # one end-effector point per frame: reset and step
     env.close()
+    assert env.unwrapped._renderer is None
 
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
