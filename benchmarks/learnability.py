@@ -1,17 +1,20 @@
 """Does PPO learn ``HRMAvoid-v0`` without learning to crash? The default reward against the old one.
 
-    python benchmarks/learnability.py [--steps 200000] [--episodes 100]
+    python benchmarks/learnability.py [--steps 200000] [--episodes 100] [--env-kwargs JSON] [--new-only]
 
 Trains PPO twice with the same seed, budget and hyperparameters on ``scenario="random"``
 (6 links): once with the default reward, once with the earlier distance-only reward
 (``-d / R`` a step, 1 per contact, 10 per step within the threshold, an episode that ends
 on contact), rebuilt here as a wrapper. Prints success and contact rates of both on the
-same evaluation seeds, never used in training.
+same evaluation seeds, never used in training. ``--env-kwargs`` (a JSON object, e.g.
+``'{"w_progress": 5, "terminate_on_collision": true}'``) changes the default-reward run's
+environment, to compare reward weights.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from typing import Any
 
@@ -38,19 +41,20 @@ class DistanceReward(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-def make_env(old_reward: bool) -> gym.Env:
+def make_env(old_reward: bool, env_kwargs: dict[str, Any]) -> gym.Env:
     """The training env: the old reward also ended episodes on contact, as it did then."""
-    env = gym.make("HRMAvoid-v0", terminate_on_collision=old_reward)
-    return DistanceReward(env) if old_reward else env
+    if old_reward:
+        return DistanceReward(gym.make("HRMAvoid-v0", terminate_on_collision=True))
+    return gym.make("HRMAvoid-v0", **env_kwargs)
 
 
-def train(old_reward: bool, steps: int, seed: int) -> tuple[Any, float]:
+def train(old_reward: bool, steps: int, seed: int, env_kwargs: dict[str, Any]) -> tuple[Any, float]:
     """A PPO model trained for ``steps`` env steps, and the wall time [s]."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    venv = make_vec_env(lambda: make_env(old_reward), n_envs=8, seed=seed)
+    venv = make_vec_env(lambda: make_env(old_reward, env_kwargs), n_envs=8, seed=seed)
     venv = VecNormalize(venv, gamma=0.99)
     model = PPO(
         "MlpPolicy",
@@ -94,15 +98,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200_000, help="env steps per training")
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--env-kwargs", type=json.loads, default={}, help="JSON kwargs of the default-reward env")
+    parser.add_argument("--new-only", action="store_true", help="skip the run with the old reward")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"PPO, {args.steps} steps, seed {args.seed}, {args.episodes} evaluation episodes (seeds {EVAL_SEEDS.start}+)")
     print("| reward | success | episodes with contact | training wall time |")
     print("|---|---|---|---|")
-    for old in (False, True):
-        model, wall = train(old, args.steps, args.seed)
+    for old in (False,) if args.new_only else (False, True):
+        model, wall = train(old, args.steps, args.seed, args.env_kwargs)
         res = evaluate(model, args.episodes)
-        name = "distance-only (before)" if old else "default (progress, contact cost)"
+        name = "distance-only (before)" if old else f"default {json.dumps(args.env_kwargs)}"
         print(f"| {name} | {res['success']:.2f} | {res['contact']:.2f} | {wall:.0f} s |", flush=True)
 
 
