@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -195,7 +196,7 @@ class HRMAvoidEnv(gym.Env):
         self.layout = ObservationLayout(self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position")
         self.action_space = spaces.Box(-1.0, 1.0, (self.spec_arm.n_links,), dtype=np.float32)
         self.observation_space: spaces.Space = self.layout.space()
-        self._success_threshold = self.task.reward.success_threshold
+        self._reward = self.task.reward  # the task's, or another threshold (set_success_threshold)
 
         n = self.spec_arm.n_links
         self._sim: ArmSim | None = None
@@ -236,7 +237,7 @@ class HRMAvoidEnv(gym.Env):
     @property
     def success_threshold(self) -> float:
         """Distance to the target that counts as reached [m] (see :meth:`set_success_threshold`)."""
-        return self._success_threshold
+        return self._reward.success_threshold
 
     @property
     def end_effector(self) -> np.ndarray:
@@ -259,7 +260,7 @@ class HRMAvoidEnv(gym.Env):
         Evaluate at the default: the suite and the shipped evaluation envs build fresh
         environments with the threshold of ``gym.make``.
         """
-        self._success_threshold = checks.number("success_threshold", value, low=0.0, low_open=True)
+        self._reward = replace(self.task.reward, success_threshold=value)
 
     # ----------------------------------------------------------------- checks
     def _check_scene_sampler(self) -> None:
@@ -294,10 +295,6 @@ class HRMAvoidEnv(gym.Env):
     def _check_obstacles(self, value: Any) -> np.ndarray:
         obstacles = as_obstacles(value, "options['obstacles']")
         reach = self.spec_arm.reach
-        if obstacles.shape[0] > self.max_obstacles:
-            raise ValueError(
-                f"options['obstacles'] has {obstacles.shape[0]} circles, more than max_obstacles={self.max_obstacles}"
-            )
         if np.any(np.hypot(obstacles[:, 0], obstacles[:, 1]) > 2.0 * reach) or np.any(obstacles[:, 2] > reach):
             raise ValueError(
                 f"options['obstacles'] must have centres within 2 * reach = {2 * reach:g} m of the base and "
@@ -386,27 +383,16 @@ class HRMAvoidEnv(gym.Env):
         cost = collision_cost(self.task.reward, collision, end_on_contact, steps_left)
         terms = self._terms(ee_prev, float(a @ a) / a.size, cost)
         info = self._info(collision, terms)
-        reward = self._reward(info, terms)
+        reward = float(sum(terms.values()))
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward, terminated, False, info
 
     def _terms(self, ee_prev: np.ndarray, control: float, cost: float) -> dict[str, float]:
         """The reward terms of the step just taken (the end effector moved from ``ee_prev``)."""
-        config = self._reward_config()
         d_prev = math.hypot(*(self.target - ee_prev))
-        terms = reward_terms(config, self.spec_arm.reach, d_prev, self._distance, control, cost)
+        terms = reward_terms(self._reward, self.spec_arm.reach, d_prev, self._distance, control, cost)
         return {k: float(v) for k, v in terms.items()}
-
-    def _reward(self, info: dict[str, Any], terms: dict[str, float]) -> float:
-        del info
-        return float(sum(terms.values()))
-
-    def _reward_config(self) -> RewardConfig:
-        config = self.task.reward
-        if config.success_threshold != self._success_threshold:
-            config = RewardConfig(**{**config.__dict__, "success_threshold": self._success_threshold})
-        return config
 
     def _check_action(self, action: ArrayLike) -> np.ndarray:
         n = self.spec_arm.n_links
@@ -559,7 +545,7 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
         return obs, info
 
     def step(self, action: ArrayLike) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Apply one action (see :meth:`HRMAvoidEnv.step`); the reward is :meth:`compute_reward`."""
+        """Apply one action (see :meth:`HRMAvoidEnv.step`); the reward equals :meth:`compute_reward` of the step."""
         obs, reward, terminated, truncated, info = super().step(action)
         self._previous_goal = obs["achieved_goal"].copy()
         return obs, reward, terminated, truncated, info
@@ -572,11 +558,6 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
         terms["collision"] = np.asarray(-cost)
         return {k: float(terms[k]) for k in REWARD_TERMS}
 
-    def _reward(self, info: dict[str, Any], terms: dict[str, float]) -> float:
-        del terms
-        achieved, desired = self._goals()
-        return float(self.compute_reward(achieved, desired, info))
-
     def _goal_terms(self, achieved: ArrayLike, desired: ArrayLike, previous: ArrayLike) -> dict[str, np.ndarray]:
         """The goal-dependent terms (``progress``, ``success``, ``time``) by :func:`reward_terms`."""
         r = self.spec_arm.reach
@@ -585,7 +566,7 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
         p = np.asarray(previous, dtype=np.float64)
         d = np.linalg.norm(a - g, axis=-1) * r
         d_prev = np.linalg.norm(p - g, axis=-1) * r
-        return reward_terms(self._reward_config(), r, d_prev, d, 0.0, 0.0)
+        return reward_terms(self._reward, r, d_prev, d, 0.0, 0.0)
 
     def compute_reward(self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any) -> np.ndarray:
         """The reward of transitions for goals of shape ``(2,)`` or ``(B, 2)``.

@@ -127,7 +127,7 @@ def test_relabelled_goal_gives_the_reward_of_an_episode_with_that_goal() -> None
         env = gym.make("HRMAvoidGoal-v0")
         env.reset(options={**scene, "target": target})
         runs.append([env.step(a) for a in actions])
-    env = runs[0] and gym.make("HRMAvoidGoal-v0").unwrapped
+    env = gym.make("HRMAvoidGoal-v0").unwrapped
     first, second = runs
     stored = [step[4] for step in first]
     achieved = np.stack([step[0]["achieved_goal"] for step in first])
