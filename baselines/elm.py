@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from hrm_gym import checks
 from hrm_gym.kinematics import wrap_angle
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import BoolArray, FloatArray, Joints
@@ -42,6 +43,7 @@ __all__ = [
     "REASONS",
     "as_target",
     "check_group",
+    "check_spec",
 ]
 
 #: Failure codes of the vectorised solver, by number.
@@ -89,6 +91,13 @@ class ELMResult:
     theta: float
     beta: float
     group: int
+
+
+def check_spec(spec: object) -> ArmSpec:
+    """Return ``spec`` if it is an :class:`~hrm_gym.ArmSpec`, else raise ``ValueError``."""
+    if not isinstance(spec, ArmSpec):
+        raise ValueError(f"spec must be an hrm_gym.ArmSpec, got {type(spec).__name__}")
+    return spec
 
 
 def check_group(spec: ArmSpec, group: int) -> int:
@@ -384,9 +393,9 @@ def solve(
         ValueError: For a malformed target, a group that does not divide ``n``, a
             non-finite beta or an elbow other than +-1.
     """
-    k = check_group(spec, group)
+    k = check_group(check_spec(spec), group)
     x, y = as_target(target)
-    _check_beta(beta)
+    beta = checks.number("beta", beta)
     _check_elbow(elbow)
     n, m = spec.n_links, spec.n_links // k
     if k == 1 or m == 1:
@@ -456,7 +465,7 @@ def solve_batch(
     Returns:
         ``(q, ok)`` of shapes ``(N, n)`` and ``(N,)``; equal row by row to :func:`solve`.
     """
-    k = check_group(spec, group)
+    k = check_group(check_spec(spec), group)
     try:
         pts = np.asarray(targets, dtype=np.float64)
     except (TypeError, ValueError) as exc:

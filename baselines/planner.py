@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from baselines import elm
-from hrm_gym import paths
+from hrm_gym import checks, paths
 from hrm_gym.geometry import (
     as_obstacles,
     points_clearance,
@@ -24,11 +24,16 @@ from hrm_gym.geometry import (
     segment_circle_distance,
     self_clearance_bound,
 )
-from hrm_gym.kinematics import as_joints, chain_points, max_point_travel
+from hrm_gym.kinematics import as_joints, chain_points, max_point_travel, within_limits
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Points
 
-__all__ = ["Plan", "ELMPlanner", "motion_substeps"]
+__all__ = ["Plan", "ELMPlanner", "motion_substeps", "MIN_JOINT_STEP", "MIN_SPACING_FRACTION"]
+
+#: Smallest ``max_joint_step`` [rad]: a full turn of a joint is then 6,000 rows at most.
+MIN_JOINT_STEP = 1e-3
+#: Smallest ``waypoint_spacing``, as a fraction of the reach.
+MIN_SPACING_FRACTION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -108,34 +113,25 @@ class ELMPlanner:
         broad_phase: bool = False,
         max_skip: int = 10,
     ) -> None:
-        if not isinstance(spec, ArmSpec):
-            raise ValueError(f"spec must be an ArmSpec, got {type(spec).__name__}")
-        for name, value, low in (
-            ("margin", margin, 0.0),
-            ("route_clearance", route_clearance, 0.0),
-        ):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= low):
-                raise ValueError(f"{name} must be a finite number >= {low}, got {value!r}")
-        for name, value in (("max_joint_step", max_joint_step), ("waypoint_spacing", waypoint_spacing)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if isinstance(n_beta, bool) or not isinstance(n_beta, int) or n_beta < 1:
-            raise ValueError(f"n_beta must be an int >= 1, got {n_beta!r}")
+        elm.check_spec(spec)
+        margin = checks.number("margin", margin, low=0.0)
+        self.route_clearance = checks.number("route_clearance", route_clearance, low=0.0)
+        # Bounded below so that a plan stays a few thousand rows at most.
+        self.max_joint_step = checks.number("max_joint_step", max_joint_step, MIN_JOINT_STEP, math.pi)
+        self.waypoint_spacing = checks.number(
+            "waypoint_spacing", waypoint_spacing, MIN_SPACING_FRACTION * spec.reach, spec.reach
+        )
+        n_beta = checks.integer("n_beta", n_beta, 1, 10_000)
+        self.max_skip = checks.integer("max_skip", max_skip, low=0)
+        self.broad_phase = checks.flag("broad_phase", broad_phase)
+        if groups is not None and len(groups) == 0:
+            raise ValueError("groups must name at least one group size, or be None for the default")
         self.spec = spec
         self.obstacles = as_obstacles(obstacles)
-        self.margin = max(float(margin), 0.25 * spec.link_width)
+        self.margin = max(margin, 0.25 * spec.link_width)
         self.self_margin = 0.5 * spec.link_width
         self._clearance_cap = 4.0 * self.margin
         self.groups = tuple(elm.check_group(spec, g) for g in (groups or _default_groups(spec.n_links)))
-        if not self.groups:
-            raise ValueError("groups must name at least one group size")
-        self.max_joint_step = float(max_joint_step)
-        self.waypoint_spacing = float(waypoint_spacing)
-        self.route_clearance = float(route_clearance)
-        if isinstance(max_skip, bool) or not isinstance(max_skip, int) or max_skip < 0:
-            raise ValueError(f"max_skip must be an int >= 0, got {max_skip!r}")
-        self.max_skip = max_skip
-        self.broad_phase = bool(broad_phase)
         primary = [k for k in self.groups[:2] if k in (2, 3)] or list(self.groups[:1])
         grids = {k: self._beta_grid(k, n_beta) for k in self.groups}
         self._tiers = [
@@ -554,6 +550,9 @@ class ELMPlanner:
     def _plan_to(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
         """:meth:`plan_to` before shortcutting."""
         q0 = as_joints(q_start, self.spec, "q_start")
+        if q0.ndim != 1 or not within_limits(q0, self.spec):
+            lim = self.spec.joint_limit
+            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
         goal = paths.as_points(target, "target")[0]
         free, clr = self._config_free(q0[None])
         if not free[0]:

@@ -217,7 +217,9 @@ class PlanFollowingPolicy(JointTargetPolicy):
             slot.plan = None
         if slot.plan is None:
             t0 = time.perf_counter()
-            slot.plan, _ = self.plan(ob.q, ob.target, ob.obstacles)
+            # The measured arm may sit a fraction of a degree past a limit; plans start within them.
+            lim = self.c.spec.joint_limit
+            slot.plan, _ = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
             self.planning_times.append(time.perf_counter() - t0)
             slot.index = 0
             if slot.plan.shape[0] == 0:
@@ -232,7 +234,8 @@ class PlanFollowingPolicy(JointTargetPolicy):
 
     def track(self, slot: EnvSlot, ob: Observation, target: Points) -> Joints:
         """Joint angles for a moving target; default: plan to it and take the last row."""
-        rows, _ = self.plan(ob.q, target, ob.obstacles)
+        lim = self.c.spec.joint_limit
+        rows, _ = self.plan(np.clip(ob.q, -lim, lim), target, ob.obstacles)
         return rows[-1] if rows.shape[0] else ob.q
 
 

@@ -120,3 +120,42 @@ def test_arms_of_any_size_draw_scenes(link_length: float) -> None:
 def test_checks_name_the_parameter_and_the_allowed_values(fn, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         fn()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"waypoint_spacing": 1e-9}, "waypoint_spacing"),
+        ({"max_joint_step": 1e-7}, "max_joint_step"),
+        ({"groups": ()}, "groups"),
+        ({"margin": True}, "margin"),
+        ({"n_beta": 0}, "n_beta"),
+    ],
+)
+def test_bad_planner_arguments_are_refused(kwargs: dict, name: str) -> None:
+    from baselines.planner import ELMPlanner
+
+    with pytest.raises(ValueError, match=name):
+        ELMPlanner(ArmSpec(), **kwargs)
+
+
+def test_planning_from_outside_the_joint_limits_is_refused() -> None:
+    from baselines.planner import ELMPlanner
+
+    with pytest.raises(ValueError, match="q_start"):
+        ELMPlanner(ArmSpec()).plan_to(np.full(6, 2.0), [0.4, 0.2])
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "name"),
+    [
+        (([0.4, 0.1], None), {}, "spec"),
+        (([0.4, 0.1], ArmSpec()), {"beta": [0.1, 0.2]}, "beta"),
+        (([0.4, 0.1], ArmSpec()), {"beta": float("nan")}, "beta"),
+    ],
+)
+def test_bad_elm_arguments_are_refused(args: tuple, kwargs: dict, name: str) -> None:
+    from baselines import elm
+
+    with pytest.raises(ValueError, match=name):
+        elm.solve(*args, **kwargs)
