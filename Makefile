@@ -2,7 +2,7 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS ?= all,test,ompl
+EXTRAS ?= all,test,ompl,ray
 
 .PHONY: demo test bench lint install clean
 

@@ -1,22 +1,27 @@
 """One benchmark suite, every policy scored on the same episodes.
 
     python -m baselines.evaluate --policies elm dls-avoid fabrik ompl random
-    python -m baselines.evaluate --suite small --model ppo:logs/ppo/HRMAvoid-v0_1/best_model.zip
+    python -m baselines.evaluate --suite small --model ppo:logs/ppo/HRMAvoid-v0_1
+    python -m baselines.evaluate --suite default --ray            # a local Ray on every core
+    python -m baselines.evaluate --suite default --ray auto       # the running Ray cluster
+    python -m baselines.evaluate --suite default --resume         # skip what episodes.csv holds
 
-Writes ``evaluation.md``, ``evaluation.csv`` and ``evaluation.json`` (one row per policy,
-arm and scenario) and ``episodes.csv`` (one row per episode) into ``--out``.
+Writes ``episodes.csv`` (one row per episode, appended as episodes finish) and
+``evaluation.md``, ``evaluation.csv``, ``evaluation.json`` (one row per policy, arm and
+scenario) into ``--out``. Everything the run needs is checked before the first episode.
+Loading an SB3 model (``--model``) unpickles it, which can run code: load only files you trust.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
+import os
 import statistics
+import sys
 import time
-from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +29,23 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from baselines.results import EpisodeLog, EpisodeResult, markdown_table, read_episodes, summarise, write_summary
 from hrm_gym.env import unwrap
 
-__all__ = ["Episode", "ARMS", "suite", "evaluate_policy_on", "summarise", "main", "make_policy"]
+__all__ = [
+    "Episode",
+    "ARMS",
+    "POLICY_NAMES",
+    "PolicySpec",
+    "EpisodeResult",
+    "suite",
+    "run_episodes",
+    "evaluate_policy_on",
+    "summarise",
+    "markdown_table",
+    "main",
+    "make_policy",
+]
 
 #: Environment keyword arguments of the two arms of the suite, both of reach 0.6 m.
 ARMS: dict[int, dict[str, Any]] = {
@@ -35,6 +54,10 @@ ARMS: dict[int, dict[str, Any]] = {
 }
 FIXED_SCENES = ("paper-single", "paper-multi", "narrow", "circle-track")
 SUITES = {"default": (300, 100), "small": (20, 10), "tiny": (3, 1)}
+#: The suite's own policies (``ompl-<planner>`` too, for the planners in :data:`OMPL_PLANNERS`).
+POLICY_NAMES = ("elm", "dls-avoid", "fabrik", "ompl", "random")
+OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT", "prm": "PRM", "kpiece1": "KPIECE1"}
+SB3_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "sac", "td3", "tqc", "trpo", "crossq")
 
 
 @dataclass(frozen=True)
@@ -58,36 +81,134 @@ def suite(name: str = "default") -> list[Episode]:
     return episodes
 
 
-@dataclass
-class EpisodeResult:
-    """What one episode measured."""
-
-    policy: str
-    scenario: str
-    seed: int
-    n_links: int
-    success: bool
-    collision: bool
-    steps: int
-    steps_to_goal: float
-    ee_path_length: float
-    joint_path_length: float
-    tracking_error: float  #: RMS distance to a moving target once first reached [m]
-    decision_ms: float
-    planning_ms: float
-
-
-def make_env(episode: Episode, goal: bool = False, **kwargs: Any) -> gym.Env:
-    """The environment of an episode's arm and scenario."""
+def make_env(n_links: int, goal: bool = False, **kwargs: Any) -> gym.Env:
+    """The environment of one of the suite's arms; each episode picks its scenario at reset."""
     env_id = "HRMAvoidGoal-v0" if goal else "HRMAvoid-v0"
-    return gym.make(env_id, scenario=episode.scenario, **ARMS[episode.n_links], **kwargs)
+    if goal:
+        kwargs.setdefault("terminate_on_success", True)  # scored by episode, like the flat env
+    return gym.make(env_id, **ARMS[n_links], **kwargs)
 
 
+# ------------------------------------------------------------------ policies
+def _sb3_classes() -> dict[str, Any]:
+    import stable_baselines3 as sb3
+
+    classes = {name.lower(): getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG", "DQN")}
+    try:
+        import sb3_contrib
+
+        classes.update(
+            {n.lower(): getattr(sb3_contrib, n) for n in ("TQC", "TRPO", "CrossQ") if hasattr(sb3_contrib, n)}
+        )
+    except ImportError:
+        pass
+    return classes
+
+
+def find_model(path: Path) -> tuple[Path, Path | None]:
+    """The model zip and ``vecnormalize.pkl`` (or ``None``) of a zip or an rl-zoo3 run folder.
+
+    In a run folder (``logs/<algo>/<env>_<N>/``) the model is ``best_model.zip``, else
+    ``<env>.zip``, else the newest zip; the statistics are ``<env>/vecnormalize.pkl``.
+    """
+    if path.is_file():
+        beside = path.parent / "vecnormalize.pkl"
+        return path, beside if beside.is_file() else None
+    zips = sorted(path.glob("*.zip"), key=lambda p: p.stat().st_mtime)
+    if not zips:
+        raise ValueError(f"{path} holds no model zip")
+    env_id = path.name.rsplit("_", 1)[0]
+    named = [path / "best_model.zip", path / f"{env_id}.zip"]
+    model = next((p for p in named if p.is_file()), zips[-1])
+    stats = [p for p in (path / env_id / "vecnormalize.pkl", path / "vecnormalize.pkl") if p.is_file()]
+    return model, stats[0] if stats else None
+
+
+class SB3Policy:
+    """A trained SB3 model as a policy of the suite, with its observation normalisation if it had one.
+
+    Loading unpickles the zip (and ``vecnormalize.pkl``), which can run code: load only
+    files you trust.
+
+    Args:
+        path: The model zip, or an rl-zoo3 run folder (see :func:`find_model`).
+        algo: Its algorithm (``ppo``, ``sac``, ``tqc``, ...).
+    """
+
+    def __init__(self, path: str | Path, algo: str) -> None:
+        import pickle
+
+        import torch
+
+        torch.set_num_threads(1)  # small MLPs on the CPU: one thread is fastest
+        classes = _sb3_classes()
+        if algo.lower() not in classes:
+            raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
+        model_path, stats = find_model(Path(path))
+        self.model = classes[algo.lower()].load(model_path, device="cpu")
+        self.goal = type(self.model.observation_space).__name__ == "Dict"
+        self.normalizer: Any = None
+        if stats is not None:
+            with open(stats, "rb") as f:
+                self.normalizer = pickle.load(f)
+            self.normalizer.training = False
+
+    def fits(self, env: gym.Env) -> bool:
+        """Whether the model was trained on observations of this env's shape (its arm)."""
+        return bool(self.model.observation_space == env.observation_space)
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+        """The model's action for (normalised) ``obs``."""
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def make_policy(name: str, env: gym.Env) -> Any:
+    """A policy of the suite by name: ``elm``, ``dls-avoid``, ``fabrik``, ``ompl[-PLANNER]``, ``random``."""
+    from baselines.expert import ELMExpert
+    from baselines.peers import POLICIES, OMPLPolicy
+
+    if name == "elm":
+        return ELMExpert(env)
+    if name == "ompl" or name.startswith("ompl-"):
+        planner = name.split("-", 1)[1] if "-" in name else "RRTConnect"
+        if planner.lower() not in OMPL_PLANNERS:
+            raise ValueError(f"OMPL planner must be one of {sorted(OMPL_PLANNERS)}, got {planner!r}")
+        return OMPLPolicy(env, planner=OMPL_PLANNERS[planner.lower()])
+    if name in POLICIES:
+        return POLICIES[name](env)
+    allowed = [*POLICY_NAMES, *(f"ompl-{p}" for p in OMPL_PLANNERS)]
+    raise ValueError(f"policy must be one of {allowed}, got {name!r}")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """What a worker needs to build a policy: a suite policy's name, or an SB3 model.
+
+    Attributes:
+        label: Its name in the tables.
+        algo: The SB3 algorithm of a model; empty for the suite's own policies.
+        path: The model zip or run folder.
+        goal: Whether it acts in ``HRMAvoidGoal-v0``.
+    """
+
+    label: str
+    algo: str = ""
+    path: str = ""
+    goal: bool = False
+
+    def build(self, env: gym.Env) -> Any:
+        """The policy, for ``env``."""
+        return SB3Policy(self.path, self.algo) if self.algo else make_policy(self.label, env)
+
+
+# ------------------------------------------------------------------ episodes
 def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> EpisodeResult:
     """Roll out one episode with ``policy.predict`` and measure it."""
-    obs, info = env.reset(seed=episode.seed)
+    obs, info = env.reset(seed=episode.seed, options={"scenario": episode.scenario})
     base = unwrap(env)
-    q_prev, ee_prev = base.joint_angles.copy(), base.end_effector.copy()
+    q_prev, ee_prev = base.joint_angles.copy(), base.end_effector
     ee_len = q_len = 0.0
     errors: list[float] = []
     decisions: list[float] = []
@@ -109,7 +230,7 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
             reached = steps
         ee_len += float(np.linalg.norm(base.end_effector - ee_prev))
         q_len += float(np.linalg.norm(base.joint_angles - q_prev))
-        q_prev, ee_prev = base.joint_angles.copy(), base.end_effector.copy()
+        q_prev, ee_prev = base.joint_angles.copy(), base.end_effector
     plans = getattr(policy, "planning_times", [])[plans_before:]
     tracking = episode.scenario == "circle-track"
     return EpisodeResult(
@@ -129,6 +250,15 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
     )
 
 
+def _failed(episode: Episode, name: str, exc: BaseException) -> EpisodeResult:
+    """The record of an episode whose policy raised: failed, with the error text."""
+    nan = math.nan
+    return EpisodeResult(
+        name, episode.scenario, episode.seed, episode.n_links, False, False, 0, nan, nan, nan, nan, nan, nan,
+        error=f"{type(exc).__name__}: {exc}",
+    )  # fmt: skip
+
+
 def _tracking_rms(errors: list[float], reached: float) -> float:
     """RMS distance to the moving target from the step the end effector first reached it."""
     if math.isnan(reached):
@@ -136,57 +266,36 @@ def _tracking_rms(errors: list[float], reached: float) -> float:
     return float(np.sqrt(np.mean(np.square(errors[int(reached) - 1 :]))))
 
 
-class SB3Policy:
-    """A trained SB3 model as a policy of the suite (``predict`` passes straight through)."""
+def run_episodes(
+    name: str, factory: Callable[[gym.Env], Any], goal: bool, episodes: list[Episode]
+) -> list[EpisodeResult]:
+    """One arm's episodes with one env and one policy object, fresh policy memory per episode.
 
-    def __init__(self, path: str, algo: str) -> None:
-        import stable_baselines3 as sb3
-        import torch
-
-        torch.set_num_threads(1)  # small MLPs on the CPU: one thread is fastest
-
-        classes = {name.lower(): getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG", "DQN")}
+    A policy that raises fails that episode (its ``error`` says why) and the rest go on.
+    """
+    if not episodes:
+        return []
+    if len({e.n_links for e in episodes}) != 1:
+        raise ValueError("episodes must all be of one arm")
+    env = make_env(episodes[0].n_links, goal=goal)
+    policy = factory(env)
+    results = []
+    for episode in episodes:
+        if hasattr(policy, "slots"):
+            policy.slots = []
+        if hasattr(policy, "reseed"):
+            policy.reseed(episode.seed)
         try:
-            import sb3_contrib
-
-            classes.update(
-                {
-                    name.lower(): getattr(sb3_contrib, name)
-                    for name in ("TQC", "TRPO", "CrossQ")
-                    if hasattr(sb3_contrib, name)
-                }
-            )
-        except ImportError:
-            pass
-        if algo.lower() not in classes:
-            raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
-        self.model = classes[algo.lower()].load(path, device="cpu")
-        self.goal = type(self.model.observation_space).__name__ == "Dict"
-
-    def fits(self, env: gym.Env) -> bool:
-        """Whether the model was trained on observations of this env's shape (its arm)."""
-        return self.model.observation_space == env.observation_space
-
-    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
-        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+            results.append(run_episode(policy, env, episode, name))
+        except Exception as exc:  # noqa: BLE001 - any policy failure is recorded, not fatal
+            results.append(_failed(episode, name, exc))
+    env.close()
+    return results
 
 
-def make_policy(name: str, env: gym.Env) -> Any:
-    """A policy of the suite by name: ``elm``, ``dls-avoid``, ``fabrik``, ``ompl[-PLANNER]``, ``random``."""
-    from baselines.expert import ELMExpert
-    from baselines.peers import POLICIES, OMPLPolicy
-
-    if name == "elm":
-        return ELMExpert(env)
-    if name.startswith("ompl"):
-        planner = name.split("-", 1)[1] if "-" in name else "RRTConnect"
-        known = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT", "prm": "PRM", "kpiece1": "KPIECE1"}
-        return OMPLPolicy(env, planner=known.get(planner.lower(), planner))
-    if name in POLICIES:
-        return POLICIES[name](env)
-    raise ValueError(
-        f"policy must be one of ['elm', 'dls-avoid', 'fabrik', 'ompl', 'ompl-<planner>', 'random'], got {name!r}"
-    )
+def run_chunk(spec: PolicySpec, episodes: list[Episode]) -> list[EpisodeResult]:
+    """:func:`run_episodes` for a :class:`PolicySpec` (what a Ray task runs)."""
+    return run_episodes(spec.label, spec.build, spec.goal, episodes)
 
 
 def evaluate_policy_on(
@@ -196,103 +305,137 @@ def evaluate_policy_on(
     goal: bool = False,
     progress: Callable[[int], None] | None = None,
 ) -> list[EpisodeResult]:
-    """Run one policy on every episode; one policy object per arm, fresh memory per episode."""
-    results = []
-    policies: dict[int, Any] = {}
-    for episode in episodes:
-        env = make_env(episode, goal=goal)
-        if episode.n_links not in policies:
-            policies[episode.n_links] = factory(env) if factory else make_policy(name, env)
-        policy = policies[episode.n_links]
-        if hasattr(policy, "slots"):
-            policy.slots = []
-        results.append(run_episode(policy, env, episode, name))
-        env.close()
+    """Run one policy (a suite name, or ``factory``) on every episode, one policy object per arm."""
+    make = factory or (lambda env: make_policy(name, env))
+    eps = list(episodes)
+    results: list[EpisodeResult] = []
+    for n in dict.fromkeys(e.n_links for e in eps):
+        arm = run_episodes(name, make, goal, [e for e in eps if e.n_links == n])
+        results += arm
         if progress:
-            progress(1)
+            progress(len(arm))
     return results
 
 
-def _mean(values: list[float]) -> float:
-    vals = [v for v in values if not math.isnan(v)]
-    return float(np.mean(vals)) if vals else math.nan
+def chunks(plan: list[tuple[PolicySpec, Episode]], size: int) -> Iterator[tuple[PolicySpec, list[Episode]]]:
+    """The plan cut into runs of at most ``size`` episodes of one policy and one arm."""
+    group: list[Episode] = []
+    current: tuple[PolicySpec, int] | None = None
+    for spec, episode in plan:
+        key = (spec, episode.n_links)
+        if group and (key != current or len(group) >= size):
+            assert current is not None
+            yield current[0], group
+            group = []
+        current = key
+        group.append(episode)
+    if group and current is not None:
+        yield current[0], group
 
 
-def _median(values: list[float]) -> float:
-    vals = [v for v in values if not math.isnan(v)]
-    return float(np.median(vals)) if vals else math.nan
+# ----------------------------------------------------------------- the CLI
+class UsageError(ValueError):
+    """A command line the run cannot start with."""
 
 
-def summarise(results: list[EpisodeResult]) -> list[dict[str, Any]]:
-    """One row per policy, arm and scenario: rates, means over successes, median times."""
-    groups: dict[tuple[str, int, str], list[EpisodeResult]] = {}
-    for r in results:
-        groups.setdefault((r.policy, r.n_links, r.scenario), []).append(r)
-    rows = []
-    for (policy, n, scenario), rs in groups.items():
-        ok = [r for r in rs if r.success]
-        rows.append(
-            {
-                "policy": policy,
-                "n_links": n,
-                "scenario": scenario,
-                "episodes": len(rs),
-                "success_rate": float(np.mean([r.success for r in rs])),
-                "collision_rate": float(np.mean([r.collision for r in rs])),
-                "steps_to_goal": _mean([r.steps_to_goal for r in ok]),
-                "ee_path_length_m": _mean([r.ee_path_length for r in ok]),
-                "joint_path_length_rad": _mean([r.joint_path_length for r in ok]),
-                "tracking_rms_m": _mean([r.tracking_error for r in rs]),
-                "decision_ms": _median([r.decision_ms for r in rs]),
-                "planning_ms": _median([r.planning_ms for r in rs]),
-            }
-        )
-    return rows
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hrm-evaluate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--policies", nargs="*", default=list(POLICY_NAMES), help="policy names")
+    parser.add_argument(
+        "--model", action="append", default=[], help="an SB3 model as ALGO:PATH (a zip or an rl-zoo3 run folder)"
+    )
+    parser.add_argument("--suite", default="default", choices=sorted(SUITES), help="episode list")
+    parser.add_argument("--n-links", type=int, nargs="*", default=[6, 12], choices=sorted(ARMS), help="arms")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    parser.add_argument("--resume", action="store_true", help="skip the episodes already in OUT/episodes.csv")
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Ray: no address for a local Ray on every core, 'auto' for the running cluster",
+    )
+    parser.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
+    parser.add_argument("--chunk-size", type=int, default=10, help="episodes per Ray task")
+    return parser
 
 
-def _fmt(value: Any) -> str:
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "-"
-        return f"{value:.3f}" if abs(value) < 100 else f"{value:.0f}"
-    return str(value)
+def _check_policies(names: list[str]) -> list[PolicySpec]:
+    if len(set(names)) != len(names):
+        raise UsageError(f"--policies names a policy twice: {names}")
+    specs = []
+    for name in names:
+        if name not in POLICY_NAMES and not (name.startswith("ompl-") and name[5:].lower() in OMPL_PLANNERS):
+            allowed = [*POLICY_NAMES, *(f"ompl-{p}" for p in OMPL_PLANNERS)]
+            raise UsageError(f"--policies: unknown policy {name!r}; known: {allowed}")
+        if name.startswith("ompl"):
+            try:
+                import ompl  # noqa: F401
+            except ImportError:
+                print(f'skipping {name}: the ompl package is not installed (pip install "hrm-gym[ompl]")')
+                continue
+        specs.append(PolicySpec(name))
+    return specs
 
 
-def markdown_table(rows: list[dict[str, Any]]) -> str:
-    """The summary rows as a Markdown table."""
-    if not rows:
-        return ""
-    keys = list(rows[0])
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    lines += ["| " + " | ".join(_fmt(r[k]) for k in keys) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+def _check_model(text: str, arms: list[int]) -> tuple[PolicySpec, list[int]]:
+    algo, sep, path = text.partition(":")
+    if not sep or not path:
+        raise UsageError(f"--model takes ALGO:PATH, got {text!r}")
+    if algo.lower() not in SB3_ALGOS:
+        raise UsageError(f"--model {text}: algorithm must be one of {list(SB3_ALGOS)}, got {algo!r}")
+    if not Path(path).exists():
+        raise UsageError(f"--model {text}: {path} does not exist")
+    try:
+        model = SB3Policy(path, algo)
+    except Exception as exc:  # noqa: BLE001 - whatever loading raised, the user needs one line
+        raise UsageError(f"--model {text}: cannot load it as {algo.upper()}: {type(exc).__name__}: {exc}") from exc
+    fits = [n for n in arms if model.fits(make_env(n, goal=model.goal))]
+    if not fits:
+        raise UsageError(f"--model {text}: its observation space fits none of the arms {arms}")
+    p = Path(path)
+    label = f"{algo}:{p.name}" if p.is_dir() else f"{algo}:{p.parent.name}/{p.stem}"
+    return PolicySpec(label, algo.lower(), str(p), model.goal), fits
 
 
-def write_outputs(results: list[EpisodeResult], out: Path) -> list[dict[str, Any]]:
-    """Write the Markdown, CSV and JSON summaries and the per-episode CSV; return the summary."""
-    out.mkdir(parents=True, exist_ok=True)
-    rows = summarise(results)
-    (out / "evaluation.md").write_text(markdown_table(rows))
-    with open(out / "evaluation.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (out / "evaluation.json").write_text(json.dumps(rows, indent=2, allow_nan=True))
-    with open(out / "episodes.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(asdict(results[0])))
-        writer.writeheader()
-        writer.writerows(asdict(r) for r in results)
-    return rows
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot write there ({exc.strerror or exc})") from exc
 
 
-def _constant(policy: Any) -> Callable[[gym.Env], Any]:
-    """A policy factory that ignores the env and returns ``policy`` (an already loaded model)."""
-
-    def factory(env: gym.Env) -> Any:
-        del env
-        return policy
-
-    return factory
+def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
+    """Check everything the run needs and list its (policy, episode) pairs in the tables' order."""
+    if not args.policies and not args.model:
+        raise UsageError("--policies is empty and no --model is given: nothing to score")
+    if not args.n_links:
+        raise UsageError(f"--n-links is empty: give one or more of {sorted(ARMS)}")
+    if len(set(args.n_links)) != len(args.n_links):
+        raise UsageError(f"--n-links names an arm twice: {args.n_links}")
+    if args.chunk_size < 1:
+        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.ray_cpus is not None and args.ray_cpus < 1:
+        raise UsageError(f"--ray-cpus must be >= 1, got {args.ray_cpus}")
+    _check_out(args.out)
+    episodes = [e for e in suite(args.suite) if e.n_links in args.n_links]
+    plan = [(spec, e) for spec in _check_policies(args.policies) for e in episodes]
+    labels = {spec.label for spec, _ in plan}
+    for text in args.model:
+        spec, fits = _check_model(text, args.n_links)
+        if spec.label in labels:
+            raise UsageError(f"--model {text}: a second policy named {spec.label!r}")
+        labels.add(spec.label)
+        plan += [(spec, e) for e in episodes if e.n_links in fits]
+    return plan
 
 
 def _progress_bar(total: int) -> Any:
@@ -303,44 +446,48 @@ def _progress_bar(total: int) -> Any:
     return tqdm(total=total, unit="episode", dynamic_ncols=True)
 
 
+def _canonical(results: list[EpisodeResult], plan: list[tuple[PolicySpec, Episode]]) -> list[EpisodeResult]:
+    """The results in the plan's order (rows of other runs last, in their order)."""
+    rank = {(spec.label, e.scenario, e.seed, e.n_links): i for i, (spec, e) in enumerate(plan)}
+    return sorted(results, key=lambda r: rank.get(r.key, len(rank)))
+
+
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
-    """Command line: score the chosen policies on the suite and write the three outputs."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument(
-        "--policies", nargs="*", default=["elm", "dls-avoid", "fabrik", "ompl", "random"], help="policy names"
-    )
-    parser.add_argument("--model", action="append", default=[], help="an SB3 model as ALGO:PATH.zip (repeatable)")
-    parser.add_argument("--suite", default="default", choices=sorted(SUITES), help="episode list")
-    parser.add_argument("--n-links", type=int, nargs="*", default=[6, 12], choices=sorted(ARMS), help="arms")
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    """Command line: check the run, score the policies (here or on Ray), write the outputs."""
+    parser = _parser()
     args = parser.parse_args(argv)
-    episodes = [e for e in suite(args.suite) if e.n_links in args.n_links]
-    jobs: list[tuple[str, Callable[[gym.Env], Any] | None, bool, list[Episode]]] = []
-    for name in args.policies:
-        if name.startswith("ompl"):
-            try:
-                import ompl  # noqa: F401
-            except ImportError:
-                print(f'skipping {name}: the ompl package is not installed (pip install "hrm-gym[ompl]")')
-                continue
-        jobs.append((name, None, False, episodes))
-    for spec in args.model:
-        algo, _, path = spec.partition(":")
-        if not path:
-            raise SystemExit(f"--model takes ALGO:PATH.zip, got {spec!r}")
-        model = SB3Policy(path, algo)
-        arms = [n for n in args.n_links if model.fits(make_env(Episode("random", 0, n), goal=model.goal))]
-        if not arms:
-            raise SystemExit(f"{spec}: its observation space fits none of the arms {args.n_links}")
-        mine = [e for e in episodes if e.n_links in arms]
-        jobs.append((f"{algo}:{Path(path).parent.name}/{Path(path).stem}", _constant(model), model.goal, mine))
-    bar = _progress_bar(sum(len(job[3]) for job in jobs))
-    results: list[EpisodeResult] = []
-    for name, factory, goal, eps in jobs:
-        results += evaluate_policy_on(name, eps, factory, goal, progress=bar.update if bar else None)
-    if bar:
-        bar.close()
-    rows = write_outputs(results, args.out)
+    try:
+        plan = plan_run(args)
+    except UsageError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from exc
+    log_path = args.out / "episodes.csv"
+    done = {r.key for r in read_episodes(log_path)} if args.resume else set()
+    todo = [(s, e) for s, e in plan if (s.label, e.scenario, e.seed, e.n_links) not in done]
+    log = EpisodeLog(log_path, resume=args.resume)
+    bar = _progress_bar(len(todo))
+
+    def sink(results: list[EpisodeResult]) -> None:
+        log.append(results)
+        if bar:
+            bar.update(len(results))
+
+    work = list(chunks(todo, args.chunk_size))
+    try:
+        if args.ray is None:
+            for spec, eps in work:
+                sink(run_chunk(spec, eps))
+        else:
+            from baselines.distributed import run_on_ray
+
+            run_on_ray(work, sink, address=None if args.ray == "local" else args.ray, num_cpus=args.ray_cpus)
+    finally:
+        if bar:
+            bar.close()
+    results = _canonical(read_episodes(log_path), plan)
+    log.rewrite(results)
+    rows = summarise(results)
+    write_summary(rows, args.out)
     print(markdown_table(rows))
     print(f"wrote {args.out / 'evaluation.md'}, .csv, .json and episodes.csv")
     return rows

@@ -253,6 +253,10 @@ class RandomPolicy(JointTargetPolicy):
         super().__init__(env)
         self.rng = np.random.default_rng(seed)
 
+    def reseed(self, seed: int) -> None:
+        """Restart the generator, so that an episode's actions do not depend on the episodes before it."""
+        self.rng = np.random.default_rng(seed)
+
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
         """A random step of the servo targets (or of the joints, in velocity control)."""
         n = self.c.spec.n_links

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
+from pathlib import Path
 
 import imageio.v2 as imageio
 import pytest
 
 from baselines import evaluate, figures
+from baselines.results import TIMING_COLUMNS
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -23,11 +26,6 @@ def test_cli_runs_tiny_suite_and_writes_outputs(tmp_path) -> None:
     elm_random = next(r for r in rows if r["policy"] == "elm" and r["scenario"] == "random")
     assert elm_random["episodes"] == 3 and elm_random["success_rate"] == 1.0
     assert "| policy |" in (tmp_path / "evaluation.md").read_text()
-
-
-def test_cli_rejects_unknown_policy(tmp_path) -> None:
-    with pytest.raises(ValueError, match="policy"):
-        evaluate.main(["--suite", "tiny", "--policies", "nope", "--out", str(tmp_path)])
 
 
 def test_suite_is_fixed() -> None:
@@ -67,6 +65,112 @@ def test_cli_scores_an_sb3_model(tmp_path) -> None:
     assert sum(r["episodes"] for r in rows) == 3 + 4
 
 
-def test_cli_rejects_a_malformed_model_argument(tmp_path) -> None:
-    with pytest.raises(SystemExit):
-        evaluate.main(["--suite", "tiny", "--policies", "--model", "nocolon.zip", "--out", str(tmp_path)])
+def _tiny_ppo(path: Path) -> Path:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", gym.make("HRMAvoid-v0"), n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.save(path)
+    return path
+
+
+def _bad_command_lines(tmp_path: Path) -> list[tuple[list[str], str]]:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    model = _tiny_ppo(tmp_path / "ppo.zip")
+    truncated = tmp_path / "truncated.zip"
+    truncated.write_bytes(model.read_bytes()[:2000])
+    return [
+        (["--policies", "elm", "nope"], "nope"),
+        (["--policies"], "nothing to score"),
+        (["--n-links"], "--n-links"),
+        (["--policies", "elm", "elm"], "twice"),
+        (["--out", str(a_file)], "a file"),
+        (["--out", str(a_file / "below")], "cannot write"),
+        (["--policies", "--model", "nocolon.zip"], "ALGO:PATH"),
+        (["--policies", "--model", "ppo:missing.zip"], "does not exist"),
+        (["--policies", "--model", "nope:" + str(model)], "algorithm"),
+        (["--policies", "--model", "ppo:" + str(truncated)], "cannot load"),
+        (["--policies", "--model", "sac:" + str(model)], "cannot load it as SAC"),
+        (["--policies", "--model", f"ppo:{model}", "--model", f"ppo:{model}"], "second policy"),
+    ]
+
+
+def test_bad_command_lines_stop_before_any_episode(tmp_path, capsys) -> None:
+    for argv, message in _bad_command_lines(tmp_path):
+        out = tmp_path / "out"
+        full = ["--suite", "tiny", *argv] if "--out" in argv else ["--suite", "tiny", "--out", str(out), *argv]
+        with pytest.raises(SystemExit) as info:
+            evaluate.main(full)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert info.value.code == 2, argv
+        assert len(err) == 1 and message in err[0], (argv, err)
+        assert not (out / "episodes.csv").exists(), argv
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(f)]
+
+
+def test_resume_after_an_interrupt_gives_the_full_run(tmp_path) -> None:
+    argv = ["--suite", "tiny", "--policies", "elm", "random", "--n-links", "6"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    evaluate.main([*argv, "--out", str(full)])
+    lines = (full / "episodes.csv").read_text().splitlines(keepends=True)
+    part.mkdir()
+    # Four whole rows and a torn fifth: what an interrupt inside a write leaves.
+    (part / "episodes.csv").write_text("".join(lines[:5]) + lines[5][:17])
+    evaluate.main([*argv, "--out", str(part), "--resume"])
+    assert _rows(part / "episodes.csv") == _rows(full / "episodes.csv")
+    assert _rows(part / "evaluation.csv") == _rows(full / "evaluation.csv")
+
+
+def test_json_is_strict(tmp_path) -> None:
+    evaluate.main(["--suite", "tiny", "--policies", "random", "--n-links", "6", "--out", str(tmp_path)])
+
+    def refuse(token: str) -> None:
+        raise AssertionError(f"non-standard JSON token {token}")
+
+    data = json.loads((tmp_path / "evaluation.json").read_text(), parse_constant=refuse)
+    assert any(r["steps_to_goal"] is None for r in data)  # undefined means are null, not NaN
+
+
+class _Flaky:
+    """A policy that raises on the episodes of seed 1."""
+
+    def __init__(self, env) -> None:
+        from baselines.expert import ELMExpert
+
+        self.inner = ELMExpert(env)
+        self.slots: list = []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        if self.seed == 1:
+            raise RuntimeError("planner exploded")
+        return self.inner.predict(obs, state, episode_start, deterministic)
+
+    def reseed(self, seed: int) -> None:
+        self.seed = seed
+        self.inner.slots = []
+
+
+def test_a_policy_that_raises_fails_that_episode_and_the_run_goes_on() -> None:
+    episodes = [e for e in evaluate.suite("tiny") if e.n_links == 6 and e.scenario == "random"]
+    results = evaluate.evaluate_policy_on("flaky", episodes, factory=_Flaky)
+    assert [r.error for r in results] == ["", "RuntimeError: planner exploded", ""]
+    assert [r.success for r in results] == [True, False, True]
+    assert evaluate.summarise(results)[0]["errors"] == 1
+
+
+def test_ray_gives_the_sequential_answer(tmp_path) -> None:
+    pytest.importorskip("ray")
+    argv = ["--suite", "tiny", "--policies", "elm", "fabrik", "dls-avoid", "random", "--chunk-size", "2"]
+    seq, par = tmp_path / "seq", tmp_path / "ray"
+    evaluate.main([*argv, "--out", str(seq)])
+    evaluate.main([*argv, "--out", str(par), "--ray", "--ray-cpus", "2"])
+    assert _rows(par / "episodes.csv") == _rows(seq / "episodes.csv")
+    assert _rows(par / "evaluation.csv") == _rows(seq / "evaluation.csv")
+    assert len(_rows(seq / "episodes.csv")) == 4 * 12
