@@ -145,7 +145,9 @@ class SB3Policy:
         if algo.lower() not in classes:
             raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
         model_path, stats = find_model(Path(path))
-        self.model = classes[algo.lower()].load(model_path, device="cpu")
+        # For acting only: no replay buffer (HER's would also need the training env).
+        inference: dict[str, Any] = {"buffer_size": 1, "replay_buffer_class": None, "replay_buffer_kwargs": {}}
+        self.model = classes[algo.lower()].load(model_path, device="cpu", custom_objects=inference)
         self.goal = type(self.model.observation_space).__name__ == "Dict"
         self.normalizer: Any = None
         if stats is not None:

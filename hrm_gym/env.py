@@ -79,16 +79,17 @@ class HRMAvoidEnv(gym.Env):
       ``-w_success`` on a step that leaves it again.
     - ``time = -w_time`` on every step that ends outside the threshold.
     - ``control = -w_control * mean(action^2)``.
-    - ``collision = -w_collision`` on every step with contact (plus the time cost of the
-      steps left when the contact ends the episode).
+    - ``collision = -w_collision`` on a step with contact, plus the time cost of the
+      steps left when the contact ends the episode (the default), so that a crash never
+      saves step costs.
 
     Contact never pays: the progress and success terms sum over an episode to a value
     fixed by its first and last states, so a contact can only save step costs, at most
     ``150 * (w_time + w_control) = 3`` in an episode, plus ``2 w_progress + w_success =
-    3`` for one step's change of the potentials; ``w_collision = 10`` is above both
+    15`` for one step's change of the potentials; ``w_collision = 25`` is above both
     (:func:`hrm_gym.reward.collision_bound`). A policy that holds still earns
-    ``-w_time`` a step; one that reaches the target earns about ``d_0 / R + 1`` less its
-    step costs.
+    ``-w_time`` a step; one that reaches the target earns about ``5 d_0 / R + 5`` less
+    its step costs.
 
     ## Starting State
     The scene's start posture at rest. ``scenario`` picks the scene: ``random`` (0..5
@@ -103,9 +104,9 @@ class HRMAvoidEnv(gym.Env):
     ## Episode End
     Termination: the end effector is within ``success_threshold`` of the target while
     ``terminate_on_success`` (default; not in ``circle-track``, which tracks to the end),
-    or a contact while ``terminate_on_collision`` (default ``False``: pymunk stops a link
-    at an obstacle, and the contact is a cost while the episode goes on, which learns
-    better than ending it, see the README). Truncation: the time limit of the
+    or a contact while ``terminate_on_collision`` (default; with ``False`` pymunk stops
+    the link at the obstacle and every step of contact is charged while the episode goes
+    on, under which PPO learned to keep still: see the README). Truncation: the time limit of the
     registration, 150 steps (7.5 s at the default 20 Hz control rate; the expert's
     longest episode of the default suite is 126 steps), or ``gym.make(...,
     max_episode_steps=N)``.
@@ -113,16 +114,17 @@ class HRMAvoidEnv(gym.Env):
     ## Info
     ``is_success``, ``collision``, ``cost`` (1.0 on a step with contact, else 0.0, as
     safety-gymnasium), ``clearance`` (smallest link-to-obstacle distance [m], ``inf``
-    without obstacles), ``distance`` [m], ``reward_<term>``. ``collision`` is any contact
-    pymunk reports during the step (a link with an obstacle or with a non-adjacent
-    link), or a link overlapping an obstacle at its end.
+    without obstacles), ``distance`` [m], ``contacts`` (steps with contact so far in the
+    episode, for ``Monitor(info_keywords=("is_success", "contacts"))``), ``reward_<term>``.
+    ``collision`` is any contact pymunk reports during the step (a link with an obstacle
+    or with a non-adjacent link), or a link overlapping an obstacle at its end.
 
     ## Arguments
     ``gym.make("HRMAvoid-v0", n_links=6, link_length=0.1, joint_limit=radians(85),
     link_width=0.02, scenario="random", n_obstacles=None, max_obstacles=5,
-    control="position", max_delta=0.05, reward_type="dense", w_progress=1.0,
-    w_success=1.0, w_time=0.01, w_control=0.01, w_collision=10.0,
-    success_threshold=0.02, terminate_on_collision=False, terminate_on_success=True,
+    control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
+    w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
+    success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
     dt=0.005, substeps=10, max_torque=None, servo_gain=5.0, max_speed=1.0,
     link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
     radians, times in seconds; ``gravity`` acts along -y (a vertical plane);
@@ -148,13 +150,13 @@ class HRMAvoidEnv(gym.Env):
         control: str = "position",
         max_delta: float = 0.05,
         reward_type: str = "dense",
-        w_progress: float = 1.0,
-        w_success: float = 1.0,
+        w_progress: float = 5.0,
+        w_success: float = 5.0,
         w_time: float = 0.01,
         w_control: float = 0.01,
-        w_collision: float = 10.0,
+        w_collision: float = 25.0,
         success_threshold: float = 0.02,
-        terminate_on_collision: bool = False,
+        terminate_on_collision: bool = True,
         terminate_on_success: bool = True,
         dt: float = 0.005,
         substeps: int = 10,
@@ -203,6 +205,7 @@ class HRMAvoidEnv(gym.Env):
         self._renderer: Any = None
         self._scene: Scene | None = None
         self._t = 0
+        self._contacts = 0
         self.obstacles = np.zeros((0, 3))
         self.target = np.zeros(2)
         self._set_state(np.zeros(n), np.zeros(n))
@@ -345,6 +348,7 @@ class HRMAvoidEnv(gym.Env):
         self.obstacles = scene.obstacles.copy()
         self.target = scene.target.copy()
         self._t = 0
+        self._contacts = 0
         self._sim = ArmSim(self.spec_arm, self.obstacles, scene.q0, self.physics)
         self._sim.command(scene.q0, "position")
         if self.control == "velocity":
@@ -375,6 +379,7 @@ class HRMAvoidEnv(gym.Env):
             self.target = self._scene.path[min(self._t, len(self._scene.path) - 1)].copy()
         self._read_state()
         collision = contacts > 0 or self._clearance < 0.0
+        self._contacts += int(collision)
         success = self._distance <= self.success_threshold
         tracking = self._scene is not None and self._scene.path is not None
         end_on_contact = collision and self.task.terminate_on_collision
@@ -454,6 +459,7 @@ class HRMAvoidEnv(gym.Env):
             "cost": 1.0 if collision else 0.0,
             "clearance": self._clearance,
             "distance": self._distance,
+            "contacts": self._contacts,
         }
         info.update({f"reward_{k}": float(v) for k, v in terms.items()})
         return info

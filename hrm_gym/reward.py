@@ -25,8 +25,8 @@ difference of their potentials between the last and the first state, which does 
 depend on the route; a contact can thus gain at most the ``time`` and ``control`` costs
 of the steps it saves, ``T * (w_time + w_control)`` in an episode of ``T`` steps, plus
 what the two potentials can change in one step, ``2 w_progress + w_success``. The
-default ``w_collision`` (5) is at least that sum for the default weights and time limit
-(``2 + 1 + 100 * 0.02``); :func:`collision_bound` computes it for other weights.
+default ``w_collision`` (25) is above that sum for the default weights and time limit
+(``10 + 5 + 150 * 0.02 = 18``); :func:`collision_bound` computes it for other weights.
 """
 
 from __future__ import annotations
@@ -60,11 +60,11 @@ class RewardConfig:
     """
 
     reward_type: str = "dense"
-    w_progress: float = 1.0
-    w_success: float = 1.0
+    w_progress: float = 5.0
+    w_success: float = 5.0
     w_time: float = 0.01
     w_control: float = 0.01
-    w_collision: float = 10.0
+    w_collision: float = 25.0
     success_threshold: float = 0.02
 
     def __post_init__(self) -> None:

@@ -40,7 +40,7 @@ class TaskConfig:
     max_obstacles: int = 5
     control: str = "position"
     max_delta: float = 0.05
-    terminate_on_collision: bool = False
+    terminate_on_collision: bool = True
     terminate_on_success: bool = True
     reward: RewardConfig = field(default_factory=RewardConfig)
 

@@ -149,11 +149,11 @@ def test_custom_scene_and_success() -> None:
             break
     assert terminated and info["is_success"]
     # Paid once, on the step that reaches the target.
-    assert bonuses[-1] == 1.0 and sum(bonuses) == 1.0
+    assert bonuses[-1] == 5.0 and sum(bonuses) == 5.0
 
 
-def test_contact_costs_without_ending_the_episode() -> None:
-    env = gym.make("HRMAvoid-v0", control="velocity")
+def test_contact_costs_without_ending_the_episode_when_asked() -> None:
+    env = gym.make("HRMAvoid-v0", control="velocity", terminate_on_collision=False)
     env.reset(options={"obstacles": [[0.35, 0.1, 0.05]], "target": [0.3, 0.3], "q0": np.zeros(6)})
     costs = []
     for _ in range(50):
@@ -161,12 +161,12 @@ def test_contact_costs_without_ending_the_episode() -> None:
         assert not terminated
         costs.append(info["reward_collision"])
         if info["collision"]:
-            assert info["cost"] == 1.0 and info["reward_collision"] == -10.0
-    assert costs.count(-10.0) >= 10, "the arm should press on the circle"
+            assert info["cost"] == 1.0 and info["reward_collision"] == -25.0
+    assert costs.count(-25.0) >= 10, "the arm should press on the circle"
 
 
-def test_contact_terminates_when_asked_and_costs_the_steps_left() -> None:
-    env = gym.make("HRMAvoid-v0", control="velocity", terminate_on_collision=True)
+def test_contact_terminates_by_default_and_costs_the_steps_left() -> None:
+    env = gym.make("HRMAvoid-v0", control="velocity")
     env.reset(options={"obstacles": [[0.35, 0.1, 0.05]], "target": [0.3, 0.3], "q0": np.zeros(6)})
     steps = 0
     while steps < 50:
@@ -175,7 +175,7 @@ def test_contact_terminates_when_asked_and_costs_the_steps_left() -> None:
         if terminated:
             break
     assert terminated and info["collision"]
-    assert info["reward_collision"] == pytest.approx(-10.0 - 0.01 * (150 - steps))
+    assert info["reward_collision"] == pytest.approx(-25.0 - 0.01 * (150 - steps))
 
 
 def test_goal_compute_reward_batches() -> None:
@@ -185,11 +185,11 @@ def test_goal_compute_reward_batches() -> None:
     assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
     a = np.stack([obs["achieved_goal"]] * 3)
     g = np.stack([obs["desired_goal"], obs["achieved_goal"], obs["desired_goal"]])
-    hit = {**info, "reward_collision": -10.0}
+    hit = {**info, "reward_collision": -25.0}
     for infos in ([info, info, hit], np.array([info, info, hit], dtype=object)):
         r = env.compute_reward(a, g, infos)
         assert r.shape == (3,)
-        assert r[0] == reward and r[2] == pytest.approx(reward - 10.0)
+        assert r[0] == reward and r[2] == pytest.approx(reward - 25.0)
         assert r[1] > r[0]  # relabelled to where the arm is: no step cost (and a success bonus)
     with pytest.raises(ValueError, match="copy_info_dict"):
         env.compute_reward(a, g, [{}, {}, {}])

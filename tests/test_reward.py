@@ -101,7 +101,7 @@ def test_reward_is_the_sum_of_its_terms(env_id: str, reward_type: str, control: 
     env = gym.make(env_id, reward_type=reward_type, control=control, n_obstacles=5)
     rng = np.random.default_rng(0)
     steps = contacts = 0
-    for seed in range(3):
+    for seed in range(10):
         obs, info = env.reset(seed=seed)
         done = False
         while not done:
@@ -172,6 +172,6 @@ def test_success_threshold_can_follow_a_curriculum() -> None:
             if terminated:
                 break
         assert terminated == reached
-        assert info["is_success"] == reached and info["reward_success"] == float(reached)
+        assert info["is_success"] == reached and info["reward_success"] == 5.0 * reached
     with pytest.raises(ValueError, match="success_threshold"):
         env.unwrapped.set_success_threshold(-1.0)

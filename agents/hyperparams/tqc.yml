@@ -1,0 +1,26 @@
+# TQC (sb3-contrib) on HRMAvoid (rl-zoo3 format); HER on the goal env. compute_reward reads the goal-free
+# terms and the previous achieved goal from info, so HER needs copy_info_dict=True.
+HRMAvoid-v0: &tqc-defaults
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  tau: 0.02
+  train_freq: 8
+  gradient_steps: 8
+  policy_kwargs: "dict(net_arch=[256, 256], n_critics=2)"
+  env_kwargs:
+    n_links: 6
+    link_length: 0.1
+    link_width: 0.02
+  monitor_kwargs: "dict(info_keywords=('is_success', 'contacts'))"
+  callback: agents.callbacks.ContactRateCallback
+
+HRMAvoidGoal-v0:
+  <<: *tqc-defaults
+  policy: 'MultiInputPolicy'
+  replay_buffer_class: HerReplayBuffer
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4, copy_info_dict=True)"

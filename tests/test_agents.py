@@ -1,0 +1,80 @@
+"""Training through the real CLI (rl-zoo3) on tiny budgets, and what it leaves behind."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hrm_gym  # noqa: F401
+
+pytest.importorskip("rl_zoo3")
+
+from agents import train  # noqa: E402
+
+CASES = [
+    ("ppo", "HRMAvoid-v0"),
+    ("sac", "HRMAvoid-v0"),
+    ("td3", "HRMAvoid-v0"),
+    ("tqc", "HRMAvoid-v0"),
+    ("sac", "HRMAvoidGoal-v0"),
+]
+
+
+def _train(tmp_path: Path, algo: str, env_id: str, steps: int = 300) -> Path:
+    argv = ["--algo", algo, "--env", env_id, "-n", str(steps), "-f", str(tmp_path), "--seed", "0"]
+    argv += [
+        "--eval-freq",
+        str(steps),
+        "--eval-episodes",
+        "1",
+        "-params",
+        "learning_starts:160",
+    ]  # HER samples only after one whole episode
+    if algo == "ppo":
+        argv[-1] = "n_steps:32"
+    train.main(argv)
+    return tmp_path / algo / f"{env_id}_1"
+
+
+@pytest.mark.parametrize(("algo", "env_id"), CASES)
+def test_each_algorithm_trains_through_the_cli_into_a_zoo_run_folder(tmp_path, algo: str, env_id: str) -> None:
+    run = _train(tmp_path, algo, env_id)
+    for name in (f"{env_id}.zip", "evaluations.npz", f"{env_id}/config.yml", f"{env_id}/args.yml"):
+        assert (run / name).is_file(), name
+    evaluations = np.load(run / "evaluations.npz")
+    assert "successes" in evaluations.files  # the eval callback saw info["is_success"]
+
+    from baselines.evaluate import SB3Policy
+
+    policy = SB3Policy(run, algo)
+    env = gym.make(env_id, n_links=6)
+    obs, _ = env.reset(seed=0)
+    again = SB3Policy(run, algo)
+    for _ in range(5):
+        a, _ = policy.predict(obs)
+        b, _ = again.predict(obs)
+        np.testing.assert_array_equal(a, b)
+        obs, *_ = env.step(a)
+
+
+def test_defaults_are_filled_in_and_flags_win() -> None:
+    args = train.zoo_arguments(["--algo", "sac", "-f", "elsewhere"])
+    assert args[args.index("--env") + 1] == "HRMAvoid-v0"
+    assert args[args.index("--gym-packages") + 1] == "hrm_gym"
+    assert args[args.index("-conf") + 1].endswith("sac.yml")
+    assert args.count("-f") == 1 and args[args.index("-f") + 1] == "elsewhere"
+    with pytest.raises(SystemExit, match="hyperparameters"):
+        train.zoo_arguments(["--algo", "ars"])
+
+
+def test_rl_zoo3_enjoy_runs_a_trained_agent(tmp_path) -> None:
+    _train(tmp_path, "ppo", "HRMAvoid-v0", steps=64)
+    cmd = [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "HRMAvoid-v0", "-f", str(tmp_path)]
+    cmd += ["--exp-id", "1", "--no-render", "-n", "20", "--gym-packages", "hrm_gym", "--device", "cpu"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
