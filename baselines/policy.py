@@ -80,6 +80,7 @@ class Observation:
     ee: Points
     target: Points
     obstacles: Obstacles
+    servo: Joints | None = None  #: the servo targets (position control), else ``None``
 
 
 def decode(obs: np.ndarray | dict[str, np.ndarray], c: EnvConstants) -> Observation:
@@ -94,7 +95,8 @@ def decode(obs: np.ndarray | dict[str, np.ndarray], c: EnvConstants) -> Observat
     q = np.arctan2(parts["sin_q"], parts["cos_q"])
     rows = parts["obstacles"].reshape(c.max_obstacles, 4)
     obstacles = rows[rows[:, 3] > 0.5, :3] * reach
-    return Observation(q, parts["speed"] * c.max_speed, parts["ee"] * reach, target, obstacles)
+    servo = parts["servo"] * c.spec.joint_limit if "servo" in parts else None
+    return Observation(q, parts["speed"] * c.max_speed, parts["ee"] * reach, target, obstacles, servo)
 
 
 @dataclass
@@ -151,7 +153,10 @@ class JointTargetPolicy:
             ob = decode(obs_i, self.c)
             slot = self.slots[i]
             if (episode_start is not None and starts[i]) or slot.servo_target is None or self._new_scene(slot, ob):
-                self.slots[i] = slot = EnvSlot(servo_target=ob.q.copy())
+                start = ob.servo if ob.servo is not None else ob.q
+                self.slots[i] = slot = EnvSlot(servo_target=start.copy())
+            if ob.servo is not None:
+                slot.servo_target = ob.servo.copy()  # the truth, whoever acted last
             t0 = time.perf_counter()
             q_des = self.desired(slot, ob)
             actions[i] = self._to_action(slot, ob, q_des)

@@ -1,0 +1,250 @@
+"""Learning from the ELM expert: behaviour cloning, then DAgger, into an ordinary SB3 policy.
+
+    python -m agents.imitate [--episodes 100] [--rounds 2] [--label fresh|follow] [--loss nll|mse]
+                             [--out agents/trained/bc-dagger]
+
+1. Demonstrations: ``--episodes`` expert episodes on ``random`` scenes (seeds from
+   :data:`TRAIN_SEED`), every (observation, action) pair kept.
+2. Behaviour cloning into the actor of an SB3 PPO ``MlpPolicy`` (a Gaussian policy):
+   ``mse`` regresses its mean on the expert's action, ``nll`` maximises the likelihood of
+   the expert's action under its distribution.
+3. ``--rounds`` of DAgger: the student drives (each step the expert's action instead with
+   probability ``beta ** round``), the expert labels every state the student visited, the
+   student is trained again on all labels so far. ``--label fresh`` labels a state with the
+   first step of a plan made from that state alone (a function of the observation);
+   ``follow`` runs the expert alongside the episode with its memory (it follows its plan
+   and replans when the arm strays), as it acts when it drives.
+
+The result is a PPO zip (``PPO.load`` opens it; ``python -m baselines.evaluate --model
+ppo:OUT`` scores it), with ``report.json`` (success and contact rate after each stage on
+evaluation seeds never used here, expert episodes and labels used) and ``command.txt``.
+Loading a zip unpickles it, which can run code: load only files you trust.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import hrm_gym  # noqa: F401  (registers the environments)
+from baselines.evaluate import ARMS
+
+__all__ = ["Dataset", "collect_demonstrations", "behaviour_clone", "dagger_round", "evaluate", "main"]
+
+#: First seed of the training scenes; evaluation uses :data:`EVAL_SEED` and on.
+TRAIN_SEED = 10_000
+EVAL_SEED = 100_000
+
+
+@dataclass
+class Dataset:
+    """Observations and the expert's actions for them."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.obs.shape[0])
+
+    def extend(self, obs: np.ndarray, actions: np.ndarray) -> Dataset:
+        """A dataset with these pairs added."""
+        return Dataset(np.concatenate([self.obs, obs]), np.concatenate([self.actions, actions]))
+
+
+def make_env(n_links: int) -> gym.Env:
+    """The training and evaluation env: the suite's arm, ``random`` scenes."""
+    return gym.make("HRMAvoid-v0", **ARMS[n_links])
+
+
+def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Dataset:
+    """Every (observation, action) of ``episodes`` expert episodes."""
+    from baselines.expert import ELMExpert
+
+    expert = ELMExpert(env)
+    obs_list, act_list = [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        start, done = True, False
+        while not done:
+            action, _ = expert.predict(obs, episode_start=np.array([start]))
+            obs_list.append(obs)
+            act_list.append(action)
+            obs, _, terminated, truncated, _ = env.step(action)
+            start, done = False, terminated or truncated
+    return Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
+
+
+def make_student(env: gym.Env, seed: int) -> Any:
+    """An untrained SB3 PPO model whose policy is the student."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    return PPO("MlpPolicy", env, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0)
+
+
+def action_error(model: Any, data: Dataset) -> float:
+    """Mean squared error of the student's deterministic actions against the labels."""
+    actions, _ = model.predict(data.obs, deterministic=True)
+    return float(np.mean((actions - data.actions) ** 2))
+
+
+def behaviour_clone(model: Any, data: Dataset, epochs: int = 30, loss: str = "nll", seed: int = 0) -> list[float]:
+    """Train the student's policy on the dataset (Adam, batches of 256); the loss per epoch."""
+    import torch
+
+    policy = model.policy
+    policy.set_training_mode(True)
+    optimiser = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    obs = torch.as_tensor(data.obs)
+    target = torch.as_tensor(np.clip(data.actions, -1.0, 1.0))
+    rng = np.random.default_rng(seed)
+    losses = []
+    for _ in range(epochs):
+        order = rng.permutation(len(data))
+        total = 0.0
+        for start in range(0, len(order), 256):
+            idx = torch.as_tensor(order[start : start + 256])
+            dist = policy.get_distribution(obs[idx])
+            if loss == "mse":
+                value = ((dist.distribution.mean - target[idx]) ** 2).mean()
+            else:
+                value = -dist.log_prob(target[idx]).mean()
+            optimiser.zero_grad()
+            value.backward()
+            optimiser.step()
+            total += float(value.detach()) * len(idx)
+        losses.append(total / len(data))
+    policy.set_training_mode(False)
+    return losses
+
+
+def dagger_round(
+    model: Any, env: gym.Env, episodes: int, beta: float, label: str, seed: int, rng: np.random.Generator
+) -> tuple[Dataset, int]:
+    """Student-driven episodes labelled by the expert; the new pairs and how many labels were made."""
+    from baselines.expert import ELMExpert
+
+    expert = ELMExpert(env)
+    obs_list, act_list = [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        start, done = True, False
+        while not done:
+            fresh = label == "fresh"
+            expert_action, _ = expert.predict(obs, episode_start=np.array([start or fresh]))
+            obs_list.append(obs)
+            act_list.append(expert_action)
+            if rng.random() < beta:
+                action = expert_action
+            else:
+                action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, _ = env.step(action)
+            start, done = False, terminated or truncated
+    data = Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
+    return data, len(data)
+
+
+def evaluate(model: Any, env: gym.Env, episodes: int, seed: int = EVAL_SEED) -> dict[str, float]:
+    """Success and contact rates of the student's deterministic policy on the evaluation seeds."""
+    success = contact = 0
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        done = touched = False
+        info: dict[str, Any] = {}
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            touched |= bool(info["collision"])
+            done = terminated or truncated
+        success += bool(info["is_success"]) and not touched
+        contact += touched
+    return {"success": success / episodes, "contact": contact / episodes}
+
+
+@dataclass
+class Stage:
+    """One line of the report."""
+
+    stage: str
+    demonstrations: int  #: expert-driven episodes
+    dagger_episodes: int  #: student-driven episodes the expert labelled
+    labels: int
+    success: float
+    contact: float
+    action_mse: float
+    seconds: float
+
+
+def main(argv: list[str] | None = None) -> list[Stage]:
+    """Demonstrations, BC, DAgger rounds; save the student and the report."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=100, help="expert demonstration episodes")
+    parser.add_argument("--rounds", type=int, default=2, help="DAgger rounds")
+    parser.add_argument("--round-episodes", type=int, default=50, help="student episodes per DAgger round")
+    parser.add_argument("--beta", type=float, default=0.5, help="expert share of control in round 1 (beta**round)")
+    parser.add_argument("--label", choices=["fresh", "follow"], default="fresh")
+    parser.add_argument("--loss", choices=["nll", "mse"], default="nll")
+    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--n-links", type=int, default=6, choices=sorted(ARMS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
+    args = parser.parse_args(argv)
+    for name in ("episodes", "epochs", "eval_episodes", "round_episodes"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
+        parser.error("--rounds must be >= 0 and --beta in [0, 1]")
+    args.out.mkdir(parents=True, exist_ok=True)
+    env = make_env(args.n_links)
+    rng = np.random.default_rng(args.seed)
+    t0 = time.perf_counter()
+    data = collect_demonstrations(env, args.episodes)
+    model = make_student(env, args.seed)
+    untrained = evaluate(model, env, args.eval_episodes)
+    stages = [Stage("untrained", 0, 0, 0, untrained["success"], untrained["contact"], action_error(model, data), 0.0)]
+    behaviour_clone(model, data, args.epochs, args.loss, args.seed)
+    stages.append(_stage("bc", (args.episodes, 0, len(data)), model, env, data, args, t0))
+    seed = TRAIN_SEED + args.episodes
+    for r in range(1, args.rounds + 1):
+        new, _ = dagger_round(model, env, args.round_episodes, args.beta**r, args.label, seed, rng)
+        seed += args.round_episodes
+        data = data.extend(new.obs, new.actions)
+        behaviour_clone(model, data, args.epochs, args.loss, args.seed + r)
+        counts = (args.episodes, r * args.round_episodes, len(data))
+        stages.append(_stage(f"dagger-{r}", counts, model, env, data, args, t0))
+    model.save(args.out / f"{args.out.name}.zip")
+    report = {"args": {k: str(v) for k, v in vars(args).items()}, "stages": [asdict(s) for s in stages]}
+    (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    command = "python -m agents.imitate " + " ".join(sys.argv[1:] if argv is None else argv)
+    (args.out / "command.txt").write_text(f"{command}\nwall time {time.perf_counter() - t0:.0f} s\n")
+    print("| stage | expert episodes | DAgger episodes | labels | success | contact | action MSE | s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for s in stages:
+        print(
+            f"| {s.stage} | {s.demonstrations} | {s.dagger_episodes} | {s.labels} | {s.success:.2f} | "
+            f"{s.contact:.2f} | {s.action_mse:.3f} | {s.seconds:.0f} |"
+        )
+    return stages
+
+
+def _stage(
+    name: str, counts: tuple[int, int, int], model: Any, env: gym.Env, data: Dataset, args: Any, t0: float
+) -> Stage:
+    """Evaluate the student after a stage: success and contact, action error on the labels so far."""
+    res = evaluate(model, env, args.eval_episodes)
+    error = action_error(model, data)
+    return Stage(name, *counts, res["success"], res["contact"], error, time.perf_counter() - t0)
+
+
+if __name__ == "__main__":
+    main()

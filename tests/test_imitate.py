@@ -1,0 +1,54 @@
+"""Learning from the expert: BC lowers the action error, DAgger labels the student's own states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents import imitate
+
+
+@pytest.fixture(scope="module")
+def env():
+    return imitate.make_env(6)
+
+
+@pytest.fixture(scope="module")
+def demos(env):
+    return imitate.collect_demonstrations(env, episodes=4)
+
+
+@pytest.mark.parametrize("loss", ["nll", "mse"])
+def test_behaviour_cloning_beats_an_untrained_policy(env, demos, loss: str) -> None:
+    model = imitate.make_student(env, seed=0)
+    before = imitate.action_error(model, demos)
+    losses = imitate.behaviour_clone(model, demos, epochs=15, loss=loss)
+    assert losses[-1] < losses[0]
+    assert imitate.action_error(model, demos) < 0.5 * before
+
+
+@pytest.mark.parametrize("label", ["fresh", "follow"])
+def test_a_dagger_round_labels_the_states_the_student_visited(env, label: str) -> None:
+    model = imitate.make_student(env, seed=0)
+    rng = np.random.default_rng(0)
+    data, count = imitate.dagger_round(model, env, episodes=1, beta=0.0, label=label, seed=123, rng=rng)
+    assert count == len(data) > 0
+    # Replaying the student alone from the same scene visits exactly the labelled states.
+    obs, _ = env.reset(seed=123)
+    for stored in data.obs[:20]:
+        np.testing.assert_array_equal(obs, stored)
+        action, _ = model.predict(obs, deterministic=True)
+        obs, *_ = env.step(action)
+    assert np.all(np.abs(data.actions) <= 1.0)
+
+
+def test_the_cli_writes_an_sb3_zip_and_a_report(tmp_path) -> None:
+    from stable_baselines3 import PPO
+
+    out = tmp_path / "student"
+    stages = imitate.main(["--episodes", "2", "--rounds", "1", "--round-episodes", "1", "--eval-episodes", "1"]
+                          + ["--epochs", "1", "--out", str(out)])  # fmt: skip
+    assert [s.stage for s in stages] == ["untrained", "bc", "dagger-1"]
+    assert stages[-1].labels > stages[1].labels > 0
+    PPO.load(out / "student.zip", device="cpu")
+    assert (out / "report.json").is_file() and (out / "command.txt").is_file()
