@@ -78,3 +78,42 @@ def test_rl_zoo3_enjoy_runs_a_trained_agent(tmp_path) -> None:
     cmd += ["--exp-id", "1", "--no-render", "-n", "20", "--gym-packages", "hrm_gym", "--device", "cpu"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_every_shipped_agent_loads_and_is_scored_on_suite_episodes(tmp_path) -> None:
+    from agents import shipped_agents
+    from baselines import evaluate
+
+    agents = shipped_agents()
+    assert agents, "agents/trained ships no agent"
+    for algo, path in agents:
+        rows = evaluate.main(["--suite", "tiny", "--policies", "--model", f"{algo}:{path}", "--n-links", "6"]
+                             + ["--out", str(tmp_path / path.name)])  # fmt: skip
+        assert sum(r["episodes"] for r in rows) == 3 + 4 and all(r["errors"] == 0 for r in rows)
+
+
+def test_a_two_trial_sweep_on_a_local_ray_writes_both_run_folders(tmp_path) -> None:
+    pytest.importorskip("ray")
+    import ray
+
+    from agents import sweep
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        rows = sweep.main(["--algo", "ppo", "--grid", "seed=0,1", "n_steps=32", "-n", "256", "--out", str(tmp_path)])
+    finally:
+        ray.shutdown()
+    assert sorted(r["seed"] for r in rows) == [0, 1]
+    for row in rows:
+        run = Path(row["run"])
+        assert (run / "HRMAvoid-v0.zip").is_file() and (run / "evaluations.npz").is_file()
+    assert (tmp_path / "best" / "HRMAvoid-v0.zip").is_file() and (tmp_path / "sweep.csv").is_file()
+
+
+def test_grid_arguments_are_checked() -> None:
+    from agents import sweep
+
+    assert sweep.parse_grid(["seed=0,1", "learning_rate=3e-4"]) == {"seed": [0, 1], "learning_rate": [3e-4]}
+    for bad in (["seed"], ["n_links=7"]):
+        with pytest.raises(ValueError, match="grid"):
+            sweep.parse_grid(bad)

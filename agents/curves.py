@@ -1,0 +1,71 @@
+"""Learning curves: success rate against environment steps, from the zoo's ``evaluations.npz``.
+
+    python -m agents.curves [--out docs/learning_curves.png] [--results docs/results/evaluation.json]
+
+One line per shipped rl-zoo3 run (``agents/trained/<algo>/<env>_<N>/evaluations.npz``), the
+students of :mod:`agents.imitate` as horizontal dotted lines (their success on the
+evaluation seeds, from ``report.json``), and the ELM expert's success on the suite's
+``random`` scenes (6 links, from ``--results``) as a horizontal line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from agents import TRAINED
+
+__all__ = ["plot_curves", "main"]
+
+
+def _expert_success(results: Path) -> float | None:
+    if not results.is_file():
+        return None
+    rows = json.loads(results.read_text())
+    hits = [r for r in rows if r["policy"] == "elm" and r["n_links"] == 6 and r["scenario"] == "random"]
+    return float(hits[0]["success_rate"]) if hits else None
+
+
+def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/results/evaluation.json")) -> Path:
+    """Draw the curves of every run under ``root`` into ``out`` (a PNG)."""
+    from baselines._plotting import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for npz in sorted(root.glob("*/*/evaluations.npz")):
+        data = np.load(npz)
+        if "successes" not in data.files or data["successes"].size == 0:
+            continue
+        ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=npz.parent.parent.name)
+    for style, report in zip((":", "-.", "--"), sorted(root.glob("*/report.json"))):
+        last = json.loads(report.read_text())["stages"][-1]
+        label = f"{report.parent.name} ({last['demonstrations']} expert episodes, {last['labels']} labels)"
+        ax.axhline(last["success"], ls=style, color="tab:gray", label=label)
+    expert = _expert_success(results)
+    if expert is not None:
+        ax.axhline(expert, color="k", lw=1.5, label="ELM expert")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("success rate (evaluation episodes)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center right")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("docs/learning_curves.png"))
+    parser.add_argument("--results", type=Path, default=Path("docs/results/evaluation.json"))
+    args = parser.parse_args(argv)
+    print(f"wrote {plot_curves(args.out, results=args.results)}")
+
+
+if __name__ == "__main__":
+    main()
