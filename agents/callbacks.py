@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["ContactRateCallback"]
+__all__ = ["ContactRateCallback", "SuccessThresholdSchedule"]
 
 
 class ContactRateCallback(BaseCallback):
@@ -25,3 +25,37 @@ class ContactRateCallback(BaseCallback):
             self.logger.record("rollout/contact_rate", float(np.mean([e["contacts"] > 0 for e in episodes])))
         if episodes and "is_success" in episodes[0]:
             self.logger.record("rollout/success_rate", float(np.mean([e["is_success"] for e in episodes])))
+
+
+class SuccessThresholdSchedule(BaseCallback):
+    """A curriculum on the success threshold: from ``start`` to ``end`` [m], linearly over ``steps`` env steps.
+
+    Calls ``set_success_threshold`` on every training env; evaluation envs keep the
+    threshold of ``gym.make`` (the default), so ``eval/success_rate`` stays comparable.
+    In a zoo YAML::
+
+        callback:
+          - agents.callbacks.SuccessThresholdSchedule:
+              start: 0.1
+              end: 0.02
+              steps: 500000
+    """
+
+    def __init__(self, start: float = 0.1, end: float = 0.02, steps: int = 500_000, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not (start > 0 and end > 0 and steps > 0):
+            raise ValueError(f"start, end and steps must be > 0, got {start}, {end}, {steps}")
+        self.start, self.end, self.steps = float(start), float(end), int(steps)
+
+    def threshold(self, step: int) -> float:
+        """The threshold after ``step`` env steps."""
+        frac = min(max(step / self.steps, 0.0), 1.0)
+        return (1.0 - frac) * self.start + frac * self.end
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        value = self.threshold(self.num_timesteps)
+        self.training_env.env_method("set_success_threshold", value)
+        self.logger.record("curriculum/success_threshold", value)

@@ -117,3 +117,18 @@ def test_grid_arguments_are_checked() -> None:
     for bad in (["seed"], ["n_links=7"]):
         with pytest.raises(ValueError, match="grid"):
             sweep.parse_grid(bad)
+
+
+def test_the_success_threshold_schedule_reaches_every_training_env() -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.callbacks import SuccessThresholdSchedule
+
+    venv = make_vec_env("HRMAvoid-v0", n_envs=2, seed=0)
+    schedule = SuccessThresholdSchedule(start=0.1, end=0.02, steps=128)
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, device="cpu").learn(192, callback=schedule)
+    assert schedule.threshold(0) == 0.1 and schedule.threshold(10**6) == 0.02
+    assert venv.get_attr("success_threshold") == [0.02, 0.02]
+    with pytest.raises(ValueError, match="start"):
+        SuccessThresholdSchedule(start=0.0)

@@ -72,18 +72,22 @@ def test_chord_lengths_closed_forms(spec: ArmSpec) -> None:
 
 
 def test_chord_deviation_bounds_real_links(spec: ArmSpec, rng: np.random.Generator) -> None:
+    checked = 0
     for k in (2, 3):
-        for beta in rng.uniform(-1, 1, 10) * elm.beta_range(spec, k):
-            res = elm.solve([0.3, 0.2], spec, k, beta)
+        for beta, elbow in zip(rng.uniform(-1, 1, 20) * elm.beta_range(spec, k), [1, -1] * 10):
+            res = elm.solve([0.3, 0.2], spec, k, beta, elbow)
             if not res.ok:
                 continue
+            checked += 1
             pts = forward(res.q, spec)
             dev = elm.chord_deviation(spec, k, beta)
             for g in range(6 // k):
                 a, b = pts[g * k], pts[(g + 1) * k]
                 u = (b - a) / np.linalg.norm(b - a)
-                off = np.abs(np.cross(u, pts[g * k : (g + 1) * k + 1] - a))
+                rel = pts[g * k : (g + 1) * k + 1] - a
+                off = np.abs(u[0] * rel[:, 1] - u[1] * rel[:, 0])
                 assert off.max() <= dev + 1e-12
+    assert checked >= 5, "too few betas reach the target to test the bound"
 
 
 def test_elbows_are_mirror_solutions(spec: ArmSpec) -> None:

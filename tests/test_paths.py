@@ -40,17 +40,20 @@ def test_tangent_route_straight_when_clear() -> None:
 
 
 def test_tangent_route_avoids_several_circles(rng: np.random.Generator) -> None:
+    routes = 0
     for _ in range(20):
         circles = np.column_stack((rng.uniform(0.2, 0.8, (4, 2)), rng.uniform(0.03, 0.08, 4)))
         start, goal = np.array([0.0, 0.5]), np.array([1.0, 0.5])
         route = paths.tangent_route(start, goal, circles)
         if route is None:
             continue
+        routes += 1
         dense = paths.resample(route, 0.001)
         d = np.linalg.norm(dense[:, None] - circles[None, :, :2], axis=2) - circles[:, 2] * math.cos(paths.ARC_STEP / 2)
         assert d.min() >= -1e-12
         np.testing.assert_allclose(route[0], start)
         np.testing.assert_allclose(route[-1], goal)
+    assert routes >= 15, "most draws leave a way around the circles"
 
 
 def test_tangent_route_none_when_goal_inside() -> None:
