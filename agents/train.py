@@ -38,6 +38,14 @@ def _value(argv: list[str], flag: str, default: str) -> str:
     return default
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the working folder where it lies below it (run folders record it)."""
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 def zoo_arguments(argv: list[str]) -> list[str]:
     """``argv`` with the project's defaults added where it does not set them."""
     args = list(argv)
@@ -48,7 +56,7 @@ def zoo_arguments(argv: list[str]) -> list[str]:
         (("--algo",), ["--algo", algo]),
         (("--env",), ["--env", "HRMAvoid-v0"]),
         (("--gym-packages",), ["--gym-packages", "hrm_gym"]),
-        (("-conf", "--conf-file"), ["-conf", str(HYPERPARAMS / f"{algo}.yml")]),
+        (("-conf", "--conf-file"), ["-conf", _shown(HYPERPARAMS / f"{algo}.yml")]),
         (("-f", "--log-folder"), ["-f", "logs"]),
         (("--num-threads",), ["--num-threads", "1"]),
         (("--device",), ["--device", "cpu"]),

@@ -249,6 +249,7 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
         tracking_error=_tracking_rms(errors, reached) if tracking else math.nan,
         decision_ms=1e3 * statistics.median(decisions),
         planning_ms=1e3 * statistics.median(plans) if plans else math.nan,
+        decision_mean_ms=1e3 * statistics.fmean(decisions),
     )
 
 

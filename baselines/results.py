@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 #: Columns that measure time and differ from run to run.
-TIMING_COLUMNS = ("decision_ms", "planning_ms")
+TIMING_COLUMNS = ("decision_ms", "planning_ms", "decision_mean_ms")
 
 
 @dataclass
@@ -50,8 +50,9 @@ class EpisodeResult:
     ee_path_length: float
     joint_path_length: float
     tracking_error: float  #: RMS distance to a moving target once first reached [m]
-    decision_ms: float
-    planning_ms: float
+    decision_ms: float  #: median time of one predict() call [ms]
+    planning_ms: float  #: median time of one plan, for planners [ms]
+    decision_mean_ms: float = math.nan  #: mean time of one predict() call, plans included [ms]
     error: str = ""  #: what the policy raised, if it did (the episode then counts as failed)
 
     @property
@@ -172,6 +173,7 @@ def summarise(results: list[EpisodeResult]) -> list[dict[str, Any]]:
                 "tracking_rms_m": _mean([r.tracking_error for r in rs]),
                 "decision_ms": _median([r.decision_ms for r in rs]),
                 "planning_ms": _median([r.planning_ms for r in rs]),
+                "decision_mean_ms": _mean([r.decision_mean_ms for r in rs]),
                 "errors": sum(bool(r.error) for r in rs),
             }
         )
