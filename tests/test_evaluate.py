@@ -174,3 +174,34 @@ def test_ray_gives_the_sequential_answer(tmp_path) -> None:
     assert _rows(par / "episodes.csv") == _rows(seq / "episodes.csv")
     assert _rows(par / "evaluation.csv") == _rows(seq / "evaluation.csv")
     assert len(_rows(seq / "episodes.csv")) == 4 * 12
+
+
+class _DiesOnce:
+    """A policy spec whose first worker dies (a killed process); the retry builds a random policy."""
+
+    label, goal = "dies-once", False
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def build(self, env):
+        if not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os._exit(1)
+        from baselines.policy import RandomPolicy
+
+        return RandomPolicy(env)
+
+
+def test_a_chunk_whose_worker_dies_is_run_again(tmp_path) -> None:
+    ray = pytest.importorskip("ray")
+    import sys
+
+    from baselines.distributed import run_on_ray
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import tests/
+    episodes = [e for e in evaluate.suite("tiny") if e.n_links == 6][:2]
+    got: list = []
+    run_on_ray([(_DiesOnce(str(tmp_path / "died")), episodes)], got.extend, num_cpus=1)
+    assert (tmp_path / "died").exists()
+    assert [(r.policy, r.seed, r.error) for r in got] == [("dies-once", e.seed, "") for e in episodes]
