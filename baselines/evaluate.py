@@ -459,13 +459,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     """Command line: check the run, score the policies (here or on Ray), write the outputs."""
     parser = _parser()
     args = parser.parse_args(argv)
+    log_path = args.out / "episodes.csv"
     try:
         plan = plan_run(args)
-    except UsageError as exc:
+        done = {r.key for r in read_episodes(log_path)} if args.resume else set()
+    except (UsageError, ValueError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from exc
-    log_path = args.out / "episodes.csv"
-    done = {r.key for r in read_episodes(log_path)} if args.resume else set()
     todo = [(s, e) for s, e in plan if (s.label, e.scenario, e.seed, e.n_links) not in done]
     log = EpisodeLog(log_path, resume=args.resume)
     bar = _progress_bar(len(todo))

@@ -95,7 +95,7 @@ def read_episodes(path: Path) -> list[EpisodeResult]:
         return []
     reader = csv.DictReader(io.StringIO(text))
     if reader.fieldnames != _COLUMNS:
-        raise ValueError(f"{path} has the columns {reader.fieldnames}, expected {_COLUMNS}")
+        raise ValueError(f"{path} was written with other columns; --resume needs {_COLUMNS} (start afresh without it)")
     return [EpisodeResult(**{k: _parse(k, v) for k, v in row.items()}) for row in reader]
 
 
