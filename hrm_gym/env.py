@@ -125,11 +125,12 @@ class HRMAvoidEnv(gym.Env):
     control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
     w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
     success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
-    dt=0.005, substeps=10, max_torque=None, servo_gain=5.0, max_speed=1.0,
+    dt=None, substeps=None, max_torque=None, servo_gain=5.0, max_speed=1.0,
     link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
     radians, times in seconds; ``gravity`` acts along -y (a vertical plane);
-    ``max_torque`` and ``link_mass`` of ``None`` scale with the arm
-    (:class:`~hrm_gym.physics.PhysicsConfig`). :attr:`task` and :attr:`physics` hold
+    ``max_torque``, ``link_mass``, ``dt`` and ``substeps`` of ``None`` scale with the arm
+    (:meth:`~hrm_gym.physics.PhysicsConfig.for_arm`: 10 substeps of 5 ms for the default
+    arm, more and shorter ones for long thin arms, always a 50 ms control step). :attr:`task` and :attr:`physics` hold
     them as frozen dataclasses.
 
     ## Version History
@@ -158,8 +159,8 @@ class HRMAvoidEnv(gym.Env):
         success_threshold: float = 0.02,
         terminate_on_collision: bool = True,
         terminate_on_success: bool = True,
-        dt: float = 0.005,
-        substeps: int = 10,
+        dt: float | None = None,
+        substeps: int | None = None,
         max_torque: float | None = None,
         servo_gain: float = 5.0,
         max_speed: float = 1.0,

@@ -17,6 +17,7 @@ import numpy as np
 import pymunk
 
 from hrm_gym import checks
+from hrm_gym.kinematics import max_point_speed
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
@@ -29,6 +30,8 @@ _LINK, _OBSTACLE = 1, 2
 _ERROR_BIAS = 1e-6
 
 
+#: Duration of a control step the defaults keep [s] (20 Hz).
+CONTROL_PERIOD = 0.05
 #: Largest physics time step [s]; beyond it the joint limits and pivots loosen.
 MAX_DT = 0.01
 #: Largest substeps per control step.
@@ -117,10 +120,34 @@ class PhysicsConfig:
         set_("iterations", checks.integer("iterations", self.iterations, 1, 1000))
 
     @classmethod
-    def for_arm(cls, spec: ArmSpec, link_mass: float | None = None, **kwargs: Any) -> PhysicsConfig:
-        """The config for ``spec``: ``link_mass=None`` gives ``LINK_DENSITY * link_length``."""
+    def for_arm(
+        cls,
+        spec: ArmSpec,
+        link_mass: float | None = None,
+        dt: float | None = None,
+        substeps: int | None = None,
+        **kwargs: Any,
+    ) -> PhysicsConfig:
+        """The config for ``spec``, with the defaults that scale with the arm.
+
+        ``link_mass=None`` gives ``LINK_DENSITY * link_length``. With neither ``dt`` nor
+        ``substeps`` given, the control period stays :data:`CONTROL_PERIOD` and the physics
+        step is at most 5 ms and short enough that the straight arm turning at
+        ``max_speed`` about its base stays under the contact test's speed cap
+        (``link_width / (2 dt)``): long thin arms get more substeps. With one of them
+        given, the other keeps the control period.
+        """
         mass = LINK_DENSITY * spec.link_length if link_mass is None else link_mass
-        return cls(link_mass=mass, **kwargs)
+        if dt is None and substeps is None:
+            speed = spec.reach * float(kwargs.get("max_speed", cls.max_speed))
+            dt_max = 0.5 * spec.link_width / speed if spec.link_width > 0 else MAX_DT
+            substeps = max(cls.substeps, math.ceil(CONTROL_PERIOD / min(cls.dt, dt_max) - 1e-9))
+            substeps = min(substeps, MAX_SUBSTEPS)
+        if dt is None:
+            dt = CONTROL_PERIOD / checks.integer("substeps", substeps, 1, MAX_SUBSTEPS)
+        if substeps is None:
+            substeps = max(1, round(CONTROL_PERIOD / checks.number("dt", dt, 0.0, MAX_DT, low_open=True)))
+        return cls(link_mass=mass, dt=dt, substeps=substeps, **kwargs)
 
     @property
     def control_period(self) -> float:
@@ -305,10 +332,12 @@ class ArmSim:
             rates = self.speeds
         lim, period = self.spec.joint_limit, cfg.control_period
         rates = np.minimum(np.maximum(rates, (-lim - q) / period), (lim - q) / period)
-        # Scale the whole command down where its link points would outrun the contact test.
-        point_speed = float(np.abs(rates) @ self._lever)
-        if point_speed > self._point_speed:
-            rates = rates * (self._point_speed / point_speed)
+        # Scale the whole command down where its link points would outrun the contact test
+        # (the cheap lever bound first; the exact speed only where that bound is over the cap).
+        if float(np.abs(rates) @ self._lever) > self._point_speed:
+            point_speed = float(max_point_speed(q, rates, self.spec.link_length))
+            if point_speed > self._point_speed:
+                rates = rates * (self._point_speed / point_speed)
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate
