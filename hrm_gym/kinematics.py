@@ -19,7 +19,6 @@ __all__ = [
     "joint_jacobians",
     "jacobian",
     "max_point_travel",
-    "max_point_speed",
     "within_limits",
     "closest_reach",
     "wrap_angle",
@@ -105,20 +104,6 @@ def max_point_travel(dq: ArrayLike, spec: ArmSpec) -> FloatArray:
     """
     lever = spec.link_length * np.arange(spec.n_links, 0, -1)
     return np.abs(np.asarray(dq, dtype=np.float64)) @ lever
-
-
-def max_point_speed(q: Joints, rates: FloatArray, link_length: float) -> FloatArray:
-    """Fastest speed of any link point at posture ``q`` under joint rates ``rates`` (both ``(..., n)``) [m/s].
-
-    Exact: link ``k`` turns at the sum of the rates up to it, a joint point moves at the sum
-    of those turns times the links before it, and a point along a link moves at a blend of
-    its two ends' velocities, never faster than the faster end. Shape ``(...,)``.
-    """
-    phi = np.cumsum(q, axis=-1)
-    omega = np.cumsum(rates, axis=-1)
-    vx = np.cumsum(-omega * np.sin(phi), axis=-1) * link_length
-    vy = np.cumsum(omega * np.cos(phi), axis=-1) * link_length
-    return np.sqrt(vx * vx + vy * vy).max(axis=-1)
 
 
 def within_limits(q: ArrayLike, spec: ArmSpec, tol: float = 1e-9) -> BoolArray:

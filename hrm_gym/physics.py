@@ -17,7 +17,6 @@ import numpy as np
 import pymunk
 
 from hrm_gym import checks
-from hrm_gym.kinematics import max_point_speed
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
@@ -332,12 +331,12 @@ class ArmSim:
             rates = self.speeds
         lim, period = self.spec.joint_limit, cfg.control_period
         rates = np.minimum(np.maximum(rates, (-lim - q) / period), (lim - q) / period)
-        # Scale the whole command down where its link points would outrun the contact test
-        # (the cheap lever bound first; the exact speed only where that bound is over the cap).
-        if float(np.abs(rates) @ self._lever) > self._point_speed:
-            point_speed = float(max_point_speed(q, rates, self.spec.link_length))
-            if point_speed > self._point_speed:
-                rates = rates * (self._point_speed / point_speed)
+        # Scale the whole command down where its link points could outrun the contact test.
+        # The lever bound is conservative on purpose: capping the exact link-point speed let
+        # through commands that carried joints 3-5 deg past their limits (benchmarks/soak.py).
+        point_speed = float(np.abs(rates) @ self._lever)
+        if point_speed > self._point_speed:
+            rates = rates * (self._point_speed / point_speed)
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate

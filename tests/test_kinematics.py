@@ -85,18 +85,3 @@ def test_armspec_rejects_bad_fields(kwargs: dict, field: str) -> None:
 def test_forward_rejects_bad_q(spec: ArmSpec, q: object) -> None:
     with pytest.raises(ValueError, match="q"):
         forward(q, spec)
-
-
-def test_max_point_speed_matches_finite_differences(spec, rng) -> None:
-    from hrm_gym.kinematics import max_point_speed
-
-    q = rng.uniform(-1, 1, (50, 6))
-    rates = rng.uniform(-1, 1, (50, 6))
-    h = 1e-7
-    pts = forward(q, spec)
-    moved = forward(q + h * rates, spec)
-    numeric = np.linalg.norm((moved - pts) / h, axis=-1).max(axis=-1)
-    np.testing.assert_allclose(max_point_speed(q, rates, spec.link_length), numeric, rtol=1e-5)
-    # Never above the lever bound the simulation tries first.
-    lever = spec.link_length * np.arange(6, 0, -1)
-    assert np.all(max_point_speed(q, rates, spec.link_length) <= np.abs(rates) @ lever + 1e-12)
