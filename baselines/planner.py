@@ -30,6 +30,10 @@ from hrm_gym.type_aliases import FloatArray, Joints, Points
 
 __all__ = ["Plan", "ELMPlanner", "motion_substeps", "MIN_JOINT_STEP", "MIN_SPACING_FRACTION"]
 
+#: Entries of one chunk of the batch collision checks (about 32 MB a float table).
+CHUNK_ENTRIES = 4_000_000
+#: Samples of straight joint motions checked together.
+MAX_SAMPLES = 50_000
 #: Smallest ``max_joint_step`` [rad]: a full turn of a joint is then 6,000 rows at most.
 MIN_JOINT_STEP = 1e-3
 #: Smallest ``waypoint_spacing``, as a fraction of the reach.
@@ -172,9 +176,23 @@ class ELMPlanner:
         return points_clearance(chain_points(q, self.spec.link_length), self.spec, self.obstacles)
 
     def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:
-        """Whether each configuration keeps ``margin`` to obstacles and to itself, and its clearance."""
-        clr = self.clearance_of(q)
-        return (clr >= self.margin) & self.self_free(q), clr
+        """Whether each configuration keeps ``margin`` to obstacles and to itself, and its clearance.
+
+        Checked in chunks of configurations, so that the point-to-link tables of the self
+        test (``(n + 1) n`` entries a configuration) stay within :data:`CHUNK_ENTRIES`.
+        """
+        n = self.spec.n_links
+        size = max(1, CHUNK_ENTRIES // ((n + 1) * max(n, self.obstacles.shape[0])))
+        if q.shape[0] <= size:
+            clr = self.clearance_of(q)
+            return (clr >= self.margin) & self.self_free(q), clr
+        free = np.empty(q.shape[0], dtype=bool)
+        clr = np.empty(q.shape[0])
+        for start in range(0, q.shape[0], size):
+            part = q[start : start + size]
+            clr[start : start + size] = c = self.clearance_of(part)
+            free[start : start + size] = (c >= self.margin) & self.self_free(part)
+        return free, clr
 
     def _broad_phase(self, sol: elm.GridSolution, k: int, deviation: FloatArray) -> FloatArray:
         """A lower bound on the clearance of every ``ok`` candidate, from its equivalent links.
@@ -313,11 +331,23 @@ class ELMPlanner:
         dq = q_to - q_from
         travel = max_point_travel(dq, self.spec)
         counts = np.maximum(np.ceil(travel / (0.5 * self.spec.link_width)), 1).astype(np.intp)
-        pair = np.repeat(np.arange(pairs), counts)
+        ok = np.empty(pairs, dtype=bool)
+        # Groups of whole pairs with at most MAX_SAMPLES samples between them (one pair may exceed it).
+        ends = np.cumsum(counts)
+        lo = 0
+        while lo < pairs:
+            hi = max(lo + 1, int(np.searchsorted(ends, ends[lo] - counts[lo] + MAX_SAMPLES, side="right")))
+            ok[lo:hi] = self._motions_free(q_from[lo:hi], dq[lo:hi], counts[lo:hi])
+            lo = hi
+        return ok
+
+    def _motions_free(self, q_from: Joints, dq: Joints, counts: np.ndarray) -> np.ndarray:
+        """:meth:`motion_free_batch` for one group of pairs, with their sample counts."""
+        pair = np.repeat(np.arange(q_from.shape[0]), counts)
         first = np.cumsum(counts) - counts
         t = (np.arange(pair.size) - first[pair] + 1) / counts[pair]
         free, _ = self._config_free(q_from[pair] + t[:, None] * dq[pair])
-        return np.bincount(pair, weights=~free, minlength=pairs) == 0
+        return np.bincount(pair, weights=~free, minlength=q_from.shape[0]) == 0
 
     def _layer(self, p: np.ndarray) -> tuple[Joints, np.ndarray]:
         """Every searched posture reaching ``p`` ``(G, n)`` and which of them are free ``(G,)``."""

@@ -121,3 +121,21 @@ def test_bad_plan_inputs(spec: ArmSpec) -> None:
         planner.plan_to(np.zeros(5), [0.3, 0.3])
     with pytest.raises(ValueError, match="points"):
         planner.plan_path(np.zeros((3, 3)))
+
+
+def test_chunked_batch_checks_give_the_unchunked_answer(monkeypatch) -> None:
+    import baselines.planner as planner_module
+
+    spec = ArmSpec()
+    scene = make_scene("random", spec, np.random.default_rng(3), n_obstacles=5)
+    planner = ELMPlanner(spec, scene.obstacles)
+    rng = np.random.default_rng(0)
+    q_from, q_to, qs = rng.uniform(-1, 1, (40, 6)), rng.uniform(-1, 1, (40, 6)), rng.uniform(-1, 1, (500, 6))
+    whole, configs = planner.motion_free_batch(q_from, q_to), planner._config_free(qs)
+    monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 500)  # 11 configurations a chunk
+    monkeypatch.setattr(planner_module, "MAX_SAMPLES", 50)
+    np.testing.assert_array_equal(planner.motion_free_batch(q_from, q_to), whole)
+    chunked = planner._config_free(qs)
+    np.testing.assert_array_equal(chunked[0], configs[0])
+    np.testing.assert_array_equal(chunked[1], configs[1])
+    assert 0 < whole.sum() < whole.size and 0 < configs[0].sum() < configs[0].size
