@@ -51,12 +51,14 @@ def _literal(text: str) -> Any:
         return text
 
 
-def trial_arguments(config: dict[str, Any], algo: str, env_id: str, steps: int, folder: Path) -> list[str]:
-    """The :mod:`agents.train` command line of one trial."""
+def trial_arguments(
+    config: dict[str, Any], algo: str, env_id: str, steps: int, folder: Path, eval_episodes: int = 10
+) -> list[str]:
+    """The :mod:`agents.train` command line of one trial (five evaluations of ``eval_episodes``)."""
     from baselines.evaluate import ARMS
 
     argv = ["--algo", algo, "--env", env_id, "-n", str(steps), "-f", str(folder), "--seed", str(config.get("seed", 0))]
-    argv += ["--eval-freq", str(max(steps // 5, 1)), "--eval-episodes", "10", "--vec-env", "dummy"]
+    argv += ["--eval-freq", str(max(steps // 5, 1)), "--eval-episodes", str(eval_episodes), "--vec-env", "dummy"]
     arm = ARMS[int(config.get("n_links", 6))]
     argv += ["--env-kwargs", *(f"{k}:{v}" for k, v in arm.items())]
     params = [f"{k}:{v!r}" for k, v in config.items() if k not in SETTINGS]
@@ -74,13 +76,15 @@ def last_success(run: Path) -> float:
     return float(data["successes"][-1].mean()) if "successes" in data.files and data["successes"].size else float("nan")
 
 
-def run_trial(config: dict[str, Any], algo: str, env_id: str, steps: int, out: Path) -> dict[str, Any]:
+def run_trial(
+    config: dict[str, Any], algo: str, env_id: str, steps: int, out: Path, eval_episodes: int = 10
+) -> dict[str, Any]:
     """Train one trial into ``out/<name>`` and return its result."""
     from agents import train
 
     name = "_".join(f"{k}={v}" for k, v in sorted(config.items())) or "default"
     folder = out / name
-    train.main(trial_arguments(config, algo, env_id, steps, folder))
+    train.main(trial_arguments(config, algo, env_id, steps, folder, eval_episodes))
     run = folder / algo / f"{env_id}_1"
     return {"trial": name, "run": str(run), "success_rate": last_success(run), **config}
 
@@ -89,7 +93,9 @@ def _trainable(config: dict[str, Any]) -> None:
     from ray import tune
 
     fixed = config.pop("_sweep")
-    tune.report(run_trial(config, fixed["algo"], fixed["env"], fixed["steps"], Path(fixed["out"])))
+    tune.report(
+        run_trial(config, fixed["algo"], fixed["env"], fixed["steps"], Path(fixed["out"]), fixed["eval_episodes"])
+    )
 
 
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
@@ -103,14 +109,15 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser.add_argument("--trials", type=int, default=8, help="Optuna trials")
     parser.add_argument("--address", default=None, help="Ray cluster address ('auto' for the running one)")
     parser.add_argument("--cpus-per-trial", type=float, default=1.0)
+    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of each evaluation")
     parser.add_argument("--out", type=Path, default=Path("logs/sweep"))
     args = parser.parse_args(argv)
     try:
         grid = parse_grid(args.grid)
     except ValueError as exc:
         parser.error(str(exc))
-    if args.n_timesteps < 1 or args.trials < 1:
-        parser.error("-n and --trials must be >= 1")
+    if args.n_timesteps < 1 or args.trials < 1 or args.eval_episodes < 1:
+        parser.error("-n, --trials and --eval-episodes must be >= 1")
     from ray import tune
 
     from baselines.distributed import init_ray
@@ -118,7 +125,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ray, started = init_ray(args.address)
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    fixed = {"algo": args.algo, "env": args.env, "steps": args.n_timesteps, "out": str(out)}
+    fixed = {
+        "algo": args.algo,
+        "env": args.env,
+        "steps": args.n_timesteps,
+        "out": str(out),
+        "eval_episodes": args.eval_episodes,
+    }
     if args.search == "grid":
         space: dict[str, Any] = {k: tune.grid_search(v) for k, v in grid.items()}
         tune_config = tune.TuneConfig(metric="success_rate", mode="max")

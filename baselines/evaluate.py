@@ -5,6 +5,7 @@
     python -m baselines.evaluate --suite default --ray            # a local Ray on every core
     python -m baselines.evaluate --suite default --ray auto       # the running Ray cluster
     python -m baselines.evaluate --suite default --resume         # skip what episodes.csv holds
+    python -m baselines.evaluate --suite hard --policies elm ompl fabrik random   # 6, 12, 30, 64 links
 
 Writes ``episodes.csv`` (one row per episode, appended as episodes finish) and
 ``evaluation.md``, ``evaluation.csv``, ``evaluation.json`` (one row per policy, arm and
@@ -31,6 +32,7 @@ import numpy as np
 import hrm_gym  # noqa: F401  (registers the environments)
 from baselines.results import EpisodeLog, EpisodeResult, markdown_table, read_episodes, summarise, write_summary
 from hrm_gym.env import unwrap
+from hrm_gym.scenarios import HARD_FAMILIES
 
 __all__ = [
     "Episode",
@@ -51,9 +53,16 @@ __all__ = [
 ARMS: dict[int, dict[str, Any]] = {
     6: {"n_links": 6, "link_length": 0.1, "link_width": 0.02},
     12: {"n_links": 12, "link_length": 0.05, "link_width": 0.012},
+    30: {"n_links": 30, "link_length": 0.02, "link_width": 0.006},
+    64: {"n_links": 64, "link_length": 0.009375, "link_width": 0.003},
 }
 FIXED_SCENES = ("paper-single", "paper-multi", "narrow", "circle-track")
+#: Suites of ``random`` and fixed scenes (6 and 12 links): ``random`` seeds per arm.
 SUITES = {"default": (300, 100), "small": (20, 10), "tiny": (3, 1)}
+#: Suites of the hard families (6, 12, 30 and 64 links): seeds per family and arm.
+HARD_SUITES = {"hard": 8, "hard-small": 1}
+#: Circles the environment of a hard-suite episode observes (clutter has up to 10).
+HARD_MAX_OBSTACLES = 10
 #: The suite's own policies (``ompl-<planner>`` too, for the planners in :data:`OMPL_PLANNERS`).
 POLICY_NAMES = ("elm", "dls-avoid", "fabrik", "ompl", "random")
 OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT", "prm": "PRM", "kpiece1": "KPIECE1"}
@@ -69,16 +78,39 @@ class Episode:
     n_links: int
 
 
+def suite_names() -> list[str]:
+    """Every suite's name."""
+    return sorted([*SUITES, *HARD_SUITES])
+
+
 def suite(name: str = "default") -> list[Episode]:
-    """The fixed list of episodes: ``random`` seeds and every fixed scene, for n = 6 and n = 12."""
+    """The fixed list of episodes.
+
+    ``default``, ``small``, ``tiny``: ``random`` seeds and every fixed scene, for n = 6
+    and 12. ``hard``, ``hard-small``: seeds of every hard family
+    (:data:`hrm_gym.scenarios.HARD_FAMILIES`) for n = 6, 12, 30 and 64; every such scene
+    carries a witness motion that certifies it solvable within the episode.
+    """
+    if name in HARD_SUITES:
+        return [
+            Episode(family, seed, n)
+            for n in (6, 12, 30, 64)
+            for family in HARD_FAMILIES
+            for seed in range(HARD_SUITES[name])
+        ]
     if name not in SUITES:
-        raise ValueError(f"suite must be one of {sorted(SUITES)}, got {name!r}")
+        raise ValueError(f"suite must be one of {suite_names()}, got {name!r}")
     short, long = SUITES[name]
     episodes = [Episode("random", s, 6) for s in range(short)]
     episodes += [Episode(scene, 0, 6) for scene in FIXED_SCENES]
     episodes += [Episode("random", s, 12) for s in range(long)]
     episodes += [Episode(scene, 0, 12) for scene in FIXED_SCENES]
     return episodes
+
+
+def env_kwargs_for(scenarios: Iterable[str]) -> dict[str, Any]:
+    """Environment keyword arguments episodes of these scenarios need: more circles for the hard families."""
+    return {"max_obstacles": HARD_MAX_OBSTACLES} if set(scenarios) & set(HARD_FAMILIES) else {}
 
 
 def make_env(n_links: int, goal: bool = False, **kwargs: Any) -> gym.Env:
@@ -280,7 +312,7 @@ def run_episodes(
         return []
     if len({e.n_links for e in episodes}) != 1:
         raise ValueError("episodes must all be of one arm")
-    env = make_env(episodes[0].n_links, goal=goal)
+    env = make_env(episodes[0].n_links, goal=goal, **env_kwargs_for(e.scenario for e in episodes))
     policy = factory(env)
     results = []
     for episode in episodes:
@@ -349,8 +381,15 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--model", action="append", default=[], help="an SB3 model as ALGO:PATH (a zip or an rl-zoo3 run folder)"
     )
-    parser.add_argument("--suite", default="default", choices=sorted(SUITES), help="episode list")
-    parser.add_argument("--n-links", type=int, nargs="*", default=[6, 12], choices=sorted(ARMS), help="arms")
+    parser.add_argument("--suite", default="default", choices=suite_names(), help="episode list")
+    parser.add_argument(
+        "--n-links",
+        type=int,
+        nargs="*",
+        default=None,
+        choices=sorted(ARMS),
+        help="arms (default: every arm of the suite)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--resume", action="store_true", help="skip the episodes already in OUT/episodes.csv")
     parser.add_argument(
@@ -384,7 +423,7 @@ def _check_policies(names: list[str]) -> list[PolicySpec]:
     return specs
 
 
-def _check_model(text: str, arms: list[int]) -> tuple[PolicySpec, list[int]]:
+def _check_model(text: str, arms: list[int], env_kwargs: dict[str, Any]) -> tuple[PolicySpec, list[int]]:
     algo, sep, path = text.partition(":")
     if not sep or not path:
         raise UsageError(f"--model takes ALGO:PATH, got {text!r}")
@@ -396,7 +435,7 @@ def _check_model(text: str, arms: list[int]) -> tuple[PolicySpec, list[int]]:
         model = SB3Policy(path, algo)
     except Exception as exc:  # noqa: BLE001 - whatever loading raised, the user needs one line
         raise UsageError(f"--model {text}: cannot load it as {algo.upper()}: {type(exc).__name__}: {exc}") from exc
-    fits = [n for n in arms if model.fits(make_env(n, goal=model.goal))]
+    fits = [n for n in arms if model.fits(make_env(n, goal=model.goal, **env_kwargs))]
     if not fits:
         raise UsageError(f"--model {text}: its observation space fits none of the arms {arms}")
     p = Path(path)
@@ -420,10 +459,15 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
     """Check everything the run needs and list its (policy, episode) pairs in the tables' order."""
     if not args.policies and not args.model:
         raise UsageError("--policies is empty and no --model is given: nothing to score")
+    arms = sorted({e.n_links for e in suite(args.suite)})
+    if args.n_links is None:
+        args.n_links = arms
     if not args.n_links:
-        raise UsageError(f"--n-links is empty: give one or more of {sorted(ARMS)}")
+        raise UsageError(f"--n-links is empty: give one or more of {arms}")
     if len(set(args.n_links)) != len(args.n_links):
         raise UsageError(f"--n-links names an arm twice: {args.n_links}")
+    if not set(args.n_links) <= set(arms):
+        raise UsageError(f"--n-links: suite {args.suite!r} has the arms {arms}, got {args.n_links}")
     if args.chunk_size < 1:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     if args.ray_cpus is not None and args.ray_cpus < 1:
@@ -433,7 +477,7 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
     plan = [(spec, e) for spec in _check_policies(args.policies) for e in episodes]
     labels = {spec.label for spec, _ in plan}
     for text in args.model:
-        spec, fits = _check_model(text, args.n_links)
+        spec, fits = _check_model(text, args.n_links, env_kwargs_for(e.scenario for e in episodes))
         if spec.label in labels:
             raise UsageError(f"--model {text}: a second policy named {spec.label!r}")
         labels.add(spec.label)

@@ -17,7 +17,7 @@ from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import SPEED_BOUND, ObservationLayout
 from hrm_gym.physics import ArmSim, PhysicsConfig
 from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms
-from hrm_gym.scenarios import SCENARIOS, Scene, make_scene
+from hrm_gym.scenarios import HARD_FAMILIES, SCENARIOS, Scene, make_scene
 from hrm_gym.spec import ArmSpec
 from hrm_gym.task import MAX_EPISODE_STEPS, TaskConfig
 
@@ -95,7 +95,10 @@ class HRMAvoidEnv(gym.Env):
     The scene's start posture at rest. ``scenario`` picks the scene: ``random`` (0..5
     circles, or ``n_obstacles``; start and target collision-free and reachable by
     construction), ``paper-single``, ``paper-multi``, ``circle-track`` (the target moves
-    along a circle, one point per step), ``narrow``. ``reset(options=...)`` takes
+    along a circle, one point per step), ``narrow``, and the hard families ``clutter``,
+    ``gap``, ``wrap``, ``behind`` (up to ``max_obstacles`` circles; every scene carries a
+    certified collision-free witness motion, see :func:`hrm_gym.scenarios.hard_scene`).
+    ``reset(options=...)`` takes
     ``"scenario"``, or a scene of your own: ``"obstacles"`` ``(K, 3)``, ``"target"``
     ``(2,)``, ``"q0"`` ``(n,)`` (any of them; the rest comes from the scenario). A custom
     target must lie outside every circle and within ``success_threshold`` of a posture
@@ -283,7 +286,14 @@ class HRMAvoidEnv(gym.Env):
         kwargs: dict[str, Any] = {}
         if name == "random":
             kwargs = {"n_obstacles": self.task.n_obstacles, "max_obstacles": self.max_obstacles}
-        scene = make_scene(name, self.spec_arm, self.np_random, **kwargs)
+        elif name in HARD_FAMILIES:
+            if self.max_obstacles < 2:
+                raise ValueError(f"scenario {name!r} needs max_obstacles >= 2, got {self.max_obstacles}")
+            kwargs = {"max_obstacles": self.max_obstacles}
+        try:
+            scene = make_scene(name, self.spec_arm, self.np_random, **kwargs)
+        except RuntimeError as exc:
+            raise ValueError(f"scenario {name!r} cannot draw a scene for this arm: {exc}") from exc
         if not {"obstacles", "target", "q0"} & set(opts):
             return scene
         obstacles = self._check_obstacles(opts.get("obstacles", scene.obstacles))

@@ -26,6 +26,8 @@ __all__ = [
     "points_clearance",
     "self_clearance",
     "points_self_clearance",
+    "points_pair_clearances",
+    "pair_gaps",
     "self_clearance_bound",
     "in_collision",
 ]
@@ -157,15 +159,20 @@ def _pair_tables(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ends, np.stack((flat(i, j), flat(i + 1, j)), -1), np.stack((flat(j, i), flat(j + 1, i)), -1)
 
 
-def points_self_clearance(points: Points, spec: ArmSpec) -> FloatArray:
-    """Like :func:`self_clearance`, from joint points ``(..., n + 1, 2)`` already computed.
+def pair_gaps(n: int) -> np.ndarray:
+    """Links between the two links of each non-adjacent pair, in the order of :func:`points_pair_clearances`."""
+    i, j = np.triu_indices(n, k=2)
+    return j - i - 1
+
+
+def points_pair_clearances(points: Points, spec: ArmSpec) -> FloatArray:
+    """Surface distance of every non-adjacent link pair, from joint points ``(..., n + 1, 2)``: ``(..., P)`` [m].
 
     Every joint point against every link in one vectorised pass; a pair of links is at
     the smallest of its four endpoint-to-link distances, or 0 where the two cross.
+    Pairs ``(i, j)``, ``j >= i + 2``, in ``numpy.triu_indices(n, 2)`` order.
     """
     n = spec.n_links
-    if n < 3:
-        return np.full(points.shape[:-2], np.inf)
     ends, side_i, side_j = _pair_tables(n)
     a, b = points[..., None, :-1, :], points[..., None, 1:, :]
     p = points[..., :, None, :]
@@ -176,7 +183,14 @@ def points_self_clearance(points: Points, spec: ArmSpec) -> FloatArray:
     pair = dist[..., ends].min(axis=-1)
     oi, oj = orient[..., side_i], orient[..., side_j]
     crossing = (oi[..., 0] * oi[..., 1] < 0) & (oj[..., 0] * oj[..., 1] < 0)
-    return np.where(crossing, 0.0, pair).min(axis=-1) - spec.link_width
+    return np.where(crossing, 0.0, pair) - spec.link_width
+
+
+def points_self_clearance(points: Points, spec: ArmSpec) -> FloatArray:
+    """Like :func:`self_clearance`, from joint points ``(..., n + 1, 2)`` already computed."""
+    if spec.n_links < 3:
+        return np.full(points.shape[:-2], np.inf)
+    return points_pair_clearances(points, spec).min(axis=-1)
 
 
 def self_clearance_bound(q: ArrayLike, spec: ArmSpec) -> FloatArray:

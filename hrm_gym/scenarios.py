@@ -7,7 +7,9 @@ links of 0.1 m) and scaled by ``spec.reach / 0.6`` for other arms.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -17,7 +19,16 @@ from hrm_gym.paths import line_arc_line
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
-__all__ = ["Scene", "SCENARIOS", "make_scene", "random_scene"]
+__all__ = [
+    "Scene",
+    "SCENARIOS",
+    "HARD_FAMILIES",
+    "make_scene",
+    "random_scene",
+    "hard_scene",
+    "witness_motion",
+    "certificate_clearance",
+]
 
 _REF_REACH = 0.6
 _CHUNK = 50
@@ -36,6 +47,9 @@ class Scene:
             else ``None``.
         waypoints: For path-following scenes, the end-effector path a planner may follow
             (the paper's line-arc-line); else ``None``.
+        witness: Keyframe postures ``(W, n)`` of a motion, straight in joint space between
+            them, from ``q0`` to a posture on the target: the scene's certificate that it
+            is solvable (see :func:`certificate_clearance`); ``None`` where none is known.
     """
 
     name: str
@@ -44,6 +58,7 @@ class Scene:
     target: Points
     path: Points | None = None
     waypoints: Points | None = field(default=None)
+    witness: Joints | None = field(default=None)
 
 
 def _scaled(spec: ArmSpec, xy: list[list[float]] | list[float]) -> np.ndarray:
@@ -205,15 +220,251 @@ def random_scene(
             if circles and np.any(np.hypot(*(np.asarray(circles)[:, :2] - c[:2]).T) < np.asarray(circles)[:, 2] + c[2]):
                 continue
             circles.append(c)
-    return Scene("random", as_obstacles(circles), q0, target)
+    return Scene("random", as_obstacles(circles), q0, target, witness=np.stack((q0, q_mid, q_goal)))
 
 
-SCENARIOS = {
+#: The hard families: clutter (6-10 circles), narrow gaps (pairs of circles a witness
+#: threads), wrap-around (a circle between the start and the target), behind the base.
+HARD_FAMILIES = ("clutter", "gap", "wrap", "behind")
+#: Control steps a witness may take at ``max_delta = 0.05`` rad a step (of the 150 an episode has).
+_WITNESS_STEPS = 100
+_WITNESS_STEP = 0.05
+
+
+def witness_motion(scene: Scene, spec: ArmSpec, max_move: float) -> Joints:
+    """The scene's witness as postures so dense that no link point moves more than ``max_move`` between them."""
+    if scene.witness is None:
+        raise ValueError(f"scene {scene.name!r} has no witness")
+    legs = [_straight_motion(a, b, spec, max_move) for a, b in zip(scene.witness[:-1], scene.witness[1:])]
+    return np.vstack(legs)
+
+
+def certificate_clearance(scene: Scene, spec: ArmSpec, max_move: float = 5e-4) -> tuple[float, float]:
+    """Smallest obstacle and self clearance along the witness, sampled every ``max_move`` of link travel [m].
+
+    A scene is certified solvable when both are positive, the witness starts at ``q0``,
+    stays within the joint limits and ends on the target.
+    """
+    q = witness_motion(scene, spec, max_move)
+    obstacle = math.inf
+    selfc = math.inf
+    for start in range(0, q.shape[0], 2000):
+        part = q[start : start + 2000]
+        if scene.obstacles.shape[0]:
+            obstacle = min(obstacle, float(link_clearances(part, spec, scene.obstacles).min()))
+        unsure = self_clearance_bound(part, spec) < spec.link_width
+        if unsure.any():
+            selfc = min(selfc, float(self_clearance(part[unsure], spec).min()))
+    return obstacle, selfc
+
+
+def _start_posture(spec: ArmSpec, rng: np.random.Generator) -> Joints:
+    """Small random joint angles, the base turned anywhere within 0.8 of its range."""
+    lim = spec.joint_limit
+    q0 = np.clip(rng.uniform(-0.25, 0.25, spec.n_links) * 6.0 / max(spec.n_links, 6), -lim, lim)
+    q0[0] = rng.uniform(-0.8, 0.8) * lim
+    return q0
+
+
+def _random_posture(spec: ArmSpec, rng: np.random.Generator, behind: bool) -> Joints:
+    """A posture within the limits; with ``behind``, one curled to one side (its tip tends to the back)."""
+    lim, shrink = spec.joint_limit, 6.0 / max(spec.n_links, 6)
+    if behind:
+        sign = rng.choice([-1.0, 1.0])
+        q = sign * rng.uniform(0.2, 0.9, spec.n_links) * lim * shrink
+        q[0] = sign * rng.uniform(0.6, 1.0) * lim
+        return q
+    q = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * shrink
+    q[0] = rng.uniform(-lim, lim)
+    return q
+
+
+def _witness_steps(keyframes: Joints) -> int:
+    """Control steps the witness takes when every joint moves at most ``_WITNESS_STEP`` a step."""
+    return int(sum(math.ceil(np.abs(b - a).max() / _WITNESS_STEP) for a, b in zip(keyframes[:-1], keyframes[1:])))
+
+
+def _random_circles(spec: ArmSpec, rng: np.random.Generator, count: int) -> Obstacles:
+    """``count`` candidate circles of 2-7 cm (per 0.6 m of reach) between 25 % and 90 % of the reach."""
+    scale = spec.reach / _REF_REACH
+    dist = rng.uniform(0.25, 0.9, count) * spec.reach
+    ang = rng.uniform(-math.pi, math.pi, count)
+    return np.column_stack((dist * np.cos(ang), dist * np.sin(ang), rng.uniform(0.02, 0.07, count) * scale))
+
+
+def _add_circles(circles: list[np.ndarray], cand: Obstacles, ok: np.ndarray, limit: int) -> None:
+    """Append the accepted candidates that overlap no kept circle, up to ``limit`` in all."""
+    for c in cand[ok]:
+        if len(circles) >= limit:
+            return
+        if circles:
+            kept = np.asarray(circles)
+            if np.any(np.hypot(*(kept[:, :2] - c[:2]).T) < kept[:, 2] + c[2]):
+                continue
+        circles.append(c)
+
+
+def _room(points: Points, witness: Joints, spec: ArmSpec) -> np.ndarray:
+    """Distance from each point ``(P, 2)`` to the surface of the arm anywhere along the witness [m]."""
+    tiny = 1e-9
+    out = np.empty(points.shape[0])
+    for lo in range(0, points.shape[0], _CHUNK):
+        probe = np.column_stack((points[lo : lo + _CHUNK], np.full(len(points[lo : lo + _CHUNK]), tiny)))
+        out[lo : lo + _CHUNK] = link_clearances(witness, spec, probe).min(axis=(0, 1)) + tiny
+    return out
+
+
+def _gap_pairs(spec: ArmSpec, rng: np.random.Generator, witness: Joints, clear: float) -> list[Obstacles]:
+    """Pairs of circles that the witness passes between, each as large as keeps ``clear`` from it.
+
+    Centres are drawn between 25 % and 90 % of the reach and grown to keep exactly
+    ``clear`` from the witness (at most 7 cm per 0.6 m of reach, at least 2 cm); a pair
+    qualifies where the gap between the two surfaces is at most ``2 clear`` plus 16 cm and
+    the middle of the gap lies inside the region the witness sweeps. Narrowest first.
+    """
+    scale = spec.reach / _REF_REACH
+    centres = _random_circles(spec, rng, 4 * _CHUNK)[:, :2]
+    radii = np.minimum(0.07 * scale, _room(centres, witness, spec) - clear)
+    keep = radii >= 0.02 * scale
+    centres, radii = centres[keep], radii[keep]
+    i, j = np.triu_indices(centres.shape[0], k=1)
+    between = np.hypot(*(centres[i] - centres[j]).T)
+    gap = between - radii[i] - radii[j]
+    close = (gap >= 2.0 * clear) & (gap <= 2.0 * clear + 0.16 * scale)
+    i, j = i[close], j[close]
+    if i.size == 0:
+        return []
+    # The middle of the gap between the two surfaces.
+    u = (centres[j] - centres[i]) / between[close][:, None]
+    middle = centres[i] + u * (radii[i] + 0.5 * gap[close])[:, None]
+    swept = np.flatnonzero(_room(middle, witness, spec) < 0.0)
+    order = swept[np.argsort(gap[close][swept], kind="stable")]  # narrowest first
+    return [np.array([[*centres[i[k]], radii[i[k]]], [*centres[j[k]], radii[j[k]]]]) for k in order]
+
+
+def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter", max_obstacles: int = 10) -> Scene:
+    """A scene of one of :data:`HARD_FAMILIES`, solvable by construction, with its witness.
+
+    The start is a posture of small joint angles; the target is the end effector of a
+    random goal posture (curled to one side for ``behind``, whose target lies behind the
+    base). The witness is a straight joint motion from the start through a random middle
+    posture to the goal posture, free of self-collision, taking at most 100 control steps
+    of 0.05 rad; every circle keeps 3 cm (per 0.6 m of reach) from all of it, so a motion
+    of at least 1.5 cm clearance exists (:func:`certificate_clearance` checks it densely).
+
+    Families: ``clutter``, 6-10 circles of 2-7 cm between 25 % and 90 % of the reach, the
+    first across the straight joint move; ``gap``, one or two pairs of circles that the witness
+    passes between, each as large as keeps 3 cm from it, the narrowest found (their
+    surfaces at most 22 cm apart), and 2-4 more; ``wrap``, a circle
+    of 4-7 cm across the straight end-effector line, in its half nearer the target, so
+    that the arm must reach round it, and 1-3 more; ``behind``, a target behind the base
+    (``x < -0.1`` of the reach) and 1-4 circles. At most ``max_obstacles`` circles.
+
+    Raises:
+        ValueError: ``family`` is not one of :data:`HARD_FAMILIES`.
+        RuntimeError: No scene of the family could be drawn for this arm.
+    """
+    if family not in HARD_FAMILIES:
+        raise ValueError(f"family must be one of {list(HARD_FAMILIES)}, got {family!r}")
+    scale = spec.reach / _REF_REACH
+    clear = 0.03 * scale
+    for _ in range(400):
+        q0 = _start_posture(spec, rng)
+        q_goal = _random_posture(spec, rng, behind=family == "behind")
+        q_mid = _random_posture(spec, rng, behind=False)
+        if family == "wrap" and rng.uniform() < 0.5:
+            q_mid = _random_posture(spec, rng, behind=True)  # curled in, so the witness leaves the line
+            q_mid[0] = rng.uniform(-1.0, 1.0) * spec.joint_limit
+        target = chain_points(q_goal, spec.link_length)[-1]
+        start_ee = chain_points(q0, spec.link_length)[-1]
+        if np.hypot(*target) < 0.25 * spec.reach or np.linalg.norm(target - start_ee) < 0.2 * spec.reach:
+            continue
+        if family == "behind" and target[0] > -0.1 * spec.reach:
+            continue
+        keyframes = np.stack((q0, q_mid, q_goal))
+        if _witness_steps(keyframes) > _WITNESS_STEPS:
+            continue
+        witness = np.vstack((_straight_motion(q0, q_mid, spec, clear), _straight_motion(q_mid, q_goal, spec, clear)))
+        if not _self_clear(witness, spec, 0.5 * spec.link_width):
+            continue
+        circles = _family_circles(spec, rng, family, witness, q0, q_goal, target, start_ee, clear, max_obstacles)
+        if circles is not None:
+            return Scene(family, as_obstacles(circles), q0, target, witness=keyframes)
+    raise RuntimeError(f"could not draw a {family!r} scene for this arm")
+
+
+def _family_circles(
+    spec: ArmSpec,
+    rng: np.random.Generator,
+    family: str,
+    witness: Joints,
+    q0: Joints,
+    q_goal: Joints,
+    target: Points,
+    start_ee: Points,
+    clear: float,
+    max_obstacles: int,
+) -> list[np.ndarray] | None:
+    """The circles of one family around a witness, or ``None`` where its defining circles do not fit."""
+    scale = spec.reach / _REF_REACH
+    circles: list[np.ndarray] = []
+    if family == "clutter":
+        want = min(int(rng.integers(6, 11)), max_obstacles)
+        direct = _straight_motion(q0, q_goal, spec, clear)
+        pts = chain_points(direct[rng.integers(0, len(direct), _CHUNK)], spec.link_length)
+        rows, links = np.arange(_CHUNK), rng.integers(0, spec.n_links, _CHUNK)
+        cand = np.column_stack((pts[rows, links], rng.uniform(0.02, 0.07, _CHUNK) * scale))
+        _add_circles(circles, cand, _candidates_ok(cand, witness, target, spec, clear), 1)
+        extra = 0
+    elif family == "gap":
+        want = min(int(rng.integers(1, 3)), max_obstacles // 2)
+        for pair in _gap_pairs(spec, rng, witness, clear):
+            if len(circles) >= 2 * want:
+                break
+            ok = _candidates_ok(pair, witness, target, spec, 0.999 * clear)
+            if ok.all() and (not circles or _apart(np.asarray(circles), pair)):
+                circles.extend(pair)
+        if len(circles) < 2:
+            return None
+        want, extra = len(circles), int(rng.integers(2, 5))
+    elif family == "wrap":
+        # Circles across the straight end-effector line, in its half nearer the target.
+        r = rng.uniform(0.04, 0.07, 64) * scale
+        along = target + rng.uniform(0.05, 0.5, 64)[:, None] * (start_ee - target)
+        line = (start_ee - target) / np.linalg.norm(start_ee - target)
+        side = rng.uniform(-0.9, 0.9, 64) * r
+        cand = np.column_stack((along + side[:, None] * np.array([-line[1], line[0]]), r))
+        ok = _candidates_ok(cand, witness, target, spec, clear)
+        if not ok.any():
+            return None
+        circles.append(cand[np.flatnonzero(ok)[0]])
+        want, extra = 1, int(rng.integers(1, 4))
+    else:  # behind
+        want, extra = 0, int(rng.integers(1, 5))
+    limit = min(want + extra if family != "clutter" else want, max_obstacles)
+    for _ in range(1000 // _CHUNK):
+        if len(circles) >= limit:
+            break
+        cand = _random_circles(spec, rng, _CHUNK)
+        _add_circles(circles, cand, _candidates_ok(cand, witness, target, spec, clear), limit)
+    if family == "clutter" and len(circles) < min(6, max_obstacles):
+        return None
+    return circles
+
+
+def _apart(kept: Obstacles, new: Obstacles) -> bool:
+    """Whether no new circle overlaps a kept one."""
+    d = np.hypot(kept[:, None, 0] - new[None, :, 0], kept[:, None, 1] - new[None, :, 1])
+    return bool(np.all(d >= kept[:, None, 2] + new[None, :, 2]))
+
+
+SCENARIOS: dict[str, Callable[..., Scene]] = {
     "random": random_scene,
     "paper-single": _paper_single,
     "paper-multi": _paper_multi,
     "circle-track": _circle_track,
     "narrow": _narrow,
+    **{f: partial(hard_scene, family=f) for f in HARD_FAMILIES},
 }
 
 

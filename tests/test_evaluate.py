@@ -86,6 +86,7 @@ def _bad_command_lines(tmp_path: Path) -> list[tuple[list[str], str]]:
         (["--policies", "elm", "nope"], "nope"),
         (["--policies"], "nothing to score"),
         (["--n-links"], "--n-links"),
+        (["--n-links", "30"], "has the arms [6, 12]"),
         (["--policies", "elm", "elm"], "twice"),
         (["--out", str(a_file)], "a file"),
         (["--out", str(a_file / "below")], "cannot write"),
@@ -205,3 +206,21 @@ def test_a_chunk_whose_worker_dies_is_run_again(tmp_path) -> None:
     run_on_ray([(_DiesOnce(str(tmp_path / "died")), episodes)], got.extend, num_cpus=1)
     assert (tmp_path / "died").exists()
     assert [(r.policy, r.seed, r.error) for r in got] == [("dies-once", e.seed, "") for e in episodes]
+
+
+def test_hard_suite_covers_every_family_and_arm() -> None:
+    episodes = evaluate.suite("hard")
+    assert {(e.scenario, e.n_links) for e in episodes} == {
+        (f, n) for f in ("clutter", "gap", "wrap", "behind") for n in (6, 12, 30, 64)
+    }
+    assert len(episodes) == 4 * 4 * evaluate.HARD_SUITES["hard"]
+
+
+def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
+    rows = evaluate.main(
+        ["--suite", "hard-small", "--n-links", "6", "--policies", "fabrik", "random", "--out", str(tmp_path)]
+    )
+    assert {(r["policy"], r["scenario"]) for r in rows} == {
+        (p, f) for p in ("fabrik", "random") for f in ("clutter", "gap", "wrap", "behind")
+    }
+    assert all(r["episodes"] == 1 for r in rows)

@@ -7,8 +7,8 @@ import pytest
 
 from baselines.planner import ELMPlanner, motion_substeps
 from hrm_gym import ArmSpec, paths
-from hrm_gym.geometry import clearance, self_clearance
-from hrm_gym.kinematics import forward, within_limits
+from hrm_gym.geometry import clearance, pair_gaps, points_pair_clearances, self_clearance
+from hrm_gym.kinematics import chain_points, forward, max_point_travel, within_limits
 from hrm_gym.scenarios import make_scene
 
 
@@ -123,19 +123,63 @@ def test_bad_plan_inputs(spec: ArmSpec) -> None:
         planner.plan_path(np.zeros((3, 3)))
 
 
-def test_chunked_batch_checks_give_the_unchunked_answer(monkeypatch) -> None:
+def test_chunked_configuration_checks_give_the_unchunked_answer(monkeypatch) -> None:
     import baselines.planner as planner_module
 
     spec = ArmSpec()
     scene = make_scene("random", spec, np.random.default_rng(3), n_obstacles=5)
     planner = ELMPlanner(spec, scene.obstacles)
-    rng = np.random.default_rng(0)
-    q_from, q_to, qs = rng.uniform(-1, 1, (40, 6)), rng.uniform(-1, 1, (40, 6)), rng.uniform(-1, 1, (500, 6))
-    whole, configs = planner.motion_free_batch(q_from, q_to), planner._config_free(qs)
+    qs = np.random.default_rng(0).uniform(-1, 1, (500, 6))
+    configs = planner._config_free(qs)
     monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 500)  # 11 configurations a chunk
-    monkeypatch.setattr(planner_module, "MAX_SAMPLES", 50)
-    np.testing.assert_array_equal(planner.motion_free_batch(q_from, q_to), whole)
     chunked = planner._config_free(qs)
     np.testing.assert_array_equal(chunked[0], configs[0])
     np.testing.assert_array_equal(chunked[1], configs[1])
-    assert 0 < whole.sum() < whole.size and 0 < configs[0].sum() < configs[0].size
+    assert 0 < configs[0].sum() < configs[0].size
+
+
+def _densely_clear(planner: ELMPlanner, q_from: np.ndarray, q_to: np.ndarray) -> bool:
+    """An independent check: every 0.5 mm of link travel, no contact with circles or itself."""
+    spec = planner.spec
+    count = int(np.ceil(float(max_point_travel(q_to - q_from, spec)) / 5e-4)) + 1
+    q = q_from + np.linspace(0.0, 1.0, count)[:, None] * (q_to - q_from)
+    obstacle = clearance(q, spec, planner.obstacles).min() >= planner.margin - 0.25 * spec.link_width - 1e-9
+    return bool(obstacle and self_clearance(q, spec).min() >= 0.0)
+
+
+@pytest.mark.parametrize("n_links", [6, 30])
+def test_dense_and_advancing_motion_checks_pass_only_clear_motions(monkeypatch, n_links: int) -> None:
+    import baselines.planner as planner_module
+
+    spec = ArmSpec(n_links, 0.6 / n_links, link_width=0.12 / n_links)
+    scene = make_scene("random", spec, np.random.default_rng(3), n_obstacles=5)
+    planner = ELMPlanner(spec, scene.obstacles)
+    rng = np.random.default_rng(0)
+    scale = 6.0 / n_links if n_links > 6 else 1.0
+    q_from = rng.uniform(-1, 1, (40, n_links)) * scale
+    q_to = np.clip(q_from + rng.uniform(-0.6, 0.6, (40, n_links)) * scale, -1.4, 1.4)
+    q_to[:, 0] = rng.uniform(-1.4, 1.4, 40)  # swings of the base sweep the circles
+    start_free, _ = planner._config_free(q_from)
+    q_from, q_to = q_from[start_free], q_to[start_free]
+    monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 10**12)  # every sample at once
+    dense = planner.motion_free_batch(q_from, q_to)
+    monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 1)  # conservative advancement
+    advancing = planner.motion_free_batch(q_from, q_to)
+    for passed in (dense, advancing):
+        assert 0 < passed.sum() < passed.size
+        assert all(_densely_clear(planner, a, b) for a, b in zip(q_from[passed], q_to[passed]))
+    assert np.mean(dense == advancing) >= 0.8
+
+
+def test_certified_gap_holds_all_along_a_motion() -> None:
+    spec = ArmSpec(30, 0.02, link_width=0.006)
+    planner = ELMPlanner(spec)
+    rng = np.random.default_rng(1)
+    q_from, q_to = rng.uniform(-0.3, 0.3, (20, 30)), rng.uniform(-0.3, 0.3, (20, 30))
+    gaps = planner.certified_gap(q_from, q_to)
+    assert 0 < gaps.min() and gaps.max() < 28
+    pair_gap = pair_gaps(30)
+    for a, b, g in zip(q_from, q_to, gaps):
+        q = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
+        d = points_pair_clearances(chain_points(q, spec.link_length), spec)[:, pair_gap <= g]
+        assert d.min() >= planner.self_margin
