@@ -26,7 +26,8 @@ class ELMExpert(PlanFollowingPolicy):
         env: The environment (or vector env); its arm and control constants are read once.
         margin: Clearance the plans keep [m]; above the planner's minimum, as the
             simulated arm lags its plan a little.
-        lag: Largest joint lag [rad] at which the next row is commanded.
+        lag: Lookahead along the plan [rad]; ``None`` for full servo speed (see
+            :class:`~baselines.policy.PlanFollowingPolicy`).
         replan_deviation: Joint distance from the plan that triggers a replan [rad].
         horizon: Steps of a moving target's predicted path planned through.
     """
@@ -37,7 +38,7 @@ class ELMExpert(PlanFollowingPolicy):
         self,
         env: Any,
         margin: float = 0.02,
-        lag: float = 0.12,
+        lag: float | None = None,
         replan_deviation: float = 0.4,
         horizon: int = 200,
     ) -> None:

@@ -16,14 +16,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from baselines import elm
+from baselines.collision import CollisionChecker
 from hrm_gym import checks, paths
 from hrm_gym.geometry import (
     as_obstacles,
-    pair_gaps,
     points_clearance,
-    points_pair_clearances,
     segment_circle_distance,
-    self_clearance_bound,
 )
 from hrm_gym.kinematics import as_joints, chain_points, max_point_travel, within_limits
 from hrm_gym.spec import ArmSpec
@@ -31,8 +29,6 @@ from hrm_gym.type_aliases import FloatArray, Joints, Points
 
 __all__ = ["Plan", "ELMPlanner", "motion_substeps", "MIN_JOINT_STEP", "MIN_SPACING_FRACTION"]
 
-#: Entries of one chunk of the batch collision checks (about 32 MB a float table).
-CHUNK_ENTRIES = 4_000_000
 #: Smallest ``max_joint_step`` [rad]: a full turn of a joint is then 6,000 rows at most.
 MIN_JOINT_STEP = 1e-3
 #: Smallest ``waypoint_spacing``, as a fraction of the reach.
@@ -131,8 +127,8 @@ class ELMPlanner:
             raise ValueError("groups must name at least one group size, or be None for the default")
         self.spec = spec
         self.obstacles = as_obstacles(obstacles)
-        self.margin = max(margin, 0.25 * spec.link_width)
-        self.self_margin = 0.5 * spec.link_width
+        self.checker = CollisionChecker(spec, self.obstacles, margin)
+        self.margin, self.self_margin = self.checker.margin, self.checker.self_margin
         self._clearance_cap = 4.0 * self.margin
         self.groups = tuple(elm.check_group(spec, g) for g in (groups or _default_groups(spec.n_links)))
         primary = [k for k in self.groups[:2] if k in (2, 3)] or list(self.groups[:1])
@@ -170,28 +166,16 @@ class ELMPlanner:
         return out
 
     # ----------------------------------------------------------------- checks
-    def clearance_of(self, q: Joints) -> FloatArray:
-        """Clearance to the obstacles of configurations ``(..., n)`` [m]."""
-        return points_clearance(chain_points(q, self.spec.link_length), self.spec, self.obstacles)
-
     def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:
-        """Whether each configuration keeps ``margin`` to obstacles and to itself, and its clearance.
+        """Whether each configuration is free (see :meth:`CollisionChecker.postures_free`), and its clearance."""
+        return self.checker.postures_free(q)
 
-        Checked in chunks of configurations, so that the point-to-link tables of the self
-        test (``(n + 1) n`` entries a configuration) stay within :data:`CHUNK_ENTRIES`.
+    def motion_free_batch(self, q_from: Joints, q_to: Joints) -> np.ndarray:
+        """For pairs of rows ``(P, n)``: whether each straight joint motion passes.
+
+        See :meth:`~baselines.collision.CollisionChecker.motions_free`.
         """
-        n = self.spec.n_links
-        size = max(1, CHUNK_ENTRIES // ((n + 1) * max(n, self.obstacles.shape[0])))
-        if q.shape[0] <= size:
-            clr = self.clearance_of(q)
-            return (clr >= self.margin) & self.self_free(q), clr
-        free = np.empty(q.shape[0], dtype=bool)
-        clr = np.empty(q.shape[0])
-        for start in range(0, q.shape[0], size):
-            part = q[start : start + size]
-            clr[start : start + size] = c = self.clearance_of(part)
-            free[start : start + size] = (c >= self.margin) & self.self_free(part)
-        return free, clr
+        return self.checker.motions_free(q_from, q_to)
 
     def _broad_phase(self, sol: elm.GridSolution, k: int, deviation: FloatArray) -> FloatArray:
         """A lower bound on the clearance of every ``ok`` candidate, from its equivalent links.
@@ -233,10 +217,10 @@ class ELMPlanner:
                 # clearance could change neither the test nor the choice.
                 clr = np.concatenate([self._broad_phase(sol, g.k, dev) for g, sol, dev in sols])
                 unsure = clr < self._clearance_cap
-                clr[unsure] = self.clearance_of(q[unsure])
+                clr[unsure] = self.checker.clearance(q[unsure])
                 free = clr >= self.margin
             else:
-                clr = self.clearance_of(q)
+                clr = self.checker.clearance(q)
                 free = clr >= self.margin
             if free.any():
                 return q[free], clr[free]
@@ -256,61 +240,11 @@ class ELMPlanner:
         out: list[int] = []
         for lo in range(0, order.size, batch):
             idx = order[lo : lo + batch]
-            free = self.self_free(q[idx])
+            free = self.checker.self_free(q[idx])
             out.extend(idx[free].tolist())
             if out:
                 break
         return np.asarray(out, dtype=np.intp)
-
-    def self_free(self, q: Joints) -> np.ndarray:
-        """Whether non-adjacent links of each configuration ``(C, n)`` keep ``self_margin`` apart.
-
-        Only the link pairs that :meth:`certified_gap` cannot clear are measured.
-        """
-        return self._self_clearance(q, None, self.certified_gap(q, q)) >= self.self_margin
-
-    def certified_gap(self, q_from: Joints, q_to: Joints) -> np.ndarray:
-        """For straight joint motions ``(P, n)``: the most links ``G`` between two links that are sure to stay apart.
-
-        Every pair with at most ``G`` links between keeps ``self_margin`` all along the
-        motion: along it no joint turns further from zero than at one of its ends, so the
-        links from ``i`` to ``j`` head within ``s / 2`` of one direction, ``s`` the sum of
-        those largest turns, and if ``s < pi`` the ``g`` links between them hold them
-        ``g l0 cos(s / 2)`` apart. ``n - 2`` means no pair needs measuring.
-        """
-        n, l0 = self.spec.n_links, self.spec.link_length
-        turn = np.maximum(np.abs(q_from), np.abs(q_to))[:, 1:]
-        total = np.zeros((turn.shape[0], n))
-        np.cumsum(turn, axis=1, out=total[:, 1:])
-        need = self.self_margin + self.spec.link_width
-        gap = np.full(turn.shape[0], max(n - 2, 0), dtype=np.intp)
-        open_ = np.ones(turn.shape[0], dtype=bool)
-        for g in range(1, n - 1):
-            rows = np.flatnonzero(open_)
-            if rows.size == 0:
-                break
-            span = (total[rows, g + 1 :] - total[rows, : n - g - 1]).max(axis=1)
-            fails = (span >= np.pi) | (g * l0 * np.cos(0.5 * np.minimum(span, np.pi)) < need)
-            gap[rows[fails]] = g - 1
-            open_[rows[fails]] = False
-        return gap
-
-    def _self_clearance(
-        self, q: Joints, pts: np.ndarray | None, gap: np.ndarray, cap: float | FloatArray = np.inf
-    ) -> FloatArray:
-        """Self clearance of configurations ``(C, n)`` over the pairs with more than ``gap`` links between [m].
-
-        A lower bound (:func:`~hrm_gym.geometry.self_clearance_bound`) stands where it
-        already reaches ``cap``; ``inf`` where no pair needs measuring.
-        """
-        n = self.spec.n_links
-        out = np.where(gap >= n - 2, np.inf, self_clearance_bound(q, self.spec))
-        exact = np.flatnonzero(out < cap)
-        if exact.size:
-            pts = chain_points(q[exact], self.spec.link_length) if pts is None else pts[exact]
-            d = points_pair_clearances(pts, self.spec)
-            out[exact] = np.where(pair_gaps(n)[None, :] > gap[exact, None], d, np.inf).min(axis=1)
-        return out
 
     def _plan(self, rows: list[Joints], ok: bool, reason: str, waypoint_rows: np.ndarray | None = None) -> Plan:
         q = np.array(rows).reshape(-1, self.spec.n_links)
@@ -354,75 +288,6 @@ class ELMPlanner:
         count = max(1, int(math.ceil(np.abs(q_to - q_from).max() / self.max_joint_step - 1e-12)))
         t = np.arange(1, count + 1)[:, None] / count
         return q_from + t * (q_to - q_from)
-
-    def motion_free_batch(self, q_from: Joints, q_to: Joints) -> np.ndarray:
-        """For pairs of rows ``(P, n)``: whether each straight joint motion keeps the margins.
-
-        Where the samples are few, each pair is sampled so densely that no link point
-        moves more than half a link width between samples (see :func:`motion_substeps`);
-        otherwise by conservative advancement (see :meth:`_advance_free`). Either way a
-        motion that passes keeps at least ``margin - link_width / 4`` from every circle
-        and stays free of self-contact.
-        """
-        pairs = q_from.shape[0]
-        if pairs == 0:
-            return np.zeros(0, dtype=bool)
-        dq = q_to - q_from
-        travel = max_point_travel(dq, self.spec)
-        counts = np.maximum(np.ceil(travel / (0.5 * self.spec.link_width)), 1).astype(np.intp)
-        n = self.spec.n_links
-        per_sample = (n + 1) * max(n, self.obstacles.shape[0])
-        if int(counts.sum()) * per_sample > CHUNK_ENTRIES:
-            size = max(1, CHUNK_ENTRIES // per_sample)
-            ok = np.empty(pairs, dtype=bool)
-            for lo in range(0, pairs, size):
-                part = slice(lo, lo + size)
-                ok[part] = self._advance_free(q_from[part], dq[part], travel[part])
-            return ok
-        return self._motions_free(q_from, dq, counts)
-
-    def _motions_free(self, q_from: Joints, dq: Joints, counts: np.ndarray) -> np.ndarray:
-        """:meth:`motion_free_batch` by dense samples, ``counts`` for each pair, all checked at once."""
-        pair = np.repeat(np.arange(q_from.shape[0]), counts)
-        first = np.cumsum(counts) - counts
-        t = (np.arange(pair.size) - first[pair] + 1) / counts[pair]
-        free, _ = self._config_free(q_from[pair] + t[:, None] * dq[pair])
-        return np.bincount(pair, weights=~free, minlength=q_from.shape[0]) == 0
-
-    def _advance_free(self, q_from: Joints, dq: Joints, travel: FloatArray) -> np.ndarray:
-        """:meth:`motion_free_batch` by conservative advancement, every pair a step at a time.
-
-        From a sample of obstacle clearance ``c`` and self clearance ``s`` no link point can
-        lose more than it travels (two links, twice that), so the next sample lies
-        ``max(w / 2, min(c - margin, (s - self_margin) / 2) + w / 4)`` of point travel on
-        (``w`` the link width): in open space a few samples cover a long motion that dense
-        sampling would check at every half link width. The start is not tested (callers
-        check it), only stepped from.
-        """
-        spec, width = self.spec, self.spec.link_width
-        t = np.zeros(q_from.shape[0])
-        ok = np.ones(q_from.shape[0], dtype=bool)
-        alive = np.arange(q_from.shape[0])
-        gap = self.certified_gap(q_from, q_from + dq)
-        first = True
-        while alive.size:
-            q = q_from[alive] + t[alive, None] * dq[alive]
-            pts = chain_points(q, spec.link_length)
-            c_obs = points_clearance(pts, spec, self.obstacles)
-            c_self = self._self_clearance(q, pts, gap[alive], cap=2.0 * (c_obs - self.margin) + self.self_margin)
-            bad = ((c_obs < self.margin) | (c_self < self.self_margin)) & (not first)
-            ok[alive[bad]] = False
-            room = np.minimum(c_obs - self.margin, 0.5 * (c_self - self.self_margin))
-            step = np.maximum(0.5 * width, room + 0.25 * width)
-            if first:  # the start may lie inside the margins: leave it as densely as before
-                step = np.full(alive.size, 0.5 * width)
-            done = t[alive] >= 1.0
-            t_next = np.minimum(1.0, t[alive] + step / np.maximum(travel[alive], 1e-300))
-            keep = ~bad & ~done
-            t[alive[keep]] = t_next[keep]
-            alive = alive[keep]
-            first = False
-        return ok
 
     def _layer(self, p: np.ndarray) -> tuple[Joints, np.ndarray]:
         """Every searched posture reaching ``p`` ``(G, n)`` and which of them are free ``(G,)``."""

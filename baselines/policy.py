@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from hrm_gym.kinematics import chain_points
 from hrm_gym.layout import ObservationLayout
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
@@ -178,11 +179,13 @@ class JointTargetPolicy:
         q_des = np.clip(q_des, -lim, lim)
         if slot.servo_target is None:
             slot.servo_target = ob.q.copy()
+        # Scaled as a whole, not clipped joint by joint, so that the command heads straight
+        # (in joint space) for q_des and a planned path is followed, not cut across.
         if self.c.control == "position":
-            a = np.clip((q_des - slot.servo_target) / self.c.max_delta, -1.0, 1.0)
+            a = _within_unit((q_des - slot.servo_target) / self.c.max_delta)
             slot.servo_target = np.clip(slot.servo_target + a * self.c.max_delta, -lim, lim)
         else:
-            a = np.clip((q_des - ob.q) / (self.c.period * self.c.max_speed), -1.0, 1.0)
+            a = _within_unit((q_des - ob.q) / (self.c.period * self.c.max_speed))
         slot.obstacles = ob.obstacles
         return a.astype(np.float32)
 
@@ -192,23 +195,42 @@ class JointTargetPolicy:
         raise NotImplementedError
 
 
+def _within_unit(a: np.ndarray) -> np.ndarray:
+    """``a`` scaled down, if needed, so that no entry exceeds 1 in magnitude."""
+    peak = float(np.abs(a).max()) if a.size else 0.0
+    return a / peak if peak > 1.0 else a
+
+
 class PlanFollowingPolicy(JointTargetPolicy):
-    """A policy that plans a joint trajectory and follows it row by row.
+    """A policy that plans a joint trajectory and follows it closely.
 
     It replans when there is no plan, the target moves, or the arm falls more than
-    ``replan_deviation`` behind the plan; it waits (holds the row) while the arm lags
-    by more than ``lag``. A target that moves every step (``circle-track``) is tracked
-    with :meth:`track` instead.
+    ``replan_deviation`` behind the plan. It follows the path by pursuit: each step it
+    finds the path posture nearest the measured arm (its joint points nearest theirs, on
+    the rows and the straight segments between them, at or ahead of where it was) and
+    commands the posture ``lookahead`` further along the path. The lookahead shrinks as
+    the arm strays from the path, to nothing at ``max_deviation``, where the command
+    pulls the arm back onto the path before it goes on: a checked plan then keeps its
+    clearance less that deviation, whatever lag the servos have. A target that moves
+    every step (``circle-track``) is tracked with :meth:`track` instead.
 
     Args:
         env: The environment.
-        lag: Largest joint lag [rad] at which the next row is commanded.
-        replan_deviation: Joint distance from the commanded row that triggers a replan [rad].
+        lag: Lookahead along the path [rad of the largest joint change]; ``None`` for
+            ``max_speed / servo_gain``, at which the position servo runs at full speed.
+        replan_deviation: Joint distance from the path that triggers a replan [rad].
+        max_deviation: Distance of a joint point from the planned path at which the
+            lookahead falls to nothing [m]; ``None`` for 1 cm per 0.6 m of reach.
     """
 
-    def __init__(self, env: Any, lag: float = 0.12, replan_deviation: float = 0.4) -> None:
+    def __init__(
+        self, env: Any, lag: float | None = None, replan_deviation: float = 0.4, max_deviation: float | None = None
+    ) -> None:
         super().__init__(env)
-        self.lag, self.replan_deviation = lag, replan_deviation
+        self.lag = self.c.max_speed / self.c.servo_gain if lag is None else lag
+        self.replan_deviation = replan_deviation
+        self.max_deviation = 0.01 * self.c.spec.reach / 0.6 if max_deviation is None else max_deviation
+        self.deviations: list[float] = []
 
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
         moving = slot.target is not None and float(np.linalg.norm(ob.target - slot.target)) > 1e-6
@@ -218,7 +240,10 @@ class PlanFollowingPolicy(JointTargetPolicy):
             slot.target = ob.target.copy()
             return self.track(slot, ob, ob.target + step)
         slot.target = ob.target.copy()
-        if slot.plan is not None and np.abs(ob.q - slot.plan[slot.index]).max() > self.replan_deviation:
+        if (
+            slot.plan is not None
+            and np.abs(ob.q - self._at(slot.plan, slot.extra.get("s", 0.0))).max() > self.replan_deviation
+        ):
             slot.plan = None
         if slot.plan is None:
             t0 = time.perf_counter()
@@ -226,12 +251,59 @@ class PlanFollowingPolicy(JointTargetPolicy):
             lim = self.c.spec.joint_limit
             slot.plan, _ = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
             self.planning_times.append(time.perf_counter() - t0)
-            slot.index = 0
+            slot.extra["s"] = 0.0
             if slot.plan.shape[0] == 0:
                 slot.plan = ob.q[None].copy()
-        if np.abs(ob.q - slot.plan[slot.index]).max() <= self.lag and slot.index < slot.plan.shape[0] - 1:
-            slot.index += 1
-        return slot.plan[slot.index]
+        s, deviation = self._nearest_on_path(slot.plan, ob.q, slot.extra.get("s", 0.0))
+        self.deviations.append(deviation)
+        slot.extra["s"] = s
+        slot.index = int(s)
+        ahead = self.lag * max(0.0, 1.0 - deviation / self.max_deviation)
+        return self._at(slot.plan, self._advance(slot.plan, s, ahead))
+
+    @staticmethod
+    def _at(plan: Joints, s: float) -> Joints:
+        """The posture at path position ``s`` (row ``floor(s)``, a fraction on towards the next)."""
+        k = min(int(s), plan.shape[0] - 1)
+        if k >= plan.shape[0] - 1:
+            return plan[-1]
+        return plan[k] + (s - k) * (plan[k + 1] - plan[k])
+
+    @staticmethod
+    def _advance(plan: Joints, s: float, distance: float) -> float:
+        """The path position ``distance`` further on than ``s``, the largest joint change counted."""
+        while distance > 0.0 and s < plan.shape[0] - 1:
+            k = int(s)
+            length = float(np.abs(plan[k + 1] - plan[k]).max())
+            left = (k + 1 - s) * length
+            if length <= 0.0 or left > distance:
+                return s + (distance / length if length > 0.0 else 1.0)
+            distance -= left
+            s = float(k + 1)
+        return min(s, float(plan.shape[0] - 1))
+
+    def _nearest_on_path(self, plan: Joints, q: Joints, s: float, window: int = 6) -> tuple[float, float]:
+        """The path position at or after ``s`` (within ``window`` rows) nearest ``q``, and the distance.
+
+        Distance: the largest distance of a joint point of ``q`` from the same joint
+        point of that posture [m]; on each segment the posture nearest in joint space is taken.
+        """
+        lo = int(s)
+        hi = min(plan.shape[0] - 1, lo + window)
+        if hi == lo:
+            positions = np.array([float(lo)])
+        else:
+            a, b = plan[lo:hi], plan[lo + 1 : hi + 1]
+            d = b - a
+            t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+            positions = np.arange(lo, hi) + t
+            positions[0] = max(positions[0], s)
+        postures = np.array([self._at(plan, p) for p in positions])
+        pts = chain_points(postures, self.c.spec.link_length)
+        here = chain_points(q, self.c.spec.link_length)
+        dev = np.sqrt(((pts - here) ** 2).sum(-1)).max(axis=-1)
+        best = int(np.argmin(dev))
+        return float(positions[best]), float(dev[best])
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
         """A joint trajectory ``(T, n)`` from ``q`` to the target, and whether it is complete."""

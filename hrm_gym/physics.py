@@ -17,6 +17,8 @@ import numpy as np
 import pymunk
 
 from hrm_gym import checks
+from hrm_gym.geometry import points_clearance
+from hrm_gym.kinematics import chain_points
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
@@ -318,15 +320,22 @@ class ArmSim:
         """Advance one control step; returns the number of contact events during it.
 
         The motors' speed commands are updated once per control step and held over its
-        substeps (a sampled servo). No command may carry a joint past its limit within
-        the step, as a servo drive stops at its limits; the limit joints are the backstop.
+        substeps (a sampled servo); the links start the step at the velocities the commands
+        give them. No command may carry a joint past its limit within the step, as a servo
+        drive stops at its limits; the limit joints are the backstop.
         """
         self._log.append(("step", None))
-        self.contacts = 0
+        touching, self.contacts = self.contacts > 0, 0
         cfg = self.config
         q = self.joint_angles()
         if self.mode == "position":
-            rates = np.minimum(np.maximum(cfg.servo_gain * (self.targets - q), -cfg.max_speed), cfg.max_speed)
+            # A synchronised servo: the speed commands are scaled together, so that the arm
+            # heads straight (in joint space) for its targets and stays on a planned path
+            # however the joints' errors differ.
+            rates = cfg.servo_gain * (self.targets - q)
+            peak = float(np.abs(rates).max())
+            if peak > cfg.max_speed:
+                rates *= cfg.max_speed / peak
         else:
             rates = self.speeds
         lim, period = self.spec.joint_limit, cfg.control_period
@@ -340,6 +349,35 @@ class ArmSim:
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate
+        if not touching and not self._may_touch(q, min(point_speed, self._point_speed) * period):
+            self._start_links(q, rates)
         for _ in range(cfg.substeps):
             self.space.step(cfg.dt)
         return self.contacts
+
+    def _may_touch(self, q: Joints, travel: float) -> bool:
+        """Whether a link could reach a circle within ``travel`` (a bound on any link point's motion) [m]."""
+        if self._obstacles.shape[0] == 0:
+            return False
+        pts = chain_points(q, self.spec.link_length)
+        return bool(points_clearance(pts, self.spec, self._obstacles) < travel + 0.5 * self.spec.link_width)
+
+    def _start_links(self, q: Joints, rates: FloatArray) -> None:
+        """Give every link the velocity its joints' speed commands give it, as a stiff joint speed loop would.
+
+        pymunk's iterative solver cannot make a long chain of motor constraints agree
+        within a step (a 30-link arm settled 0.6 m from its target); started from the
+        velocities the commands imply, it only has to resolve what contacts, gravity and
+        the torque limits change. Not done in a step after a contact, nor where a link
+        could reach a circle within the step: there the motors' torque limits, not the
+        commands, must decide how hard a link meets it.
+        """
+        omega = np.cumsum(rates)
+        phi = np.cumsum(q)
+        l0 = self.spec.link_length
+        # Velocity of each link's proximal joint: the sum of omega_k x (link k) over the links before it.
+        vx = np.concatenate(([0.0], np.cumsum(-omega * l0 * np.sin(phi))[:-1]))
+        vy = np.concatenate(([0.0], np.cumsum(omega * l0 * np.cos(phi))[:-1]))
+        for body, w, x, y in zip(self.bodies, omega.tolist(), vx.tolist(), vy.tolist()):
+            body.angular_velocity = w
+            body.velocity = (x, y)

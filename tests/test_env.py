@@ -14,6 +14,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import hrm_gym  # noqa: F401
 from hrm_gym.geometry import clearance, self_clearance
+from hrm_gym.kinematics import max_point_travel
 from hrm_gym.scenarios import SCENARIOS
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -251,7 +252,7 @@ def test_collision_flag_agrees_with_clearance() -> None:
     """``info["collision"]`` (pymunk contacts) against the geometry at the end of each step.
 
     Tolerance: a contact early in a step may leave the arm separated again by its end, by
-    up to what a link point travels in a step (here at most about 1 cm).
+    up to what a link point travels in that step (the lever bound of its joint motion).
     """
     env = gym.make("HRMAvoid-v0", control="velocity", terminate_on_collision=False, n_obstacles=5)
     rng = np.random.default_rng(0)
@@ -260,6 +261,7 @@ def test_collision_flag_agrees_with_clearance() -> None:
         env.reset(seed=episode)
         base = env.unwrapped
         for _ in range(150):
+            q_before = base.joint_angles.copy()
             _, _, _, _, info = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
             c = float(clearance(base.joint_angles, base.spec_arm, base.obstacles))
             s = float(self_clearance(base.joint_angles, base.spec_arm))
@@ -268,7 +270,7 @@ def test_collision_flag_agrees_with_clearance() -> None:
                 assert info["collision"]
             if info["collision"]:
                 collisions += 1
-                assert min(c, s) <= 0.01
+                assert min(c, s) <= float(max_point_travel(base.joint_angles - q_before, base.spec_arm)) + 1e-3
     assert collisions >= 10, "the rollout should touch something to test anything"
 
 

@@ -123,52 +123,51 @@ def test_bad_plan_inputs(spec: ArmSpec) -> None:
         planner.plan_path(np.zeros((3, 3)))
 
 
-def test_chunked_configuration_checks_give_the_unchunked_answer(monkeypatch) -> None:
-    import baselines.planner as planner_module
-
-    spec = ArmSpec()
+@pytest.mark.parametrize("n_links", [6, 30])
+def test_posture_checks_agree_with_the_geometry(n_links: int) -> None:
+    spec = ArmSpec(n_links, 0.6 / n_links, link_width=0.12 / n_links)
     scene = make_scene("random", spec, np.random.default_rng(3), n_obstacles=5)
-    planner = ELMPlanner(spec, scene.obstacles)
-    qs = np.random.default_rng(0).uniform(-1, 1, (500, 6))
-    configs = planner._config_free(qs)
-    monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 500)  # 11 configurations a chunk
-    chunked = planner._config_free(qs)
-    np.testing.assert_array_equal(chunked[0], configs[0])
-    np.testing.assert_array_equal(chunked[1], configs[1])
-    assert 0 < configs[0].sum() < configs[0].size
+    checker = ELMPlanner(spec, scene.obstacles).checker
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-1, 1, (500, n_links)) * rng.uniform(0.1, 1.4, (500, 1))  # straight to curled up
+    qs[:, 0] = rng.uniform(-1.4, 1.4, 500)
+    free, clr = checker.postures_free(qs)
+    np.testing.assert_allclose(clr, clearance(qs, spec, scene.obstacles), atol=1e-12)
+    expected = (clearance(qs, spec, scene.obstacles) >= checker.margin) & (
+        self_clearance(qs, spec) >= checker.self_margin
+    )
+    np.testing.assert_array_equal(free, expected)
+    assert 0 < free.sum() < free.size
 
 
-def _densely_clear(planner: ELMPlanner, q_from: np.ndarray, q_to: np.ndarray) -> bool:
-    """An independent check: every 0.5 mm of link travel, no contact with circles or itself."""
+def _densely_clear(planner: ELMPlanner, q_from: np.ndarray, q_to: np.ndarray, keep: float | None = None) -> bool:
+    """An independent check every 0.5 mm of link travel: ``keep`` from the circles (default the
+    guaranteed ``margin - link_width / 4``) and no self-contact."""
     spec = planner.spec
+    keep = planner.margin - 0.25 * spec.link_width if keep is None else keep
     count = int(np.ceil(float(max_point_travel(q_to - q_from, spec)) / 5e-4)) + 1
     q = q_from + np.linspace(0.0, 1.0, count)[:, None] * (q_to - q_from)
-    obstacle = clearance(q, spec, planner.obstacles).min() >= planner.margin - 0.25 * spec.link_width - 1e-9
+    obstacle = clearance(q, spec, planner.obstacles).min() >= keep - 1e-9
     return bool(obstacle and self_clearance(q, spec).min() >= 0.0)
 
 
 @pytest.mark.parametrize("n_links", [6, 30])
-def test_dense_and_advancing_motion_checks_pass_only_clear_motions(monkeypatch, n_links: int) -> None:
-    import baselines.planner as planner_module
-
+def test_motion_checks_pass_only_clear_motions(n_links: int) -> None:
     spec = ArmSpec(n_links, 0.6 / n_links, link_width=0.12 / n_links)
     scene = make_scene("random", spec, np.random.default_rng(3), n_obstacles=5)
     planner = ELMPlanner(spec, scene.obstacles)
     rng = np.random.default_rng(0)
     scale = 6.0 / n_links if n_links > 6 else 1.0
-    q_from = rng.uniform(-1, 1, (40, n_links)) * scale
-    q_to = np.clip(q_from + rng.uniform(-0.6, 0.6, (40, n_links)) * scale, -1.4, 1.4)
-    q_to[:, 0] = rng.uniform(-1.4, 1.4, 40)  # swings of the base sweep the circles
-    start_free, _ = planner._config_free(q_from)
+    q_from = rng.uniform(-1, 1, (60, n_links)) * scale
+    q_to = np.clip(q_from + rng.uniform(-0.6, 0.6, (60, n_links)) * scale, -1.4, 1.4)
+    q_to[:, 0] = rng.uniform(-1.4, 1.4, 60)  # swings of the base sweep the circles
+    start_free, _ = planner.checker.postures_free(q_from)
     q_from, q_to = q_from[start_free], q_to[start_free]
-    monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 10**12)  # every sample at once
-    dense = planner.motion_free_batch(q_from, q_to)
-    monkeypatch.setattr(planner_module, "CHUNK_ENTRIES", 1)  # conservative advancement
-    advancing = planner.motion_free_batch(q_from, q_to)
-    for passed in (dense, advancing):
-        assert 0 < passed.sum() < passed.size
-        assert all(_densely_clear(planner, a, b) for a, b in zip(q_from[passed], q_to[passed]))
-    assert np.mean(dense == advancing) >= 0.8
+    passed = planner.checker.motions_free(q_from, q_to)
+    assert 0 < passed.sum() < passed.size
+    assert all(_densely_clear(planner, a, b) for a, b in zip(q_from[passed], q_to[passed]))
+    # A motion that densely touches a circle or itself is never passed.
+    assert not any(passed[i] for i in range(passed.size) if not _densely_clear(planner, q_from[i], q_to[i], 0.0))
 
 
 def test_certified_gap_holds_all_along_a_motion() -> None:
@@ -176,7 +175,7 @@ def test_certified_gap_holds_all_along_a_motion() -> None:
     planner = ELMPlanner(spec)
     rng = np.random.default_rng(1)
     q_from, q_to = rng.uniform(-0.3, 0.3, (20, 30)), rng.uniform(-0.3, 0.3, (20, 30))
-    gaps = planner.certified_gap(q_from, q_to)
+    gaps = planner.checker.certified_gap(q_from, q_to)
     assert 0 < gaps.min() and gaps.max() < 28
     pair_gap = pair_gaps(30)
     for a, b, g in zip(q_from, q_to, gaps):

@@ -10,7 +10,9 @@ HRMAvoid-v0: &ppo-defaults
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  # 1e-4 from `python -m agents.sweep --grid learning_rate=3e-4,1e-4 target_kl=None,0.03 -n 1000000`:
+  # success 0.50 against 0.10 at 3e-4 after 1M steps (50 evaluation episodes).
+  learning_rate: !!float 1e-4
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"

@@ -1,0 +1,231 @@
+"""Compiled collision queries for planners: postures and straight joint motions, checked one at a time.
+
+The same distances as :mod:`hrm_gym.geometry` (a link is a segment of the link width, a
+circle is a disc; the tests hold the two to each other), in loops that numba compiles,
+so that a query can stop at the first pair of links that settles it. A motion is
+checked by conservative advancement: from a sample of obstacle clearance ``c`` and self
+clearance ``s`` (over the pairs not already certified), the next sample lies
+``max(w / 2, min(c - margin, (s - self_margin) / 2) + w / 4)`` of link-point travel on
+(``w`` the link width), since no link point moves further than the joints' lever bound
+and two links close at most twice that; in open space a few samples cover a long motion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hrm_gym.type_aliases import FloatArray
+
+__all__ = ["postures_clearance", "motions_free", "certified_gaps"]
+
+
+@njit(cache=True)
+def _chain(q: FloatArray, l0: float, out: FloatArray) -> None:
+    """Joint points of one posture into ``out`` ``(n + 1, 2)``."""
+    phi, x, y = 0.0, 0.0, 0.0
+    out[0, 0], out[0, 1] = 0.0, 0.0
+    for i in range(q.shape[0]):
+        phi += q[i]
+        x += l0 * math.cos(phi)
+        y += l0 * math.sin(phi)
+        out[i + 1, 0], out[i + 1, 1] = x, y
+
+
+@njit(cache=True)
+def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    abx, aby = bx - ax, by - ay
+    apx, apy = px - ax, py - ay
+    denom = max(abx * abx + aby * aby, 1e-300)
+    t = min(max((apx * abx + apy * aby) / denom, 0.0), 1.0)
+    dx, dy = apx - t * abx, apy - t * aby
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def _segment_segment(pts: FloatArray, i: int, j: int) -> float:
+    """Distance between links ``i`` and ``j`` (0 where they cross)."""
+    ax, ay, bx, by = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
+    cx, cy, dx, dy = pts[j, 0], pts[j, 1], pts[j + 1, 0], pts[j + 1, 1]
+    o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    o4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    if o1 * o2 < 0.0 and o3 * o4 < 0.0:
+        return 0.0
+    d = _point_segment(ax, ay, cx, cy, dx, dy)
+    d = min(d, _point_segment(bx, by, cx, cy, dx, dy))
+    d = min(d, _point_segment(cx, cy, ax, ay, bx, by))
+    return min(d, _point_segment(dx, dy, ax, ay, bx, by))
+
+
+@njit(cache=True)
+def _obstacle_clearance(pts: FloatArray, circles: FloatArray, half_width: float) -> float:
+    best = math.inf
+    for i in range(pts.shape[0] - 1):
+        for k in range(circles.shape[0]):
+            d = _point_segment(circles[k, 0], circles[k, 1], pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1])
+            best = min(best, d - circles[k, 2] - half_width)
+    return best
+
+
+@njit(cache=True)
+def _self_clearance(pts: FloatArray, l0: float, width: float, min_gap: int, cap: float) -> float:
+    """Self clearance over pairs with more than ``min_gap`` links between: exact below ``cap``, else ``>= cap``.
+
+    A pair whose nearest joint points are further apart than two links plus ``cap`` is skipped.
+    """
+    n = pts.shape[0] - 1
+    best = cap
+    for i in range(n):
+        for j in range(i + 2 + min_gap, n):
+            ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+            if math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width >= best:
+                continue
+            d = _segment_segment(pts, i, j) - width
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def postures_clearance(
+    q: FloatArray, l0: float, width: float, circles: FloatArray, self_cap: float
+) -> tuple[FloatArray, FloatArray]:
+    """Obstacle clearance and self clearance (exact below ``self_cap``, else ``>= self_cap``) of postures ``(C, n)``."""
+    count, n = q.shape
+    pts = np.empty((n + 1, 2))
+    obstacle = np.empty(count)
+    selfc = np.empty(count)
+    for c in range(count):
+        _chain(q[c], l0, pts)
+        obstacle[c] = _obstacle_clearance(pts, circles, 0.5 * width)
+        selfc[c] = _self_clearance(pts, l0, width, 0, self_cap) if n >= 3 else math.inf
+    return obstacle, selfc
+
+
+@njit(cache=True)
+def _link_travel(dq: FloatArray, l0: float, out: FloatArray) -> None:
+    """Bound on how far any point of each link moves along the motion ``dq``: ``l0 sum_{k<=i} |dq_k| (i + 1 - k)``."""
+    a, b = 0.0, 0.0
+    for i in range(dq.shape[0]):
+        a += abs(dq[i])
+        b += i * abs(dq[i])
+        out[i] = l0 * ((i + 1) * a - b)
+
+
+@njit(cache=True)
+def _step(
+    pts: FloatArray,
+    tau: FloatArray,
+    circles: FloatArray,
+    width: float,
+    l0: float,
+    margin: float,
+    self_margin: float,
+    min_gap: int,
+    limit: float,
+) -> float:
+    """Largest fraction of the motion from this sample that keeps every link safe, capped at ``limit``.
+
+    Negative when the sample itself breaks a margin. Link ``i`` keeps at least
+    ``margin - w / 4`` while it travels no more than its clearance beyond that; two links
+    stay apart while their travels add up to less than their distance.
+    """
+    n = pts.shape[0] - 1
+    best = limit
+    for i in range(n):
+        for k in range(circles.shape[0]):
+            d = _point_segment(circles[k, 0], circles[k, 1], pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1])
+            c = d - circles[k, 2] - 0.5 * width
+            if c < margin:
+                return -1.0
+            if tau[i] > 0.0:
+                best = min(best, (c - margin + 0.25 * width) / tau[i])
+    for i in range(n):
+        for j in range(i + 2 + min_gap, n):
+            rel = tau[i] + tau[j]
+            ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+            low = math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width
+            if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
+                continue
+            d = _segment_segment(pts, i, j) - width
+            if d < self_margin:
+                return -1.0
+            if rel > 0.0:
+                best = min(best, (d - self_margin + 0.5 * width) / rel)
+    return best
+
+
+@njit(cache=True)
+def motions_free(
+    q_from: FloatArray,
+    dq: FloatArray,
+    travel: FloatArray,
+    gap: np.ndarray,
+    l0: float,
+    width: float,
+    circles: FloatArray,
+    margin: float,
+    self_margin: float,
+) -> np.ndarray:
+    """Whether each straight motion ``q_from + t dq`` keeps the margins, by conservative advancement.
+
+    ``travel`` bounds each motion's link-point travel, ``gap`` the link gaps certified
+    free all along it (pairs with at most that many links between are not measured).
+    Samples are at most half a link width of travel apart where clearance is tight and
+    further where it is not (see :func:`_step`). The start is stepped from, not tested
+    (callers check it).
+    """
+    count, n = q_from.shape
+    pts = np.empty((n + 1, 2))
+    q = np.empty(n)
+    tau = np.empty(n)
+    ok = np.ones(count, dtype=np.bool_)
+    for p in range(count):
+        if travel[p] <= 0.0:
+            continue  # no motion: the start is the whole of it
+        _link_travel(dq[p], l0, tau)
+        guard = 0.5 * width / travel[p]
+        t = min(1.0, guard)
+        while True:
+            for i in range(n):
+                q[i] = q_from[p, i] + t * dq[p, i]
+            _chain(q, l0, pts)
+            step = _step(pts, tau, circles, width, l0, margin, self_margin, gap[p], 1.0 - t)
+            if step < 0.0:
+                ok[p] = False
+                break
+            if t >= 1.0:
+                break
+            t = min(1.0, t + max(guard, step))
+    return ok
+
+
+@njit(cache=True)
+def certified_gaps(q_from: FloatArray, q_to: FloatArray, l0: float, need: float) -> np.ndarray:
+    """For each straight motion: the most links ``G`` between two links that keep ``need`` between their axes.
+
+    Along a straight joint motion no joint turns further from zero than at one of its
+    ends; the links from ``i`` to ``j`` then head within ``s / 2`` of one direction, ``s``
+    the sum of those largest turns, and if ``s < pi`` the ``g`` links between them hold
+    them ``g l0 cos(s / 2)`` apart. ``n - 2`` means every pair is certified.
+    """
+    count, n = q_from.shape
+    out = np.empty(count, dtype=np.int64)
+    total = np.empty(n)
+    for p in range(count):
+        total[0] = 0.0
+        for k in range(1, n):
+            total[k] = total[k - 1] + max(abs(q_from[p, k]), abs(q_to[p, k]))
+        out[p] = max(n - 2, 0)
+        for g in range(1, n - 1):
+            span = 0.0
+            for i in range(n - g - 1):
+                span = max(span, total[i + g + 1] - total[i])
+            if span >= math.pi or g * l0 * math.cos(0.5 * span) < need:
+                out[p] = g - 1
+                break
+    return out
