@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.peers import start_margin
 from baselines.planner import ELMPlanner
 from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy
 from hrm_gym.type_aliases import Joints, Obstacles, Points
@@ -57,8 +58,12 @@ class ELMExpert(PlanFollowingPolicy):
         return self._planners[key]
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
-        """``plan_to`` with the margin, and with a quarter link width where that fails."""
-        plan = self.planner_for(obstacles).plan_to(q, target)
+        """``plan_to`` with the margin, and with a quarter link width where that fails.
+
+        A legal start closer to a circle than the margin is planned from with the margin
+        it has (see :func:`~baselines.peers.start_margin`).
+        """
+        plan = self.planner_for(obstacles, start_margin(q, self.c.spec, obstacles, self.margin)).plan_to(q, target)
         if not plan.ok:
             fallback = self.planner_for(obstacles, 0.25 * self.c.spec.link_width).plan_to(q, target)
             if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:

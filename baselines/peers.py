@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -11,12 +12,22 @@ from numpy.typing import ArrayLike
 
 from baselines.elm import as_target
 from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
-from hrm_gym.geometry import points_clearance
+from hrm_gym.geometry import clearance, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, jacobian, joint_jacobians
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
-__all__ = ["IKResult", "dls_ik", "fabrik", "DLSAvoidPolicy", "FabrikPolicy", "OMPLPolicy", "RandomPolicy", "POLICIES"]
+__all__ = [
+    "IKResult",
+    "dls_ik",
+    "fabrik",
+    "DLSAvoidPolicy",
+    "FabrikPolicy",
+    "OMPLPolicy",
+    "RandomPolicy",
+    "POLICIES",
+    "start_margin",
+]
 
 
 @dataclass(frozen=True)
@@ -230,24 +241,32 @@ class FabrikPolicy(PlanFollowingPolicy):
 
 
 class OMPLPolicy(PlanFollowingPolicy):
-    """OMPL in joint space to a collision-free IK goal, the project's clearance as validity checker.
+    """OMPL in joint space to a goal region of collision-free IK postures, with the project's collision checker.
 
-    The goal posture is the ELM planner's ``configure`` (a collision-free IK solution);
-    the planner (``RRTConnect`` by default, any OMPL geometric planner by name) searches
-    the joint box within the limits; the path is simplified, cut into rows of at most
-    ``max_delta`` and every motion between rows checked as the ELM planner checks its own.
-    Needs the ``ompl`` extra.
+    The goal region is up to ``goals`` collision-free postures that reach the target
+    (the ELM planner's candidates, nearest the start first); the planner
+    (``RRTConnect`` by default, any OMPL geometric planner by name) searches the joint
+    box within the limits with :class:`~baselines.collision.CollisionChecker` as its
+    validity checker; the path is simplified, cut into rows of at most ``max_delta``
+    and every motion between rows checked like the ELM planner's. A start that is legal
+    but inside ``margin`` of a circle is planned from with the margin it has (90 % of
+    its clearance, at least a quarter link width), as the ELM expert does. The times of
+    the search and of the simplification are kept apart (``solve_times``,
+    ``simplify_times``). Needs the ``ompl`` extra.
 
     Args:
         env: The environment.
         planner: Name of an ``ompl.geometric`` planner, e.g. ``"RRTConnect"``, ``"RRTstar"``, ``"PRM"``.
         time_limit: Planning time budget [s].
         margin: Clearance every valid state keeps [m].
+        goals: Largest number of goal postures.
     """
 
     name = "ompl"
 
-    def __init__(self, env: Any, planner: str = "RRTConnect", time_limit: float = 1.0, margin: float = 0.02) -> None:
+    def __init__(
+        self, env: Any, planner: str = "RRTConnect", time_limit: float = 1.0, margin: float = 0.02, goals: int = 8
+    ) -> None:
         super().__init__(env)
         try:
             from ompl import base as ob
@@ -259,24 +278,36 @@ class OMPLPolicy(PlanFollowingPolicy):
             raise ValueError(f"planner must name an ompl.geometric planner such as 'RRTConnect', got {planner!r}")
         ou.setLogLevel(ou.LOG_ERROR)
         self._ob, self._og = ob, og
-        self.planner_name, self.time_limit, self.margin = planner, time_limit, margin
+        self.planner_name, self.time_limit, self.margin, self.goals = planner, time_limit, margin, goals
         self.name = f"ompl-{planner.lower()}"
+        self.solve_times: list[float] = []
+        self.simplify_times: list[float] = []
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
-        """An OMPL joint-space plan to a collision-free ELM posture of the target."""
+        """An OMPL joint-space plan to any of several collision-free ELM postures of the target."""
         from baselines.planner import ELMPlanner
 
         spec = self.c.spec
-        elm_planner = ELMPlanner(spec, obstacles, margin=self.margin, max_joint_step=self.c.max_delta)
-        goal = elm_planner.configure(target, prev_q=q)
-        if not goal.ok:
+        margin = start_margin(q, spec, obstacles, self.margin)
+        elm_planner = ELMPlanner(spec, obstacles, margin=margin, max_joint_step=self.c.max_delta)
+        goals = self._goal_postures(elm_planner, q, target)
+        if goals.shape[0] == 0:
             return q[None].copy(), False
-        rows = self._solve(q, goal.q[0], elm_planner)
+        rows = self._solve(q, goals, elm_planner.checker)
         if rows is None:
             return q[None].copy(), False
         return rows, True
 
-    def _solve(self, q_start: Joints, q_goal: Joints, checker: Any) -> Joints | None:
+    def _goal_postures(self, planner: Any, q: Joints, target: Points) -> Joints:
+        """Up to ``goals`` free postures reaching ``target``, nearest ``q`` first."""
+        cand, _ = planner.candidates(target)
+        if cand.shape[0] == 0:
+            return cand
+        cand = cand[np.argsort(np.sum((cand - q) ** 2, axis=1), kind="stable")]
+        free = planner.checker.self_free(cand[: 4 * self.goals])
+        return cand[: 4 * self.goals][free][: self.goals]
+
+    def _solve(self, q_start: Joints, goals: Joints, checker: Any) -> Joints | None:
         ob, og, spec = self._ob, self._og, self.c.spec
         n = spec.n_links
         space = ob.RealVectorStateSpace(n)
@@ -288,30 +319,50 @@ class OMPLPolicy(PlanFollowingPolicy):
 
         def valid(state: Any) -> bool:
             qs = np.array([state[i] for i in range(n)])
-            free, _ = checker._config_free(qs[None])
+            free, _ = checker.postures_free(qs[None])
             return bool(free[0])
 
         setup.setStateValidityChecker(valid)
         si = setup.getSpaceInformation()
         # Resolution as a fraction of the space's extent: about 0.01 rad per check.
         si.setStateValidityCheckingResolution(0.01 / (2 * spec.joint_limit * math.sqrt(n)))
-        start, goal = si.allocState(), si.allocState()
+        start = si.allocState()
         for i in range(n):
-            start[i], goal[i] = float(q_start[i]), float(q_goal[i])
-        setup.setStartAndGoalStates(start, goal)
+            start[i] = float(q_start[i])
+        setup.setStartState(start)
+        region = ob.GoalStates(si)
+        for g in goals:
+            state = si.allocState()
+            for i in range(n):
+                state[i] = float(g[i])
+            region.addState(state)
+        setup.setGoal(region)
         setup.setPlanner(getattr(og, self.planner_name)(si))
-        if not setup.solve(self.time_limit) or not setup.haveExactSolutionPath():
+        t0 = time.perf_counter()
+        solved = setup.solve(self.time_limit) and setup.haveExactSolutionPath()
+        self.solve_times.append(time.perf_counter() - t0)
+        if not solved:
             return None
+        t0 = time.perf_counter()
         setup.simplifySolution(0.2)
+        self.simplify_times.append(time.perf_counter() - t0)
         path = setup.getSolutionPath()
         keys = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
         rows = [keys[0]]
         for a, b in zip(keys[:-1], keys[1:]):
             seg = path_rows(a, b, self.c.max_delta)[1:]
-            if not checker.motion_free_batch(np.vstack((a, seg[:-1])), seg).all():
+            if not checker.motions_free(np.vstack((a, seg[:-1])), seg).all():
                 return None
             rows.extend(seg)
         return np.array(rows)
+
+
+def start_margin(q: Joints, spec: ArmSpec, obstacles: Obstacles, margin: float) -> float:
+    """The margin to plan from ``q`` with: ``margin``, or 90 % of a closer start's clearance (at least ``w / 4``)."""
+    if obstacles.shape[0] == 0:
+        return margin
+    c0 = float(clearance(q, spec, obstacles))
+    return margin if c0 >= margin else max(0.25 * spec.link_width, 0.9 * c0)
 
 
 POLICIES: dict[str, type[JointTargetPolicy]] = {

@@ -4,12 +4,15 @@
 
 ELM solve latency and batch throughput for n = 6, 12, 30; damped least squares on the
 same targets and the ratio; ``configure`` with 0, 3 and 5 circles (with and without the
-chord broad phase); ``plan_to`` on random 5-circle scenes.
+chord broad phase); ``plan_to`` on random 5-circle scenes; and ``plan_to`` on the hard
+families at 6, 12, 30 and 64 links (the suite's arms), with OMPL RRTConnect (1 s budget,
+the OMPL peer's own query) on the same queries in the same run, and the ratio.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 from collections.abc import Callable
@@ -104,6 +107,50 @@ def bench_plan_to(quick: bool) -> None:
     )
 
 
+def bench_hard(quick: bool) -> None:
+    """``plan_to`` against OMPL RRTConnect on the hard families, per arm: medians, worst and success."""
+    from baselines.evaluate import ARMS, env_kwargs_for, make_env
+    from hrm_gym.scenarios import HARD_FAMILIES, hard_scene
+
+    try:
+        from baselines.peers import OMPLPolicy
+    except ImportError:  # pragma: no cover
+        OMPLPolicy = None  # noqa: N806
+    seeds = range(100, 102 if quick else 105)
+    print("| arm | family | ELM median ms | ELM worst / median | ELM solved | OMPL median ms | OMPL solved |", end="")
+    print(" OMPL / ELM |")
+    print("|---|---|---|---|---|---|---|---|")
+    for n in ARMS:
+        a = ARMS[n]
+        spec = ArmSpec(a["n_links"], a["link_length"], link_width=a["link_width"])
+        env = make_env(n, **env_kwargs_for(HARD_FAMILIES))
+        ompl = None
+        try:
+            ompl = OMPLPolicy(env) if OMPLPolicy is not None else None
+        except ImportError:
+            pass
+        for family in HARD_FAMILIES:
+            t_elm, ok_elm, t_ompl, ok_ompl = [], [], [], []
+            for seed in seeds:
+                scene = hard_scene(spec, np.random.default_rng(seed), family)
+                planner = ELMPlanner(spec, scene.obstacles, margin=0.02, max_joint_step=0.05)
+                t0 = time.perf_counter()
+                ok_elm.append(planner.plan_to(scene.q0, scene.target).ok)
+                t_elm.append(1e3 * (time.perf_counter() - t0))
+                if ompl is not None:
+                    t0 = time.perf_counter()
+                    ok_ompl.append(ompl.plan(scene.q0, scene.target, scene.obstacles)[1])
+                    t_ompl.append(1e3 * (time.perf_counter() - t0))
+            m_elm = statistics.median(t_elm)
+            m_ompl = statistics.median(t_ompl) if t_ompl else math.nan
+            print(
+                f"| {n} | {family} | {m_elm:.1f} | {max(t_elm) / m_elm:.1f} | {sum(ok_elm)}/{len(ok_elm)} | "
+                f"{m_ompl:.1f} | {sum(ok_ompl)}/{len(ok_ompl)} | {m_ompl / m_elm:.2f} |",
+                flush=True,
+            )
+        env.close()
+
+
 def main() -> None:
     """Run every benchmark and print one line each."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -114,6 +161,7 @@ def main() -> None:
     for k in (0, 3, 5):
         bench_configure(k, args.quick)
     bench_plan_to(args.quick)
+    bench_hard(args.quick)
 
 
 if __name__ == "__main__":

@@ -164,3 +164,35 @@ def test_expert_reads_constants_from_vector_envs() -> None:
     actions, _ = expert.predict(obs)
     assert actions.shape == (2, 6)
     envs.close()
+
+
+def _episode(policy, env, options) -> tuple[bool, bool]:
+    obs, _ = env.reset(options=options)
+    touched = False
+    while True:
+        action, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        touched |= bool(info["collision"])
+        if term or trunc:
+            return bool(info["is_success"]), touched
+
+
+def _close_start() -> dict:
+    """The straight arm with a circle 8 mm above its middle, inside the 2 cm margin; the target below."""
+    r = 0.04
+    return {"obstacles": [[0.3, 0.01 + 0.008 + r, r]], "target": [0.35, -0.3], "q0": np.zeros(6)}
+
+
+def test_the_expert_leaves_a_legal_start_inside_its_margin() -> None:
+    env = gym.make("HRMAvoid-v0")
+    assert _episode(ELMExpert(env), env, _close_start()) == (True, False)
+
+
+def test_ompl_leaves_a_legal_start_inside_its_margin_and_times_its_parts() -> None:
+    pytest.importorskip("ompl")
+    from baselines.peers import OMPLPolicy
+
+    env = gym.make("HRMAvoid-v0")
+    policy = OMPLPolicy(env)
+    assert _episode(policy, env, _close_start()) == (True, False)
+    assert policy.solve_times and policy.simplify_times
