@@ -110,12 +110,9 @@ def bench_plan_to(quick: bool) -> None:
 def bench_hard(quick: bool) -> None:
     """``plan_to`` against OMPL RRTConnect on the hard families, per arm: medians, worst and success."""
     from baselines.evaluate import ARMS, env_kwargs_for, make_env
+    from baselines.peers import OMPLPolicy
     from hrm_gym.scenarios import HARD_FAMILIES, hard_scene
 
-    try:
-        from baselines.peers import OMPLPolicy
-    except ImportError:  # pragma: no cover
-        OMPLPolicy = None  # noqa: N806
     seeds = range(100, 102 if quick else 105)
     print("| arm | family | ELM median ms | ELM worst / median | ELM solved | OMPL median ms | OMPL solved |", end="")
     print(" OMPL / ELM |")
@@ -126,9 +123,9 @@ def bench_hard(quick: bool) -> None:
         env = make_env(n, **env_kwargs_for(HARD_FAMILIES))
         ompl = None
         try:
-            ompl = OMPLPolicy(env) if OMPLPolicy is not None else None
+            ompl = OMPLPolicy(env)
         except ImportError:
-            pass
+            print("(OMPL is not installed: its columns stay empty)")
         for family in HARD_FAMILIES:
             t_elm, ok_elm, t_ompl, ok_ompl = [], [], [], []
             for seed in seeds:
