@@ -13,7 +13,13 @@ from functools import partial
 
 import numpy as np
 
-from hrm_gym.geometry import as_obstacles, link_clearances, self_clearance, self_clearance_bound
+from hrm_gym.geometry import (
+    as_obstacles,
+    link_clearances,
+    segment_circle_distance,
+    self_clearance,
+    self_clearance_bound,
+)
 from hrm_gym.kinematics import chain_points, max_point_travel
 from hrm_gym.paths import line_arc_line
 from hrm_gym.spec import ArmSpec
@@ -347,8 +353,10 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
 
     The start is a posture of small joint angles; the target is the end effector of a
     random goal posture (curled to one side for ``behind``, whose target lies behind the
-    base). The witness is a straight joint motion from the start through a random middle
-    posture to the goal posture, free of self-collision, taking at most 100 control steps
+    base), at least 30 % of the reach from the start's end effector. The witness is a
+    straight joint motion from the start through a random middle posture (for ``wrap``
+    and ``clutter`` curled in half the time, so that it can leave the straight line) to
+    the goal posture, free of self-collision, taking at most 100 control steps
     of 0.05 rad; every circle keeps 3 cm (per 0.6 m of reach) from all of it, so a motion
     of at least 1.5 cm clearance exists (:func:`certificate_clearance` checks it densely).
 
@@ -358,7 +366,10 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
     surfaces at most 22 cm apart), and 2-4 more; ``wrap``, a circle
     of 4-7 cm across the straight end-effector line, in its half nearer the target, so
     that the arm must reach round it, and 1-3 more; ``behind``, a target behind the base
-    (``x < -0.1`` of the reach) and 1-4 circles. At most ``max_obstacles`` circles.
+    (``x < -0.1`` of the reach) and 1-4 circles. Half the circles drawn after the
+    defining ones are drawn near the straight end-effector line, the route a method
+    that ignores circles takes, and in ``clutter`` one circle cuts that line.
+    At most ``max_obstacles`` circles.
 
     Raises:
         ValueError: ``family`` is not one of :data:`HARD_FAMILIES`.
@@ -372,12 +383,12 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
         q0 = _start_posture(spec, rng)
         q_goal = _random_posture(spec, rng, behind=family == "behind")
         q_mid = _random_posture(spec, rng, behind=False)
-        if family == "wrap" and rng.uniform() < 0.5:
+        if family in ("wrap", "clutter") and rng.uniform() < 0.5:
             q_mid = _random_posture(spec, rng, behind=True)  # curled in, so the witness leaves the line
             q_mid[0] = rng.uniform(-1.0, 1.0) * spec.joint_limit
         target = chain_points(q_goal, spec.link_length)[-1]
         start_ee = chain_points(q0, spec.link_length)[-1]
-        if np.hypot(*target) < 0.25 * spec.reach or np.linalg.norm(target - start_ee) < 0.2 * spec.reach:
+        if np.hypot(*target) < 0.25 * spec.reach or np.linalg.norm(target - start_ee) < 0.3 * spec.reach:
             continue
         if family == "behind" and target[0] > -0.1 * spec.reach:
             continue
@@ -428,16 +439,10 @@ def _family_circles(
             return None
         want, extra = len(circles), int(rng.integers(2, 5))
     elif family == "wrap":
-        # Circles across the straight end-effector line, in its half nearer the target.
-        r = rng.uniform(0.04, 0.07, 64) * scale
-        along = target + rng.uniform(0.05, 0.5, 64)[:, None] * (start_ee - target)
-        line = (start_ee - target) / np.linalg.norm(start_ee - target)
-        side = rng.uniform(-0.9, 0.9, 64) * r
-        cand = np.column_stack((along + side[:, None] * np.array([-line[1], line[0]]), r))
-        ok = _candidates_ok(cand, witness, target, spec, clear)
-        if not ok.any():
+        blocker = _line_blocker(spec, rng, witness, start_ee, target, clear, (0.05, 0.5))
+        if blocker is None:
             return None
-        circles.append(cand[np.flatnonzero(ok)[0]])
+        circles.append(blocker)
         want, extra = 1, int(rng.integers(1, 4))
     else:  # behind
         want, extra = 0, int(rng.integers(1, 5))
@@ -445,11 +450,54 @@ def _family_circles(
     for _ in range(1000 // _CHUNK):
         if len(circles) >= limit:
             break
+        # Half the candidates near the straight end-effector line, the route that ignores circles.
         cand = _random_circles(spec, rng, _CHUNK)
+        near = rng.uniform(size=_CHUNK) < 0.5
+        u = rng.uniform(0.2, 0.9, (_CHUNK, 1))
+        cand[near, :2] = (start_ee + u * (target - start_ee) + rng.normal(0.0, 0.04 * scale, (_CHUNK, 2)))[near]
         _add_circles(circles, cand, _candidates_ok(cand, witness, target, spec, clear), limit)
     if family == "clutter" and len(circles) < min(6, max_obstacles):
         return None
+    if family == "clutter" and not _blocks_line(np.asarray(circles), start_ee, target):
+        # No straight way either: one of the circles must cut the straight end-effector line.
+        if len(circles) >= max_obstacles:
+            circles.pop()
+        blocker = _line_blocker(spec, rng, witness, start_ee, target, clear, (0.1, 0.9))
+        if blocker is None or not _apart(np.asarray(circles), blocker[None]):
+            return None
+        circles.append(blocker)
     return circles
+
+
+def _blocks_line(circles: Obstacles, start: Points, end: Points) -> bool:
+    """Whether any circle cuts the segment from ``start`` to ``end``."""
+    if circles.shape[0] == 0:
+        return False
+    return bool((segment_circle_distance(start[None], end[None], circles) < 0.0).any())
+
+
+def _line_blocker(
+    spec: ArmSpec,
+    rng: np.random.Generator,
+    witness: Joints,
+    start_ee: Points,
+    target: Points,
+    clear: float,
+    span: tuple[float, float],
+) -> np.ndarray | None:
+    """A circle of 4-7 cm across the straight end-effector line that keeps ``clear`` from the witness, or ``None``.
+
+    Its centre lies within ``span`` of the way from the target back to the start
+    (fractions), at most 0.9 of its radius off the line.
+    """
+    scale = spec.reach / _REF_REACH
+    r = rng.uniform(0.04, 0.07, 64) * scale
+    along = target + rng.uniform(*span, 64)[:, None] * (start_ee - target)
+    line = (start_ee - target) / np.linalg.norm(start_ee - target)
+    side = rng.uniform(-0.9, 0.9, 64) * r
+    cand = np.column_stack((along + side[:, None] * np.array([-line[1], line[0]]), r))
+    ok = _candidates_ok(cand, witness, target, spec, clear)
+    return cand[np.flatnonzero(ok)[0]] if ok.any() else None
 
 
 def _apart(kept: Obstacles, new: Obstacles) -> bool:

@@ -11,7 +11,7 @@ import imageio.v2 as imageio
 import pytest
 
 from baselines import evaluate, figures
-from baselines.results import TIMING_COLUMNS
+from baselines.results import TIMING_COLUMNS, read_episodes
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -224,3 +224,10 @@ def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
         (p, f) for p in ("fabrik", "random") for f in ("clutter", "gap", "wrap", "behind")
     }
     assert all(r["episodes"] == 1 for r in rows)
+    from baselines import claim
+
+    claim.main(["--results", str(tmp_path), "--out", str(tmp_path / "fig")])
+    for name in ("claim_success.png", "claim_time.png"):
+        assert (tmp_path / "fig" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = claim.claim_table(read_episodes(tmp_path / "episodes.csv"))
+    assert "| fabrik | 6 | 4 |" in table and "| random | 6 | 4 |" in table
