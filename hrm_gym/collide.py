@@ -19,7 +19,7 @@ from numba import njit
 
 from hrm_gym.type_aliases import FloatArray
 
-__all__ = ["postures_clearance", "motions_free", "certified_gaps"]
+__all__ = ["postures_clearance", "motions_free", "certified_gaps", "motion_may_touch"]
 
 
 @njit(cache=True)
@@ -229,3 +229,14 @@ def certified_gaps(q_from: FloatArray, q_to: FloatArray, l0: float, need: float)
                 out[p] = g - 1
                 break
     return out
+
+
+@njit(cache=True)
+def motion_may_touch(q: FloatArray, l0: float, width: float, circles: FloatArray, reach: float, min_gap: int) -> bool:
+    """Whether a link of ``q`` is within ``reach`` of a circle, or ``2 reach`` of a link over ``min_gap`` links away."""
+    n = q.shape[0]
+    pts = np.empty((n + 1, 2))
+    _chain(q, l0, pts)
+    if _obstacle_clearance(pts, circles, 0.5 * width) < reach:
+        return True
+    return n >= 3 and min_gap < n - 2 and _self_clearance(pts, l0, width, min_gap, 2.0 * reach) < 2.0 * reach

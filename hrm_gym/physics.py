@@ -17,8 +17,7 @@ import numpy as np
 import pymunk
 
 from hrm_gym import checks
-from hrm_gym.geometry import points_clearance
-from hrm_gym.kinematics import chain_points
+from hrm_gym.collide import certified_gaps, motion_may_touch
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
@@ -349,18 +348,25 @@ class ArmSim:
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate
-        if not touching and not self._may_touch(q, min(point_speed, self._point_speed) * period):
+        if not touching and not self._may_touch(q, rates, min(point_speed, self._point_speed) * period):
             self._start_links(q, rates)
         for _ in range(cfg.substeps):
             self.space.step(cfg.dt)
         return self.contacts
 
-    def _may_touch(self, q: Joints, travel: float) -> bool:
-        """Whether a link could reach a circle within ``travel`` (a bound on any link point's motion) [m]."""
-        if self._obstacles.shape[0] == 0:
-            return False
-        pts = chain_points(q, self.spec.link_length)
-        return bool(points_clearance(pts, self.spec, self._obstacles) < travel + 0.5 * self.spec.link_width)
+    def _may_touch(self, q: Joints, rates: FloatArray, travel: float) -> bool:
+        """Whether a link could reach a circle, or a link it is not certified apart from, within ``travel``.
+
+        ``travel`` bounds how far any link point moves in the step; two links close at
+        most twice that. Pairs that the step's joint angles hold apart are not measured
+        (see :func:`hrm_gym.collide.certified_gaps`).
+        """
+        spec = self.spec
+        reach = travel + 0.5 * spec.link_width
+        q_end = q + rates * self.config.control_period
+        a, b = np.ascontiguousarray(q[None]), np.ascontiguousarray(q_end[None])
+        gap = certified_gaps(a, b, spec.link_length, 1.5 * spec.link_width)  # apart all along the step
+        return bool(motion_may_touch(a[0], spec.link_length, spec.link_width, self._obstacles, reach, int(gap[0])))
 
     def _start_links(self, q: Joints, rates: FloatArray) -> None:
         """Give every link the velocity its joints' speed commands give it, as a stiff joint speed loop would.
@@ -369,8 +375,8 @@ class ArmSim:
         within a step (a 30-link arm settled 0.6 m from its target); started from the
         velocities the commands imply, it only has to resolve what contacts, gravity and
         the torque limits change. Not done in a step after a contact, nor where a link
-        could reach a circle within the step: there the motors' torque limits, not the
-        commands, must decide how hard a link meets it.
+        could reach a circle or another link within the step: there the motors' torque
+        limits, not the commands, must decide how hard a link meets it.
         """
         omega = np.cumsum(rates)
         phi = np.cumsum(q)

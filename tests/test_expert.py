@@ -196,3 +196,21 @@ def test_ompl_leaves_a_legal_start_inside_its_margin_and_times_its_parts() -> No
     policy = OMPLPolicy(env)
     assert _episode(policy, env, _close_start()) == (True, False)
     assert policy.solve_times and policy.simplify_times
+
+
+def test_the_expert_stays_on_its_plan_at_30_links() -> None:
+    """A hard scene with a 30-link arm: reached without contact, never more than 1.5 cm off the plan."""
+    from baselines.evaluate import ARMS
+
+    env = gym.make("HRMAvoid-v0", **ARMS[30], max_obstacles=10, scenario="clutter")
+    expert = ELMExpert(env)
+    obs, _ = env.reset(seed=0)
+    touched = False
+    while True:
+        action, _ = expert.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        touched |= bool(info["collision"])
+        if term or trunc:
+            break
+    assert info["is_success"] and not touched
+    assert max(expert.deviations) < 1.5 * expert.max_deviation

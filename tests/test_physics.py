@@ -9,6 +9,7 @@ import pytest
 
 from hrm_gym import ArmSpec
 from hrm_gym.geometry import clearance
+from hrm_gym.kinematics import chain_points
 from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig
 from hrm_gym.scenarios import make_scene
 from hrm_gym.soak import arm_for
@@ -158,3 +159,19 @@ def test_default_torques_hold_the_arm_against_gravity() -> None:
     for _ in range(40):  # 2 s
         sim.step()
     assert np.abs(sim.joint_angles()).max() < math.radians(3.0)
+
+
+@pytest.mark.parametrize("n_links", [6, 12, 30, 64])
+def test_long_arms_settle_on_their_servo_targets(n_links: int) -> None:
+    """Started at rest and commanded a new posture, every joint point ends within 1 mm of it."""
+    spec = ArmSpec(n_links, 0.6 / n_links, link_width=max(0.003, 0.18 / n_links))
+    rng = np.random.default_rng(0)
+    q0 = rng.uniform(-0.3, 0.3, n_links) * 6 / n_links
+    target = q0 + rng.uniform(-0.3, 0.3, n_links) * 6 / n_links
+    target[0] = q0[0] + 0.5
+    sim = ArmSim(spec, np.zeros((0, 3)), q0, PhysicsConfig.for_arm(spec))
+    sim.command(target, "position")
+    for _ in range(60):  # 3 s
+        sim.step()
+    gap = chain_points(sim.joint_angles(), spec.link_length) - chain_points(target, spec.link_length)
+    assert np.sqrt((gap**2).sum(-1)).max() < 1e-3
