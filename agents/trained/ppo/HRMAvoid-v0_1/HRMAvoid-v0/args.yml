@@ -14,13 +14,13 @@
   - - eval_episodes
     - 50
   - - eval_freq
-    - 100000
+    - 250000
   - - gym_packages
     - - hrm_gym
   - - hyperparams
     - null
   - - log_folder
-    - agents/trained
+    - logs/ppo-long
   - - log_interval
     - -1
   - - max_total_trials
@@ -34,7 +34,7 @@
   - - n_startup_trials
     - 10
   - - n_timesteps
-    - 3000000
+    - 4000000
   - - n_trials
     - 500
   - - no_optim_plots

@@ -16,7 +16,7 @@
   - - gamma
     - 0.99
   - - learning_rate
-    - 0.0003
+    - 0.0001
   - - monitor_kwargs
     - dict(info_keywords=('is_success', 'contacts'))
   - - n_envs
