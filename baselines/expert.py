@@ -19,9 +19,10 @@ class ELMExpert(PlanFollowingPolicy):
     """The expert and baseline policy: :class:`~baselines.planner.ELMPlanner` plans, the arm follows.
 
     For a target it plans with ``plan_to`` (with ``margin``; again with a quarter link
-    width if that fails); for a moving target (``circle-track``) it solves the ELM
-    posture for the next target point near the last one, one waypoint at a time (see
-    :meth:`track`).
+    width if that fails; a failed plan is followed as far as it goes, then planned again
+    from there, and its reason kept in ``last_reason`` and ``failures``); for a moving
+    target (``circle-track``) it solves the ELM posture for the next target point near
+    the last one, one waypoint at a time (see :meth:`track`).
 
     Args:
         env: The environment (or vector env); its arm and control constants are read once.
@@ -46,6 +47,9 @@ class ELMExpert(PlanFollowingPolicy):
         super().__init__(env, lag=lag, replan_deviation=replan_deviation)
         self.margin, self.horizon = margin, horizon
         self._planners: dict[bytes, ELMPlanner] = {}
+        #: The planner's reason for the last plan ("" when it reached the target), and every failure's.
+        self.last_reason = ""
+        self.failures: list[str] = []
 
     def planner_for(self, obstacles: Obstacles, margin: float | None = None) -> ELMPlanner:
         """The planner for a set of obstacles, built once per scene."""
@@ -68,6 +72,9 @@ class ELMExpert(PlanFollowingPolicy):
             fallback = self.planner_for(obstacles, 0.25 * self.c.spec.link_width).plan_to(q, target)
             if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
                 plan = fallback
+        self.last_reason = plan.reason
+        if not plan.ok:
+            self.failures.append(plan.reason)
         return plan.q, plan.ok
 
     def track(self, slot: EnvSlot, ob: Observation, target: Points) -> Joints:

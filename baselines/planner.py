@@ -350,7 +350,9 @@ class ELMPlanner:
 
         Returns:
             A :class:`Plan`. Consecutive rows differ by at most ``max_joint_step``, and
-            every motion between rows was checked for collision.
+            every motion between rows was checked for collision. A plan that fails
+            (``ok=False``, with the reason) still holds the checked motion to the last
+            waypoint it reached.
         """
         pts = paths.as_points(points, "points")
         if isinstance(max_skip, bool) or not isinstance(max_skip, int) or max_skip < 0:
@@ -388,7 +390,9 @@ class ELMPlanner:
                     skipped += 1
                     continue
                 why = self._no_config_reason(p) if not free.any() else "every free posture needs a colliding motion"
-                return self._trace(layers, q0, None, len(pts), False, f"waypoint {i}: {why}")
+                # A failed plan still goes as far as it can: to the last waypoint reached.
+                partial = int(np.argmin(np.where(prev_reached, prev_cost, np.inf))) if layers else None
+                return self._trace(layers, q0, partial, len(pts), False, f"waypoint {i}: {why}")
             skipped = 0
             layers.append((q, parent, i))
             prev_q, prev_reached, prev_cost = q, reached, cost

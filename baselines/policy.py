@@ -204,8 +204,9 @@ def _within_unit(a: np.ndarray) -> np.ndarray:
 class PlanFollowingPolicy(JointTargetPolicy):
     """A policy that plans a joint trajectory and follows it closely.
 
-    It replans when there is no plan, the target moves, or the arm falls more than
-    ``replan_deviation`` behind the plan. It follows the path by pursuit: each step it
+    It replans when there is no plan, the target moves, the arm falls more than
+    ``replan_deviation`` behind the plan, or it has followed a plan that stopped short of
+    the target (a planner's partial answer) to its end. It follows the path by pursuit: each step it
     finds the path posture nearest the measured arm (its joint points nearest theirs, on
     the rows and the straight segments between them, at or ahead of where it was) and
     commands the posture ``lookahead`` further along the path. The lookahead shrinks as
@@ -245,13 +246,16 @@ class PlanFollowingPolicy(JointTargetPolicy):
             and np.abs(ob.q - self._at(slot.plan, slot.extra.get("s", 0.0))).max() > self.replan_deviation
         ):
             slot.plan = None
+        if slot.plan is not None and self._finished_partial(slot):
+            slot.plan = None  # a plan that stopped short of the target, followed to its end: plan again from here
         if slot.plan is None:
             t0 = time.perf_counter()
             # The measured arm may sit a fraction of a degree past a limit; plans start within them.
             lim = self.c.spec.joint_limit
-            slot.plan, _ = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
+            slot.plan, complete = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
             self.planning_times.append(time.perf_counter() - t0)
             slot.extra["s"] = 0.0
+            slot.extra["complete"] = complete or slot.plan.shape[0] <= 1
             if slot.plan.shape[0] == 0:
                 slot.plan = ob.q[None].copy()
         s, deviation = self._nearest_on_path(slot.plan, ob.q, slot.extra.get("s", 0.0))
@@ -260,6 +264,12 @@ class PlanFollowingPolicy(JointTargetPolicy):
         slot.index = int(s)
         ahead = self.lag * max(0.0, 1.0 - deviation / self.max_deviation)
         return self._at(slot.plan, self._advance(slot.plan, s, ahead))
+
+    @staticmethod
+    def _finished_partial(slot: EnvSlot) -> bool:
+        """Whether the slot's plan stopped short of the target and the arm has followed it to its end."""
+        assert slot.plan is not None
+        return not slot.extra.get("complete", True) and slot.extra.get("s", 0.0) >= slot.plan.shape[0] - 1 - 1e-6
 
     @staticmethod
     def _at(plan: Joints, s: float) -> Joints:

@@ -14,7 +14,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import hrm_gym  # noqa: F401
 from baselines.expert import ELMExpert, predict_path
 from baselines.peers import DLSAvoidPolicy, FabrikPolicy, RandomPolicy, fabrik
-from hrm_gym import ArmSpec
+from baselines.planner import ELMPlanner
+from hrm_gym import ArmSpec, paths
 from hrm_gym.kinematics import forward
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -214,3 +215,21 @@ def test_the_expert_stays_on_its_plan_at_30_links() -> None:
             break
     assert info["is_success"] and not touched
     assert max(expert.deviations) < 1.5 * expert.max_deviation
+
+
+def test_a_failed_plan_still_moves_towards_the_target_and_says_why() -> None:
+    """A target behind the base that no posture of the family reaches from the start's side."""
+    spec = ArmSpec()
+    planner = ELMPlanner(spec, [[0.25, 0.25, 0.06]], margin=0.02)
+    plan = planner.plan_path(paths.line([0.55, 0.1], [-0.55, 0.1]), q_start=np.zeros(6), max_skip=0)
+    assert not plan.ok and plan.reason.startswith("waypoint")
+    assert plan.q.shape[0] > 1  # the checked motion up to the last waypoint reached
+    reached = plan.waypoint_rows[plan.waypoint_rows >= 0]
+    assert reached.size and reached.max() == plan.q.shape[0] - 1
+    env = gym.make("HRMAvoid-v0")
+    expert = ELMExpert(env)
+    obs, _ = env.reset(options={"obstacles": np.zeros((0, 3)), "target": [-0.45, 0.2], "q0": np.zeros(6)})
+    for _ in range(5):
+        action, _ = expert.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+    assert expert.last_reason or info["is_success"]
