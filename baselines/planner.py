@@ -3,8 +3,9 @@
 :class:`ELMPlanner` searches the ELM posture (``beta``, the elbow sign and the group
 size) for each end-effector waypoint, keeps every link at least ``margin`` from every
 circle, prefers the posture nearest the previous one, and checks the joint motion
-between consecutive configurations densely enough that no link point moves more than
-half a link width between checks.
+between consecutive configurations with :class:`~baselines.collision.CollisionChecker`
+(conservative advancement: a passed motion keeps ``margin - link_width / 4`` from every
+circle and never touches itself).
 """
 
 from __future__ import annotations
@@ -81,8 +82,8 @@ class ELMPlanner:
         spec: The arm.
         obstacles: ``(K, 3)`` circles ``(x, y, radius)`` [m], or ``None``.
         margin: Smallest clearance kept between any link surface and any obstacle [m].
-            At least a quarter link width is always kept, which makes the motion
-            between two checked samples provably collision-free.
+            At least a quarter link width is always kept, so that a passed motion,
+            which keeps ``margin - link_width / 4``, never touches a circle.
         groups: Group sizes to search, in order of preference; default: 2 and 3 first,
             then every other divisor of ``n``. The first two, where they are 2 or 3, are
             searched together; the rest only where those give no free configuration.
