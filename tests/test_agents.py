@@ -87,9 +87,10 @@ def test_every_shipped_agent_loads_and_is_scored_on_suite_episodes(tmp_path) -> 
     agents = shipped_agents()
     assert agents, "agents/trained ships no agent"
     for algo, path in agents:
-        rows = evaluate.main(["--suite", "tiny", "--policies", "--model", f"{algo}:{path}", "--n-links", "6"]
+        rows = evaluate.main(["--suite", "tiny", "--policies", "--model", f"{algo}:{path}", "--n-links", "6", "12"]
                              + ["--out", str(tmp_path / path.name)])  # fmt: skip
-        assert sum(r["episodes"] for r in rows) == 3 + 4 and all(r["errors"] == 0 for r in rows)
+        # The tiny suite has 3 random and 4 fixed scenes for 6 links, 1 and 4 for 12; a model fits one arm.
+        assert sum(r["episodes"] for r in rows) in (3 + 4, 1 + 4) and all(r["errors"] == 0 for r in rows)
 
 
 def test_a_two_trial_sweep_on_a_local_ray_writes_both_run_folders(tmp_path) -> None:
