@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,13 @@ def _expert_success(results: Path) -> float | None:
     return float(hits[0]["success_rate"]) if hits else None
 
 
+def _arm_of(run: Path) -> str:
+    """Number of links a zoo run trained on, from its ``config.yml`` (``?`` where it does not say)."""
+    config = next(iter(run.glob("*/config.yml")), None)
+    found = re.search(r"n_links:\s*(\d+)", config.read_text()) if config is not None else None
+    return found.group(1) if found else "?"
+
+
 def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/results/evaluation.json")) -> Path:
     """Draw the curves of every run under ``root`` into ``out`` (a PNG)."""
     from baselines._plotting import pyplot
@@ -39,19 +47,20 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
         data = np.load(npz)
         if "successes" not in data.files or data["successes"].size == 0:
             continue
-        ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=npz.parent.parent.name)
+        label = f"{npz.parent.parent.name} ({_arm_of(npz.parent)} links, {npz.parent.name})"
+        ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=label)
     for style, report in zip((":", "-.", "--"), sorted(root.glob("*/report.json"))):
         last = json.loads(report.read_text())["stages"][-1]
         label = f"{report.parent.name} ({last['demonstrations']} expert episodes, {last['labels']} labels)"
         ax.axhline(last["success"], ls=style, color="tab:gray", label=label)
     expert = _expert_success(results)
     if expert is not None:
-        ax.axhline(expert, color="k", lw=1.5, label="ELM expert")
+        ax.axhline(expert, color="k", lw=1.5, label="ELM expert (6 links)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success rate (evaluation episodes)")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(loc="center right")
+    ax.legend(loc="lower right", fontsize=8)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
