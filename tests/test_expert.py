@@ -167,8 +167,9 @@ def test_expert_reads_constants_from_vector_envs() -> None:
     envs.close()
 
 
-def _episode(policy, env, options) -> tuple[bool, bool]:
-    obs, _ = env.reset(options=options)
+def _episode(policy, env, options=None, seed=None) -> tuple[bool, bool]:
+    """One episode of ``policy``: whether it succeeded and whether it touched anything."""
+    obs, _ = env.reset(seed=seed, options=options)
     touched = False
     while True:
         action, _ = policy.predict(obs)
@@ -205,15 +206,7 @@ def test_the_expert_stays_on_its_plan_at_30_links() -> None:
 
     env = gym.make("HRMAvoid-v0", **ARMS[30], max_obstacles=10, scenario="clutter")
     expert = ELMExpert(env)
-    obs, _ = env.reset(seed=0)
-    touched = False
-    while True:
-        action, _ = expert.predict(obs)
-        obs, _, term, trunc, info = env.step(action)
-        touched |= bool(info["collision"])
-        if term or trunc:
-            break
-    assert info["is_success"] and not touched
+    assert _episode(expert, env, seed=0) == (True, False)
     assert max(expert.deviations) < 1.5 * expert.max_deviation
 
 
