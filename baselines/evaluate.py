@@ -30,13 +30,22 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
-from baselines.results import EpisodeLog, EpisodeResult, markdown_table, read_episodes, summarise, write_summary
+from baselines.results import (
+    EpisodeLog,
+    EpisodeResult,
+    failure_counts,
+    markdown_table,
+    read_episodes,
+    summarise,
+    write_summary,
+)
 from hrm_gym.env import unwrap
 from hrm_gym.scenarios import HARD_FAMILIES
 
 __all__ = [
     "Episode",
     "ARMS",
+    "failure_reason",
     "POLICY_NAMES",
     "PolicySpec",
     "EpisodeResult",
@@ -249,6 +258,7 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
     collision, steps, reached = False, 0, math.nan
     start = np.array([True])
     plans_before = len(getattr(policy, "planning_times", []))
+    failures_before = len(getattr(policy, "failures", []))
     done = False
     while not done:
         t0 = time.perf_counter()
@@ -267,12 +277,14 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
         q_prev, ee_prev = base.joint_angles.copy(), base.end_effector
     plans = getattr(policy, "planning_times", [])[plans_before:]
     tracking = episode.scenario == "circle-track"
+    success = bool(info["is_success"]) and not collision
+    reasons = getattr(policy, "failures", None)
     return EpisodeResult(
         policy=name,
         scenario=episode.scenario,
         seed=episode.seed,
         n_links=episode.n_links,
-        success=bool(info["is_success"]) and not collision,
+        success=success,
         collision=collision,
         steps=steps,
         steps_to_goal=reached,
@@ -282,7 +294,24 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
         decision_ms=1e3 * statistics.median(decisions),
         planning_ms=1e3 * statistics.median(plans) if plans else math.nan,
         decision_mean_ms=1e3 * statistics.fmean(decisions),
+        failure="" if success else failure_reason(collision, None if reasons is None else reasons[failures_before:]),
     )
+
+
+def failure_reason(collision: bool, planner_failures: list[str] | None) -> str:
+    """Why an episode failed: ``"contact"``, or a time-out and, for a planner, what its plans said.
+
+    ``planner_failures`` is the reason of every plan of the episode that did not reach
+    the target (``None`` for a policy that does not plan); with none, the planner found its
+    plans but the arm did not finish them within the episode.
+    """
+    if collision:
+        return "contact"
+    if planner_failures is None:
+        return "time-out"
+    if not planner_failures:
+        return "time-out: plan found, not finished in time"
+    return "time-out: " + "; ".join(dict.fromkeys(planner_failures))
 
 
 def _failed(episode: Episode, name: str, exc: BaseException) -> EpisodeResult:
@@ -290,7 +319,7 @@ def _failed(episode: Episode, name: str, exc: BaseException) -> EpisodeResult:
     nan = math.nan
     return EpisodeResult(
         name, episode.scenario, episode.seed, episode.n_links, False, False, 0, nan, nan, nan, nan, nan, nan,
-        error=f"{type(exc).__name__}: {exc}",
+        error=f"{type(exc).__name__}: {exc}", failure="error",
     )  # fmt: skip
 
 
@@ -534,8 +563,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     results = _canonical(read_episodes(log_path), plan)
     log.rewrite(results)
     rows = summarise(results)
-    write_summary(rows, args.out)
+    failures = failure_counts(results)
+    write_summary(rows, args.out, failures)
     print(markdown_table(rows))
+    if failures:
+        print("Why episodes failed:\n" + markdown_table(failures))
     print(f"wrote {args.out / 'evaluation.md'}, .csv, .json and episodes.csv")
     return rows
 

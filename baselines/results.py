@@ -26,6 +26,7 @@ __all__ = [
     "read_episodes",
     "summarise",
     "markdown_table",
+    "failure_counts",
     "write_summary",
     "atomic_write_text",
     "TIMING_COLUMNS",
@@ -54,6 +55,9 @@ class EpisodeResult:
     planning_ms: float  #: median time of one plan, for planners [ms]
     decision_mean_ms: float = math.nan  #: mean time of one predict() call, plans included [ms]
     error: str = ""  #: what the policy raised, if it did (the episode then counts as failed)
+    #: Why a failed episode failed ("" on success): contact, the policy's error, or a time-out
+    #: with the planner's reasons where the policy plans (see :func:`baselines.evaluate.failure_reason`).
+    failure: str = ""
 
     @property
     def key(self) -> tuple[str, str, int, int]:
@@ -198,13 +202,24 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def failure_counts(results: list[EpisodeResult]) -> list[dict[str, Any]]:
+    """Failed episodes counted by policy, arm and reason, in order of first appearance."""
+    counts: dict[tuple[str, int, str], int] = {}
+    for r in results:
+        if not r.success:
+            key = (r.policy, r.n_links, r.failure or "unknown")
+            counts[key] = counts.get(key, 0) + 1
+    return [{"policy": p, "n_links": n, "failure": f, "episodes": c} for (p, n, f), c in counts.items()]
+
+
 def _strict(value: Any) -> Any:
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
-def write_summary(rows: list[dict[str, Any]], out: Path) -> None:
-    """``evaluation.md``, ``.csv`` and ``.json`` in ``out``, each written atomically."""
-    atomic_write_text(out / "evaluation.md", markdown_table(rows))
+def write_summary(rows: list[dict[str, Any]], out: Path, failures: list[dict[str, Any]] | None = None) -> None:
+    """``evaluation.md`` (with why episodes failed), ``.csv`` and ``.json`` in ``out``, each written atomically."""
+    why = f"\n## Why episodes failed\n\n{markdown_table(failures)}" if failures else ""
+    atomic_write_text(out / "evaluation.md", markdown_table(rows) + why)
     buf = io.StringIO()
     if rows:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")

@@ -19,6 +19,7 @@ __all__ = [
     "joint_jacobians",
     "jacobian",
     "max_point_travel",
+    "joint_velocities",
     "within_limits",
     "closest_reach",
     "wrap_angle",
@@ -104,6 +105,23 @@ def max_point_travel(dq: ArrayLike, spec: ArmSpec) -> FloatArray:
     """
     lever = spec.link_length * np.arange(spec.n_links, 0, -1)
     return np.abs(np.asarray(dq, dtype=np.float64)) @ lever
+
+
+def joint_velocities(q: Joints, rates: FloatArray, link_length: float) -> Points:
+    """Velocities of every joint point ``(..., n + 1, 2)`` [m/s] at ``q`` ``(..., n)`` with joint speeds ``rates``.
+
+    Link ``k`` turns at the sum of the joint speeds up to ``k``; the velocity of a joint
+    point is the sum, over the links before it, of that turn rate times the link's
+    vector rotated by 90 degrees. Points along a link move at speeds between those of
+    its two ends, so these bound every point on the links' axes.
+    """
+    omega = np.cumsum(rates, axis=-1)
+    phi = np.cumsum(q, axis=-1)
+    out = np.zeros(np.broadcast_shapes(np.shape(q), np.shape(rates))[:-1] + (np.shape(q)[-1] + 1, 2))
+    out[..., 1:, 0] = np.cumsum(-omega * np.sin(phi), axis=-1)
+    out[..., 1:, 1] = np.cumsum(omega * np.cos(phi), axis=-1)
+    out *= link_length
+    return out
 
 
 def within_limits(q: ArrayLike, spec: ArmSpec, tol: float = 1e-9) -> BoolArray:

@@ -18,6 +18,7 @@ import pymunk
 
 from hrm_gym import checks
 from hrm_gym.collide import certified_gaps, motion_may_touch
+from hrm_gym.kinematics import joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
@@ -28,6 +29,9 @@ _LINK, _OBSTACLE = 1, 2
 #: Fraction of a joint's error left after one second (pymunk's default leaves 0.18 %):
 #: a pivot or limit pushed open by a contact or by gravity closes within a few steps.
 _ERROR_BIAS = 1e-6
+#: How far a step's link-point speed, measured at three instants, may be exceeded in between:
+#: the travel bound that decides whether a link could reach a circle within the step.
+_TRAVEL_MARGIN = 1.5
 
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
@@ -339,20 +343,36 @@ class ArmSim:
             rates = self.speeds
         lim, period = self.spec.joint_limit, cfg.control_period
         rates = np.minimum(np.maximum(rates, (-lim - q) / period), (lim - q) / period)
-        # Scale the whole command down where its link points could outrun the contact test.
-        # The lever bound is conservative on purpose: capping the exact link-point speed let
-        # through commands that carried joints 3-5 deg past their limits (benchmarks/soak.py).
-        point_speed = float(np.abs(rates) @ self._lever)
-        if point_speed > self._point_speed:
-            rates = rates * (self._point_speed / point_speed)
+        rates, free = self._capped(q, rates, touching)
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate
-        if not touching and not self._may_touch(q, rates, min(point_speed, self._point_speed) * period):
+        if free:
             self._start_links(q, rates)
         for _ in range(cfg.substeps):
             self.space.step(cfg.dt)
         return self.contacts
+
+    def _capped(self, q: Joints, rates: FloatArray, touching: bool) -> tuple[FloatArray, bool]:
+        """``rates`` scaled as a whole so that no link point outruns the contact test, and whether the step is free.
+
+        Free of circles and of other links within the step's reach, the cap is on the exact
+        link-point speed (and the links may start at the commanded velocities, see
+        :meth:`_start_links`). Near a circle or another link, or after a contact, the cap is on
+        the sum of each joint's rate times the arm length beyond it: that bound grows with the
+        joints moving at once, and is what keeps a long arm that meets a circle or curls onto
+        itself within its joint limits (at the exact-speed cap a 30-link arm curled under
+        gravity passed them by 50 deg, ``benchmarks/soak.py``).
+        """
+        period = self.config.control_period
+        speed = self._peak_point_speed(q, rates)
+        if speed > self._point_speed:
+            rates = rates * (self._point_speed / speed)
+            speed = self._point_speed
+        lever = float(np.abs(rates) @ self._lever)
+        if not touching and not self._may_touch(q, rates, min(lever, _TRAVEL_MARGIN * speed) * period):
+            return rates, True
+        return (rates * (self._point_speed / lever) if lever > self._point_speed else rates), False
 
     def _may_touch(self, q: Joints, rates: FloatArray, travel: float) -> bool:
         """Whether a link could reach a circle, or a link it is not certified apart from, within ``travel``.
@@ -379,11 +399,19 @@ class ArmSim:
         limits, not the commands, must decide how hard a link meets it.
         """
         omega = np.cumsum(rates)
-        phi = np.cumsum(q)
-        l0 = self.spec.link_length
-        # Velocity of each link's proximal joint: the sum of omega_k x (link k) over the links before it.
-        vx = np.concatenate(([0.0], np.cumsum(-omega * l0 * np.sin(phi))[:-1]))
-        vy = np.concatenate(([0.0], np.cumsum(omega * l0 * np.cos(phi))[:-1]))
-        for body, w, x, y in zip(self.bodies, omega.tolist(), vx.tolist(), vy.tolist()):
+        v = joint_velocities(q, rates, self.spec.link_length)[:-1]  # at each link's proximal joint
+        for body, w, (x, y) in zip(self.bodies, omega.tolist(), v.tolist()):
             body.angular_velocity = w
             body.velocity = (x, y)
+
+    def _peak_point_speed(self, q: Joints, rates: FloatArray) -> float:
+        """Largest speed of any link point [m/s] along the step's joint motion, at its start, middle and end.
+
+        The exact speeds, not the sum of each joint's rate times the arm length beyond it:
+        that bound grows with the number of joints moving at once. The rim of a link adds its
+        turn rate times half the width.
+        """
+        steps = np.array([0.0, 0.5, 1.0])[:, None] * (rates * self.config.control_period)
+        v = joint_velocities(q + steps, rates, self.spec.link_length)
+        rim = 0.5 * self.spec.link_width * float(np.abs(np.cumsum(rates)).max(initial=0.0))
+        return math.sqrt(float(np.einsum("...i,...i->...", v, v).max())) + rim

@@ -26,6 +26,18 @@ def test_cli_runs_tiny_suite_and_writes_outputs(tmp_path) -> None:
     elm_random = next(r for r in rows if r["policy"] == "elm" and r["scenario"] == "random")
     assert elm_random["episodes"] == 3 and elm_random["success_rate"] == 1.0
     assert "| policy |" in (tmp_path / "evaluation.md").read_text()
+    episodes = read_episodes(tmp_path / "episodes.csv")
+    assert all((r.failure == "") == r.success for r in episodes)
+    random_failures = {r.failure for r in episodes if r.policy == "random" and not r.success}
+    assert random_failures and random_failures <= {"contact", "time-out"}
+    assert "Why episodes failed" in (tmp_path / "evaluation.md").read_text()
+
+
+def test_failure_reasons_say_what_stopped_the_episode() -> None:
+    assert evaluate.failure_reason(True, ["no route"]) == "contact"
+    assert evaluate.failure_reason(False, None) == "time-out"
+    assert "not finished" in evaluate.failure_reason(False, [])
+    assert evaluate.failure_reason(False, ["no posture", "no posture", "no route"]) == "time-out: no posture; no route"
 
 
 def test_suite_is_fixed() -> None:

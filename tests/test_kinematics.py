@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hrm_gym import ArmSpec
-from hrm_gym.kinematics import forward, jacobian, joint_jacobians, within_limits, wrap_angle
+from hrm_gym.kinematics import forward, jacobian, joint_jacobians, joint_velocities, within_limits, wrap_angle
 
 
 def test_straight_arm_lies_on_x_axis(spec: ArmSpec) -> None:
@@ -53,6 +53,15 @@ def test_jacobian_matches_finite_differences(spec: ArmSpec, rng: np.random.Gener
     )
     np.testing.assert_allclose(jac, num, atol=1e-7)
     np.testing.assert_allclose(joint_jacobians(q, spec)[-1], jac, atol=1e-12)
+
+
+def test_joint_velocities_are_the_time_derivative_of_the_joint_points(rng: np.random.Generator) -> None:
+    spec = ArmSpec(n_links=8, link_length=0.07)
+    q, rates = rng.uniform(-1, 1, (3, 8)), rng.uniform(-1, 1, (3, 8))
+    eps = 1e-6
+    num = (forward(q + eps * rates, spec) - forward(q - eps * rates, spec)) / (2 * eps)
+    np.testing.assert_allclose(joint_velocities(q, rates, spec.link_length), num, atol=1e-8)
+    np.testing.assert_allclose(joint_velocities(q[0], rates[0], spec.link_length), num[0], atol=1e-8)
 
 
 def test_within_limits_and_wrap(spec: ArmSpec) -> None:

@@ -175,3 +175,32 @@ def test_long_arms_settle_on_their_servo_targets(n_links: int) -> None:
         sim.step()
     gap = chain_points(sim.joint_angles(), spec.link_length) - chain_points(target, spec.link_length)
     assert np.sqrt((gap**2).sum(-1)).max() < 1e-3
+
+
+@pytest.mark.parametrize("n_links", [30, 64])
+def test_a_long_arm_in_free_space_moves_all_its_joints_at_full_speed(n_links: int) -> None:
+    """Far from circles and from itself, many joints turning at once are not slowed by a sum of their levers."""
+    spec = ArmSpec(n_links, 0.6 / n_links, link_width=max(0.003, 0.18 / n_links))
+    cfg = PhysicsConfig.for_arm(spec)
+    target = 0.2 * (-1.0) ** np.arange(n_links)  # a zigzag: every joint moves by 0.2 rad
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(n_links), cfg)
+    sim.command(target, "position")
+    for _ in range(8):  # 0.4 s: 0.2 s at full speed, then the servo's approach
+        sim.step()
+    assert np.abs(sim.joint_angles() - target).max() < 0.05
+
+
+def test_link_points_stay_under_the_contact_tests_speed_cap() -> None:
+    """The straight arm swung by every joint at once: no joint point moves faster than the cap allows."""
+    spec = arm_for(30)
+    cfg = PhysicsConfig.for_arm(spec)
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(30), cfg)
+    sim.command(np.full(30, cfg.max_speed), "velocity")
+    worst = 0.0
+    for _ in range(5):
+        before = chain_points(sim.joint_angles(), spec.link_length)
+        sim.step()
+        moved = chain_points(sim.joint_angles(), spec.link_length) - before
+        worst = max(worst, float(np.sqrt((moved**2).sum(-1)).max()) / cfg.control_period)
+    assert worst <= 1.05 * cfg.point_speed(spec)
+    assert worst > 0.5 * cfg.point_speed(spec)
