@@ -3,11 +3,12 @@
 The same distances as :mod:`hrm_gym.geometry` (a link is a segment of the link width, a
 circle is a disc; the tests hold the two to each other), in loops that numba compiles,
 so that a query can stop at the first pair of links that settles it. A motion is
-checked by conservative advancement: from a sample of obstacle clearance ``c`` and self
-clearance ``s`` (over the pairs not already certified), the next sample lies
-``max(w / 2, min(c - margin, (s - self_margin) / 2) + w / 4)`` of link-point travel on
-(``w`` the link width), since no link point moves further than the joints' lever bound
-and two links close at most twice that; in open space a few samples cover a long motion.
+checked by conservative advancement: each sample bounds how far along the motion it is
+safe to jump. A link of obstacle clearance ``c`` may travel ``c - margin + w / 4`` (``w``
+the link width), bounded by the joints' lever bound; two links of clearance ``s`` may
+close by ``s - self_margin + w / 2``, bounded by the lever bound of the joints between
+them alone, since the joints before both carry them as one rigid body. Samples are at least
+half a link width of travel apart; in open space a few cover a long motion.
 """
 
 from __future__ import annotations
@@ -107,19 +108,36 @@ def postures_clearance(
 
 
 @njit(cache=True)
-def _link_travel(dq: FloatArray, l0: float, out: FloatArray) -> None:
-    """Bound on how far any point of each link moves along the motion ``dq``: ``l0 sum_{k<=i} |dq_k| (i + 1 - k)``."""
+def _link_travel(dq: FloatArray, l0: float, out: FloatArray, turn: FloatArray, moment: FloatArray) -> None:
+    """Bound on how far any point of each link moves along the motion ``dq``: ``l0 sum_{k<=i} |dq_k| (i + 1 - k)``.
+
+    Also the prefix sums ``turn[i] = sum_{k<=i} |dq_k|`` and ``moment[i] = sum_{k<=i} k |dq_k|``
+    that :func:`_relative_travel` needs.
+    """
     a, b = 0.0, 0.0
     for i in range(dq.shape[0]):
         a += abs(dq[i])
         b += i * abs(dq[i])
+        turn[i], moment[i] = a, b
         out[i] = l0 * ((i + 1) * a - b)
+
+
+@njit(cache=True)
+def _relative_travel(turn: FloatArray, moment: FloatArray, l0: float, i: int, j: int) -> float:
+    """Bound on how far link ``j`` moves relative to link ``i < j``: ``l0 sum_{i<k<=j} |dq_k| (j + 1 - k)``.
+
+    The joints up to ``i`` carry both links as one rigid body, so only those between them
+    change their distance.
+    """
+    return l0 * ((j + 1) * (turn[j] - turn[i]) - (moment[j] - moment[i]))
 
 
 @njit(cache=True)
 def _step(
     pts: FloatArray,
     tau: FloatArray,
+    turn: FloatArray,
+    moment: FloatArray,
     circles: FloatArray,
     width: float,
     l0: float,
@@ -132,7 +150,7 @@ def _step(
 
     Negative when the sample itself breaks a margin. Link ``i`` keeps at least
     ``margin - w / 4`` while it travels no more than its clearance beyond that; two links
-    stay apart while their travels add up to less than their distance.
+    stay apart while one travels less than their distance relative to the other.
     """
     n = pts.shape[0] - 1
     best = limit
@@ -146,7 +164,7 @@ def _step(
                 best = min(best, (c - margin + 0.25 * width) / tau[i])
     for i in range(n):
         for j in range(i + 2 + min_gap, n):
-            rel = tau[i] + tau[j]
+            rel = _relative_travel(turn, moment, l0, i, j)
             ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
             low = math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width
             if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
@@ -183,18 +201,20 @@ def motions_free(
     pts = np.empty((n + 1, 2))
     q = np.empty(n)
     tau = np.empty(n)
+    turn = np.empty(n)
+    moment = np.empty(n)
     ok = np.ones(count, dtype=np.bool_)
     for p in range(count):
         if travel[p] <= 0.0:
             continue  # no motion: the start is the whole of it
-        _link_travel(dq[p], l0, tau)
+        _link_travel(dq[p], l0, tau, turn, moment)
         guard = 0.5 * width / travel[p]
         t = min(1.0, guard)
         while True:
             for i in range(n):
                 q[i] = q_from[p, i] + t * dq[p, i]
             _chain(q, l0, pts)
-            step = _step(pts, tau, circles, width, l0, margin, self_margin, gap[p], 1.0 - t)
+            step = _step(pts, tau, turn, moment, circles, width, l0, margin, self_margin, gap[p], 1.0 - t)
             if step < 0.0:
                 ok[p] = False
                 break

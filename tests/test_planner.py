@@ -170,6 +170,22 @@ def test_motion_checks_pass_only_clear_motions(n_links: int) -> None:
     assert not any(passed[i] for i in range(passed.size) if not _densely_clear(planner, q_from[i], q_to[i], 0.0))
 
 
+def test_motion_checks_of_a_curling_arm_pass_only_self_clear_motions() -> None:
+    """Links far apart along the chain but close in space: what the relative-travel bound must not miss.
+
+    With that bound 50 times too small, one of these motions passes though it touches itself.
+    """
+    spec = ArmSpec(30, 0.02, link_width=0.006)
+    planner = ELMPlanner(spec, np.zeros((0, 3)))
+    rng = np.random.default_rng(1)
+    q_from, q_to = rng.uniform(0.1, 0.3, (2, 60, 30))  # spirals of 3-9 rad in all
+    start_free = planner.checker.self_free(q_from) & planner.checker.self_free(q_to)
+    q_from, q_to = q_from[start_free], q_to[start_free]
+    passed = planner.checker.motions_free(q_from, q_to)
+    assert 0 < passed.sum() < passed.size
+    assert all(_densely_clear(planner, a, b) for a, b in zip(q_from[passed], q_to[passed]))
+
+
 def test_certified_gap_holds_all_along_a_motion() -> None:
     spec = ArmSpec(30, 0.02, link_width=0.006)
     planner = ELMPlanner(spec)
