@@ -90,6 +90,10 @@ class ELMPlanner:
         n_beta: Number of ``beta`` values searched per group, over its whole range.
         max_joint_step: Largest change of any joint between consecutive rows [rad].
         waypoint_spacing: Spacing of the end-effector waypoints along a route [m].
+        coarse_spacing: Spacing ``plan_to`` tries first on each route, before
+            ``waypoint_spacing`` [m]; ``None`` for three times ``waypoint_spacing``. Fewer
+            waypoints make a plan faster (2-3x on the hard suite) and succeed as often where
+            the route is open; the fine spacing is there for the routes that need it.
         route_clearance: Extra distance by which a route around circles passes outside
             them, beyond ``margin`` and half a link width [m].
         broad_phase: Test the equivalent links against circles inflated by the chord
@@ -109,6 +113,7 @@ class ELMPlanner:
         n_beta: int = 17,
         max_joint_step: float = 0.05,
         waypoint_spacing: float = 0.02,
+        coarse_spacing: float | None = None,
         route_clearance: float = 0.02,
         broad_phase: bool = False,
         max_skip: int = 10,
@@ -120,6 +125,11 @@ class ELMPlanner:
         self.max_joint_step = checks.number("max_joint_step", max_joint_step, MIN_JOINT_STEP, math.pi)
         self.waypoint_spacing = checks.number(
             "waypoint_spacing", waypoint_spacing, MIN_SPACING_FRACTION * spec.reach, spec.reach
+        )
+        self.coarse_spacing = (
+            3.0 * self.waypoint_spacing
+            if coarse_spacing is None
+            else checks.number("coarse_spacing", coarse_spacing, self.waypoint_spacing, spec.reach)
         )
         n_beta = checks.integer("n_beta", n_beta, 1, 10_000)
         self.max_skip = checks.integer("max_skip", max_skip, low=0)
@@ -541,7 +551,7 @@ class ELMPlanner:
             if route is None or any(r.shape == route.shape and np.allclose(r, route) for r in tried):
                 continue
             tried.append(route)
-            plan = self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
+            plan = self._follow(route, q0)
             if plan.ok:
                 return plan
             first = first or plan
@@ -553,11 +563,21 @@ class ELMPlanner:
         # arm is compact, turns around it on an arc and reaches out to the goal.
         for fraction in (0.5, 0.35):
             for long_way in (False, True):
-                route = self._polar_route(start, goal, fraction * self.spec.reach, long_way)
-                plan = self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
+                plan = self._follow(self._polar_route(start, goal, fraction * self.spec.reach, long_way), q0)
                 if plan.ok:
                     return plan
         return first
+
+    def _follow(self, route: Points, q0: Joints) -> Plan:
+        """``plan_path`` along a route with waypoints ``coarse_spacing`` apart, then ``waypoint_spacing`` apart.
+
+        Either may leave out as much of the route as ``max_skip`` fine waypoints span.
+        """
+        coarse_skip = int(self.max_skip * self.waypoint_spacing / self.coarse_spacing)
+        plan = self.plan_path(paths.resample(route, self.coarse_spacing), q_start=q0, max_skip=coarse_skip)
+        if plan.ok or self.coarse_spacing <= self.waypoint_spacing:
+            return plan
+        return self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
 
     @staticmethod
     def _polar_route(start: np.ndarray, goal: np.ndarray, radius: float, long_way: bool) -> Points:

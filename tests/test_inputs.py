@@ -126,6 +126,8 @@ def test_checks_name_the_parameter_and_the_allowed_values(fn, name: str) -> None
     ("kwargs", "name"),
     [
         ({"waypoint_spacing": 1e-9}, "waypoint_spacing"),
+        ({"coarse_spacing": 0.01}, "coarse_spacing"),
+        ({"coarse_spacing": 5.0}, "coarse_spacing"),
         ({"max_joint_step": 1e-7}, "max_joint_step"),
         ({"groups": ()}, "groups"),
         ({"margin": True}, "margin"),

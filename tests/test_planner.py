@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from baselines.planner import ELMPlanner, motion_substeps
 from hrm_gym import ArmSpec, paths
 from hrm_gym.geometry import clearance, pair_gaps, points_pair_clearances, self_clearance
 from hrm_gym.kinematics import chain_points, forward, max_point_travel, within_limits
-from hrm_gym.scenarios import make_scene
+from hrm_gym.scenarios import hard_scene, make_scene
 
 
 def assert_plan_collision_free(q: np.ndarray, spec: ArmSpec, obstacles: np.ndarray) -> None:
@@ -198,3 +200,28 @@ def test_certified_gap_holds_all_along_a_motion() -> None:
         q = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
         d = points_pair_clearances(chain_points(q, spec.link_length), spec)[:, pair_gap <= g]
         assert d.min() >= planner.self_margin
+
+
+def test_plan_to_tries_coarse_waypoints_first_and_fine_ones_where_they_fail(monkeypatch) -> None:
+    planner = ELMPlanner(ArmSpec())
+    calls: list[int] = []
+    real = planner.plan_path
+
+    def coarse_fails(points, q_start=None, max_skip=0):  # type: ignore[no-untyped-def]
+        calls.append(len(points))
+        plan = real(points, q_start, max_skip)
+        return plan if len(calls) > 1 else dataclasses.replace(plan, ok=False, reason="made to fail")
+
+    monkeypatch.setattr(planner, "plan_path", coarse_fails)
+    plan = planner.plan_to(np.array([0.3, 0.2, 0.1, 0.0, 0.0, 0.0]), (0.0, 0.45))
+    assert plan.ok and len(calls) == 2
+    assert calls[1] >= 2.5 * calls[0]  # the same route, at a third of the spacing
+
+
+def test_coarse_waypoints_solve_what_fine_ones_solve() -> None:
+    spec = ArmSpec(12, 0.05, link_width=0.012)
+    for seed in range(4):
+        scene = hard_scene(spec, np.random.default_rng(seed), "wrap")
+        fine = ELMPlanner(spec, scene.obstacles, margin=0.02, coarse_spacing=0.02).plan_to(scene.q0, scene.target)
+        both = ELMPlanner(spec, scene.obstacles, margin=0.02).plan_to(scene.q0, scene.target)
+        assert both.ok or not fine.ok
