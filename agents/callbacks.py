@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["ContactRateCallback", "SuccessThresholdSchedule"]
+__all__ = ["ContactRateCallback", "SuccessThresholdSchedule", "StopAfterMinutes"]
 
 
 class ContactRateCallback(BaseCallback):
@@ -59,3 +61,28 @@ class SuccessThresholdSchedule(BaseCallback):
         value = self.threshold(self.num_timesteps)
         self.training_env.env_method("set_success_threshold", value)
         self.logger.record("curriculum/success_threshold", value)
+
+
+class StopAfterMinutes(BaseCallback):
+    """Stop training once ``minutes`` of wall clock have passed since the first ``learn`` it served.
+
+    ``continue_training`` stays ``False`` afterwards, so a later ``learn`` call with the same
+    callback stops at once.
+    """
+
+    def __init__(self, minutes: float, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not minutes > 0:
+            raise ValueError(f"minutes must be > 0, got {minutes!r}")
+        self.seconds = 60.0 * float(minutes)
+        self._start: float | None = None
+        self.continue_training = True
+
+    def _on_training_start(self) -> None:
+        if self._start is None:
+            self._start = time.monotonic()
+
+    def _on_step(self) -> bool:
+        assert self._start is not None
+        self.continue_training = self.continue_training and time.monotonic() - self._start < self.seconds
+        return self.continue_training

@@ -2,7 +2,8 @@
 
     python -m agents.curves [--out docs/learning_curves.png] [--results docs/results/evaluation.json]
 
-One line per shipped rl-zoo3 run (``agents/trained/<algo>/<env>_<N>/evaluations.npz``), the
+One line per shipped rl-zoo3 run (``agents/trained/<algo>/<env>_<N>/evaluations.npz``) and
+per student fine-tuned by PPO (``agents/trained/<name>/evaluations.npz``), the final
 students of :mod:`agents.imitate` as horizontal dotted lines (their success on the
 evaluation seeds, from ``report.json``), and the ELM expert's success on the suite's
 ``random`` scenes (6 links, from ``--results``) as a horizontal line.
@@ -49,7 +50,12 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
             continue
         label = f"{npz.parent.parent.name} ({_arm_of(npz.parent)} links, {npz.parent.name})"
         ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=label)
-    for style, report in zip((":", "-.", "--"), sorted(root.glob("*/report.json"))):
+    for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by PPO
+        data = np.load(npz)
+        if "successes" in data.files and data["successes"].size:
+            label = f"{npz.parent.name} (PPO from the cloned student, fine-tuning steps)"
+            ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="s", ms=3, label=label)
+    for style, report in zip((":", "-.", "--", (0, (1, 4))), sorted(root.glob("*/report.json"))):
         last = json.loads(report.read_text())["stages"][-1]
         label = f"{report.parent.name} ({last['demonstrations']} expert episodes, {last['labels']} labels)"
         ax.axhline(last["success"], ls=style, color="tab:gray", label=label)

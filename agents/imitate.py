@@ -1,7 +1,7 @@
 """Learning from the ELM expert: behaviour cloning, then DAgger, into an ordinary SB3 policy.
 
     python -m agents.imitate [--episodes 100] [--rounds 2] [--label fresh|follow] [--loss nll|mse]
-                             [--out agents/trained/bc-dagger]
+                             [--finetune STEPS] [--out agents/trained/bc-dagger]
 
 1. Demonstrations: ``--episodes`` expert episodes on ``random`` scenes (seeds from
    :data:`TRAIN_SEED`), every (observation, action) pair kept.
@@ -14,6 +14,12 @@
    first step of a plan made from that state alone (a function of the observation);
    ``follow`` runs the expert alongside the episode with its memory (it follows its plan
    and replans when the arm strays), as it acts when it drives.
+
+4. With ``--finetune STEPS``, PPO fine-tuning of the student on 8 training envs (seeds
+   apart from the evaluation ones): the critic alone learns for ``--warmup`` steps (the
+   actor frozen, so that an untrained value function cannot undo the cloning), then both;
+   ``evaluations.npz`` records success every ``--eval-freq`` steps, and the run stops at
+   ``--max-minutes`` of wall clock if the steps are not done by then.
 
 The result is a PPO zip (``PPO.load`` opens it; ``python -m baselines.evaluate --model
 ppo:OUT`` scores it), with ``report.json`` (success and contact rate after each stage on
@@ -37,7 +43,7 @@ import numpy as np
 import hrm_gym  # noqa: F401  (registers the environments)
 from baselines.evaluate import ARMS
 
-__all__ = ["Dataset", "collect_demonstrations", "behaviour_clone", "dagger_round", "evaluate", "main"]
+__all__ = ["Dataset", "collect_demonstrations", "behaviour_clone", "dagger_round", "evaluate", "finetune", "main"]
 
 #: First seed of the training scenes; evaluation uses :data:`EVAL_SEED` and on.
 TRAIN_SEED = 10_000
@@ -170,6 +176,71 @@ def evaluate(model: Any, env: gym.Env, episodes: int, seed: int = EVAL_SEED) -> 
     return {"success": success / episodes, "contact": contact / episodes}
 
 
+def _actor_parameters(policy: Any) -> list[Any]:
+    """The parameters of an SB3 actor-critic policy that only the actor uses."""
+    shared = getattr(policy, "share_features_extractor", True)
+    parts = [policy.mlp_extractor.policy_net, policy.action_net]
+    params = [p for part in parts for p in part.parameters()]
+    if hasattr(policy, "log_std"):
+        params.append(policy.log_std)
+    if not shared:
+        params += list(policy.pi_features_extractor.parameters())
+    return params
+
+
+def finetune(
+    model: Any,
+    n_links: int,
+    steps: int,
+    warmup: int,
+    out: Path,
+    eval_freq: int = 50_000,
+    eval_episodes: int = 50,
+    max_minutes: float = 60.0,
+    seed: int = 0,
+) -> Any:
+    """PPO from the student's policy: the critic alone for ``warmup`` steps, then actor and critic.
+
+    Hyperparameters are those of the shipped ``ppo.yml`` (8 envs, 256 steps each, batches of
+    256, learning rate 1e-4) on raw observations, as the student was cloned on them.
+    Evaluations (``eval_episodes`` on seeds from :data:`EVAL_SEED`) go to
+    ``out/evaluations.npz``. Returns the fine-tuned model.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.callbacks import StopAfterMinutes
+
+    torch.set_num_threads(1)
+    kwargs = {**ARMS[n_links]}
+    monitor = {"info_keywords": ("is_success", "contacts")}
+    train_env = make_vec_env("HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=kwargs, monitor_kwargs=monitor)
+    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=EVAL_SEED, env_kwargs=kwargs)
+    tuned = PPO(
+        "MlpPolicy", train_env, n_steps=256, batch_size=256, n_epochs=10, learning_rate=1e-4,
+        policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0,
+    )  # fmt: skip
+    tuned.policy.load_state_dict(model.policy.state_dict())
+    evaluations = EvalCallback(
+        eval_env, eval_freq=max(1, eval_freq // 8), n_eval_episodes=eval_episodes, log_path=str(out), verbose=0
+    )
+    deadline = StopAfterMinutes(max_minutes)
+    callbacks = CallbackList([evaluations, deadline])
+    actor = _actor_parameters(tuned.policy)
+    for p in actor:
+        p.requires_grad_(False)
+    tuned.learn(min(warmup, steps), callback=callbacks, reset_num_timesteps=True)
+    for p in actor:
+        p.requires_grad_(True)
+    if steps > warmup and deadline.continue_training:
+        tuned.learn(steps - warmup, callback=callbacks, reset_num_timesteps=False)
+    train_env.close()
+    eval_env.close()
+    return tuned
+
+
 @dataclass
 class Stage:
     """One line of the report."""
@@ -196,6 +267,10 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--n-links", type=int, default=6, choices=sorted(ARMS))
+    parser.add_argument("--finetune", type=int, default=0, help="PPO fine-tuning steps after cloning (0: none)")
+    parser.add_argument("--warmup", type=int, default=100_000, help="fine-tuning steps that train the critic alone")
+    parser.add_argument("--eval-freq", type=int, default=100_000, help="fine-tuning steps between evaluations")
+    parser.add_argument("--max-minutes", type=float, default=60.0, help="wall-clock bound of the fine-tuning")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
@@ -204,6 +279,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
         parser.error("--rounds must be >= 0 and --beta in [0, 1]")
+    if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
+        parser.error("--finetune and --warmup must be >= 0, --eval-freq >= 1 and --max-minutes > 0")
     args.out.mkdir(parents=True, exist_ok=True)
     env = make_env(args.n_links)
     rng = np.random.default_rng(args.seed)
@@ -222,6 +299,13 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         behaviour_clone(model, data, args.epochs, args.loss, args.seed + r)
         counts = (args.episodes, r * args.round_episodes, len(data))
         stages.append(_stage(f"dagger-{r}", counts, model, env, data, args, t0))
+    if args.finetune:
+        model = finetune(
+            model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq, min(50, args.eval_episodes),
+            args.max_minutes, args.seed,
+        )  # fmt: skip
+        counts = (args.episodes, args.rounds * args.round_episodes, len(data))
+        stages.append(_stage(f"ppo-{model.num_timesteps}", counts, model, env, data, args, t0))
     model.save(args.out / f"{args.out.name}.zip")
     report = {"args": {k: str(v) for k, v in vars(args).items()}, "stages": [asdict(s) for s in stages]}
     (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")

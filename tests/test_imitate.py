@@ -52,3 +52,32 @@ def test_the_cli_writes_an_sb3_zip_and_a_report(tmp_path) -> None:
     assert stages[-1].labels > stages[1].labels > 0
     PPO.load(out / "student.zip", device="cpu")
     assert (out / "report.json").is_file() and (out / "command.txt").is_file()
+
+
+def _params(module) -> list[np.ndarray]:
+    return [p.detach().cpu().numpy().copy() for p in module.parameters()]
+
+
+def test_finetuning_trains_the_critic_alone_during_warmup(env, tmp_path) -> None:
+    student = imitate.make_student(env, seed=0)
+    tuned = imitate.finetune(student, 6, steps=2048, warmup=2048, out=tmp_path, eval_freq=2048, eval_episodes=1)
+    actor = (student.policy.mlp_extractor.policy_net, student.policy.action_net)
+    tuned_actor = (tuned.policy.mlp_extractor.policy_net, tuned.policy.action_net)
+    for a, b in zip(actor, tuned_actor):
+        for x, y in zip(_params(a), _params(b)):
+            np.testing.assert_array_equal(x, y)
+    critic = zip(_params(student.policy.value_net), _params(tuned.policy.value_net))
+    assert any(not np.array_equal(x, y) for x, y in critic)
+    saved = np.load(tmp_path / "evaluations.npz")
+    assert saved["timesteps"].size >= 1 and saved["successes"].shape[0] == saved["timesteps"].size
+
+
+def test_finetuning_after_warmup_moves_the_actor_and_stops_at_its_wall_clock_bound(env, tmp_path) -> None:
+    student = imitate.make_student(env, seed=0)
+    tuned = imitate.finetune(student, 6, steps=4096, warmup=2048, out=tmp_path, eval_freq=10**6, eval_episodes=1)
+    assert tuned.num_timesteps >= 4096
+    assert any(
+        not np.array_equal(x, y) for x, y in zip(_params(student.policy.action_net), _params(tuned.policy.action_net))
+    )
+    stopped = imitate.finetune(student, 6, steps=10**6, warmup=0, out=tmp_path, max_minutes=1e-4, eval_episodes=1)
+    assert stopped.num_timesteps < 10**5
