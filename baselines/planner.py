@@ -6,6 +6,10 @@ circle, prefers the posture nearest the previous one, and checks the joint motio
 between consecutive configurations with :class:`~baselines.collision.CollisionChecker`
 (conservative advancement: a passed motion keeps ``margin - link_width / 4`` from every
 circle and never touches itself).
+
+Its parts: the posture family (:mod:`baselines.postures`), the checker, the layered
+posture graph through waypoints (:mod:`baselines.posture_graph`), and the end-effector
+routes point-to-point planning tries (:mod:`baselines.routes`).
 """
 
 from __future__ import annotations
@@ -16,13 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from baselines import elm
+from baselines import elm, routes
 from baselines.collision import CollisionChecker
+from baselines.posture_graph import PostureGraph
+from baselines.postures import PostureFamily, default_groups
 from hrm_gym import checks, paths
 from hrm_gym.geometry import (
     as_obstacles,
     points_clearance,
-    segment_circle_distance,
 )
 from hrm_gym.kinematics import as_joints, chain_points, max_point_travel, within_limits
 from hrm_gym.spec import ArmSpec
@@ -66,13 +71,6 @@ def motion_substeps(dq: FloatArray, spec: ArmSpec, max_move: float) -> int:
     See :func:`~hrm_gym.kinematics.max_point_travel`.
     """
     return max(1, int(math.ceil(float(max_point_travel(dq, spec)) / max_move)))
-
-
-def _default_groups(n: int) -> tuple[int, ...]:
-    """Group sizes to search, the paper's 2 and 3 first, then every other divisor of ``n``."""
-    divisors = [d for d in range(1, n + 1) if n % d == 0]
-    first = [d for d in (2, 3) if d in divisors and n // d >= 2]
-    return tuple(first + [d for d in divisors if d not in first])
 
 
 class ELMPlanner:
@@ -141,40 +139,9 @@ class ELMPlanner:
         self.checker = CollisionChecker(spec, self.obstacles, margin)
         self.margin, self.self_margin = self.checker.margin, self.checker.self_margin
         self._clearance_cap = 4.0 * self.margin
-        self.groups = tuple(elm.check_group(spec, g) for g in (groups or _default_groups(spec.n_links)))
-        primary = [k for k in self.groups[:2] if k in (2, 3)] or list(self.groups[:1])
-        grids = {k: self._beta_grid(k, n_beta) for k in self.groups}
-        self._tiers = [
-            [grids[k] for k in primary],
-            [grids[k] for k in self.groups if k not in primary],
-        ]
-        self._tiers = [t for t in self._tiers if t]
-        self._layer_grids = [grids[k] for k in self.groups]
-        self._neighbours = self._grid_neighbours(self._layer_grids)
-
-    def _beta_grid(self, k: int, n_beta: int) -> tuple[elm.ELMGrid, FloatArray]:
-        """The prepared solver for every (beta, elbow) pair of group ``k``, and each chord deviation."""
-        m = self.spec.n_links // k
-        if k == 1 or m == 1:
-            betas = np.zeros(1)
-        else:
-            bmax = elm.beta_range(self.spec, k) * (1.0 - 1e-9)
-            betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
-        beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
-        return elm.ELMGrid(self.spec, k, beta, elbow), elm.chord_deviation(self.spec, k, beta)
-
-    @staticmethod
-    def _grid_neighbours(grids: list[tuple[elm.ELMGrid, FloatArray]]) -> list[np.ndarray]:
-        """For every posture of the concatenated grids: the next beta either way and the other elbow."""
-        out: list[np.ndarray] = []
-        offset = 0
-        for grid, _ in grids:
-            size = grid.beta.size
-            for g in range(size):
-                near = [g - 2, g + 2, g ^ 1]
-                out.append(np.array([offset + h for h in near if 0 <= h < size], dtype=np.intp))
-            offset += size
-        return out
+        self.groups = tuple(elm.check_group(spec, g) for g in (groups or default_groups(spec.n_links)))
+        self.family = PostureFamily(spec, self.groups, n_beta)
+        self.graph = PostureGraph(self.family, self.checker, self._no_config_reason)
 
     # ----------------------------------------------------------------- checks
     def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:
@@ -188,22 +155,6 @@ class ELMPlanner:
         """
         return self.checker.motions_free(q_from, q_to)
 
-    def _broad_phase(self, sol: elm.GridSolution, k: int, deviation: FloatArray) -> FloatArray:
-        """A lower bound on the clearance of every ``ok`` candidate, from its equivalent links.
-
-        Conservative: a real link never leaves its chord by more than the chord
-        deviation, so chord clearance minus the deviation bounds the real clearance.
-        """
-        m = self.spec.n_links // k
-        ok = sol.ok
-        g = np.arange(m)
-        ang = sol.alpha[ok][:, None] - g * sol.theta[ok][:, None]
-        steps = sol.length[ok][:, None, None] * np.stack((np.cos(ang), np.sin(ang)), axis=-1)
-        verts = np.zeros((ang.shape[0], m + 1, 2))
-        np.cumsum(steps, axis=1, out=verts[:, 1:])
-        d = segment_circle_distance(verts[:, :-1], verts[:, 1:], self.obstacles).min(axis=(1, 2))
-        return d - deviation[ok] - 0.5 * self.spec.link_width
-
     # ------------------------------------------------------------- candidates
     def candidates(self, target: ArrayLike) -> tuple[Joints, FloatArray]:
         """ELM configurations reaching ``target`` that keep ``margin`` to every obstacle.
@@ -216,7 +167,7 @@ class ELMPlanner:
             ``(q, clearance)`` with shapes ``(C, n)`` and ``(C,)``.
         """
         x, y = elm.as_target(target)
-        for tier in self._tiers:
+        for tier in self.family.tiers:
             sols = [(grid, grid.solve(x, y), dev) for grid, dev in tier]
             q = np.concatenate([sol.q[sol.ok] for _, sol, _ in sols])
             if q.shape[0] == 0:
@@ -226,7 +177,9 @@ class ELMPlanner:
             if self.broad_phase:
                 # Chords first: where their bound already reaches the ranking cap, the exact
                 # clearance could change neither the test nor the choice.
-                clr = np.concatenate([self._broad_phase(sol, g.k, dev) for g, sol, dev in sols])
+                clr = np.concatenate(
+                    [self.family.chord_clearance_bound(sol, g.k, dev, self.obstacles) for g, sol, dev in sols]
+                )
                 unsure = clr < self._clearance_cap
                 clr[unsure] = self.checker.clearance(q[unsure])
                 free = clr >= self.margin
@@ -300,43 +253,6 @@ class ELMPlanner:
         t = np.arange(1, count + 1)[:, None] / count
         return q_from + t * (q_to - q_from)
 
-    def _layer(self, p: np.ndarray) -> tuple[Joints, np.ndarray]:
-        """Every searched posture reaching ``p`` ``(G, n)`` and which of them are free ``(G,)``."""
-        sols = [grid.solve(p[0], p[1]) for grid, _ in self._layer_grids]
-        q = np.concatenate([sol.q for sol in sols])
-        free = np.concatenate([sol.ok for sol in sols])
-        idx = np.flatnonzero(free)
-        if idx.size:
-            ok, _ = self._config_free(q[idx])
-            free[idx] = ok
-        return q, free
-
-    def _expand(self, q: Joints, free: np.ndarray, reached: np.ndarray, parent: np.ndarray, cost: FloatArray) -> None:
-        """Reach more free postures of one layer by posture changes (next beta, other elbow), in place.
-
-        ``parent[g]`` becomes ``-2 - h`` for a posture reached from posture ``h`` of the same layer.
-        """
-        frontier = np.flatnonzero(reached)
-        while frontier.size:
-            src, dst = [], []
-            for h in frontier:
-                for g in self._neighbours[h]:
-                    if free[g] and not reached[g]:
-                        src.append(h)
-                        dst.append(g)
-            if not src:
-                return
-            src_a, dst_a = np.asarray(src), np.asarray(dst)
-            passed = self.motion_free_batch(q[src_a], q[dst_a])
-            new = []
-            for h, g, ok in zip(src_a, dst_a, passed):
-                if ok and not reached[g]:
-                    reached[g] = True
-                    parent[g] = -2 - h
-                    cost[g] = cost[h] + np.abs(q[g] - q[h]).sum()
-                    new.append(g)
-            frontier = np.asarray(new, dtype=np.intp)
-
     def plan_path(
         self,
         points: ArrayLike,
@@ -373,100 +289,11 @@ class ELMPlanner:
             free0, clr0 = self._config_free(q0[None])
             if not free0[0]:
                 return self._plan([q0], False, f"q_start is in collision (clearance {clr0[0]:.4g} m)")
-        layers: list[tuple[Joints, np.ndarray, int]] = []  # (postures, parents, waypoint index)
-        prev_q: Joints | None = None
-        prev_reached = np.zeros(0, dtype=bool)
-        prev_cost = np.zeros(0)
-        skipped = 0
-        for i, p in enumerate(pts):
-            q, free = self._layer(p)
-            size = free.size
-            reached = np.zeros(size, dtype=bool)
-            parent = np.full(size, -1, dtype=np.intp)
-            cost = np.full(size, np.inf)
-            if prev_q is None and q0 is None:
-                reached[:] = free
-                cost[free] = 0.0
-            elif prev_q is None and q0 is not None:
-                idx = np.flatnonzero(free)
-                ok = self.motion_free_batch(np.broadcast_to(q0, (idx.size, q0.size)), q[idx])
-                reached[idx[ok]] = True
-                cost[idx[ok]] = np.abs(q[idx[ok]] - q0).sum(axis=1)
-            elif prev_q is not None:
-                self._continue(prev_q, prev_reached, prev_cost, q, free, reached, parent, cost)
-            if reached.any():
-                self._expand(q, free, reached, parent, cost)
-            if not reached.any():
-                if skipped < max_skip and i < len(pts) - 1:
-                    skipped += 1
-                    continue
-                why = self._no_config_reason(p) if not free.any() else "every free posture needs a colliding motion"
-                # A failed plan still goes as far as it can: to the last waypoint reached.
-                partial = int(np.argmin(np.where(prev_reached, prev_cost, np.inf))) if layers else None
-                return self._trace(layers, q0, partial, len(pts), False, f"waypoint {i}: {why}")
-            skipped = 0
-            layers.append((q, parent, i))
-            prev_q, prev_reached, prev_cost = q, reached, cost
-        best = int(np.argmin(np.where(prev_reached, prev_cost, np.inf)))
-        return self._trace(layers, q0, best, len(pts), True, "")
+        found = self.graph.search(pts, q0, max_skip)
+        return self._from_keyframes(found.keyframes, len(pts), found.ok, found.reason)
 
-    def _continue(
-        self,
-        prev_q: Joints,
-        prev_reached: np.ndarray,
-        prev_cost: FloatArray,
-        q: Joints,
-        free: np.ndarray,
-        reached: np.ndarray,
-        parent: np.ndarray,
-        cost: FloatArray,
-    ) -> None:
-        """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""
-        same = np.flatnonzero(prev_reached & free)
-        ok = self.motion_free_batch(prev_q[same], q[same])
-        for g in same[ok]:
-            reached[g], parent[g] = True, g
-            cost[g] = prev_cost[g] + np.abs(q[g] - prev_q[g]).sum()
-        if reached.any():
-            return
-        src, dst = [], []
-        for h in np.flatnonzero(prev_reached):
-            for g in self._neighbours[h]:
-                if free[g]:
-                    src.append(h)
-                    dst.append(g)
-        if not src:
-            return
-        src_a, dst_a = np.asarray(src), np.asarray(dst)
-        ok = self.motion_free_batch(prev_q[src_a], q[dst_a])
-        for h, g in zip(src_a[ok], dst_a[ok]):
-            c = prev_cost[h] + np.abs(q[g] - prev_q[h]).sum()
-            if c < cost[g]:
-                reached[g], parent[g], cost[g] = True, h, c
-
-    def _trace(
-        self,
-        layers: list[tuple[Joints, np.ndarray, int]],
-        q0: Joints | None,
-        best: int | None,
-        n_points: int,
-        ok: bool,
-        reason: str,
-    ) -> Plan:
-        """The trajectory ending at posture ``best`` of the last layer, interpolated row by row."""
-        keyframes: list[tuple[Joints, int]] = []  # (posture, waypoint it reaches or -1)
-        if best is not None:
-            g = best
-            for q, parent, waypoint in reversed(layers):
-                chain = [(q[g], waypoint)]
-                while parent[g] <= -2:  # posture changes within the layer
-                    g = -2 - parent[g]
-                    chain.append((q[g], -1))
-                keyframes.extend(chain)
-                g = parent[g]
-            keyframes.reverse()
-        if q0 is not None:
-            keyframes.insert(0, (q0, -1))
+    def _from_keyframes(self, keyframes: list[tuple[Joints, int]], n_points: int, ok: bool, reason: str) -> Plan:
+        """The plan through the keyframes, interpolated row by row, with the row of each waypoint."""
         waypoint_rows = np.full(n_points, -1, dtype=np.intp)
         rows: list[Joints] = []
         for k, (posture, waypoint) in enumerate(keyframes):
@@ -482,18 +309,8 @@ class ELMPlanner:
         ``clearance``), but never so much that they swallow the start or the goal.
         """
         s, g = paths.as_points(start, "start")[0], paths.as_points(goal, "goal")[0]
-        obs = self.obstacles
-        if obs.shape[0] == 0:
-            return paths.line(s, g)
         pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance if clearance is None else clearance
-        room = min(
-            float((np.hypot(*(s - obs[:, :2]).T) - obs[:, 2]).min()),
-            float((np.hypot(*(g - obs[:, :2]).T) - obs[:, 2]).min()),
-        )
-        pad = max(0.0, min(pad, 0.999 * room))
-        inflated = obs.copy()
-        inflated[:, 2] += pad
-        return paths.tangent_route(s, g, inflated)
+        return routes.around_circles(s, g, self.obstacles, pad)
 
     def plan_to(self, q_start: ArrayLike, target: ArrayLike, shortcut: bool = True) -> Plan:
         """Point to point: from ``q_start`` until the end effector is on ``target``.
@@ -563,7 +380,7 @@ class ELMPlanner:
         # arm is compact, turns around it on an arc and reaches out to the goal.
         for fraction in (0.5, 0.35):
             for long_way in (False, True):
-                plan = self._follow(self._polar_route(start, goal, fraction * self.spec.reach, long_way), q0)
+                plan = self._follow(routes.polar_route(start, goal, fraction * self.spec.reach, long_way), q0)
                 if plan.ok:
                     return plan
         return first
@@ -578,14 +395,3 @@ class ELMPlanner:
         if plan.ok or self.coarse_spacing <= self.waypoint_spacing:
             return plan
         return self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
-
-    @staticmethod
-    def _polar_route(start: np.ndarray, goal: np.ndarray, radius: float, long_way: bool) -> Points:
-        """In to ``radius`` from ``start``, around the base on that circle, out to ``goal``."""
-        a0, a1 = math.atan2(start[1], start[0]), math.atan2(goal[1], goal[0])
-        turn = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi
-        if long_way:
-            turn -= math.copysign(2.0 * math.pi, turn)
-        inner = radius * np.array([math.cos(a0), math.sin(a0)])
-        around = paths.arc(np.zeros(2), radius, a0, a0 + turn) if abs(turn) > 1e-9 else inner[None]
-        return np.vstack((start, around, goal))

@@ -1,0 +1,180 @@
+"""The layered posture graph behind ``ELMPlanner.plan_path``.
+
+Every searched posture of every end-effector waypoint is a node. A posture is reached when
+the straight joint motion to it from the same posture at the previous waypoint is free (or,
+failing any, from a neighbouring one), or, within a waypoint, from a neighbouring beta or the
+other elbow. The result is traced back from the reached posture at the last waypoint with
+the least joint motion, as keyframes: postures and the waypoint each reaches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from baselines.collision import CollisionChecker
+from baselines.postures import PostureFamily
+from hrm_gym.type_aliases import FloatArray, Joints, Points
+
+__all__ = ["PostureGraph", "Search"]
+
+
+@dataclass(frozen=True)
+class Search:
+    """What a search found.
+
+    Attributes:
+        keyframes: Postures in order, each with the waypoint it reaches (-1 for a posture
+            change within a waypoint, and for the start).
+        ok: Whether the last waypoint was reached.
+        reason: Empty when ``ok``; otherwise the waypoint where the search stopped, and why.
+    """
+
+    keyframes: list[tuple[Joints, int]]
+    ok: bool
+    reason: str
+
+
+@dataclass
+class _Layer:
+    """The postures of one waypoint and how far the search got with them."""
+
+    q: Joints
+    free: np.ndarray
+    reached: np.ndarray
+    parent: np.ndarray  #: posture of the previous layer, or ``-2 - h`` for posture ``h`` of this one
+    cost: FloatArray
+    waypoint: int
+
+    @classmethod
+    def empty(cls, q: Joints, free: np.ndarray, waypoint: int) -> _Layer:
+        size = free.size
+        return cls(q, free, np.zeros(size, bool), np.full(size, -1, np.intp), np.full(size, np.inf), waypoint)
+
+    def best(self) -> int:
+        """The reached posture of least cost."""
+        return int(np.argmin(np.where(self.reached, self.cost, np.inf)))
+
+
+class PostureGraph:
+    """Searches the posture family along waypoints with the checker's posture and motion tests.
+
+    Args:
+        family: The postures of each waypoint.
+        checker: The collision checker.
+        no_config_reason: Why no free posture reaches a point.
+    """
+
+    def __init__(
+        self, family: PostureFamily, checker: CollisionChecker, no_config_reason: Callable[[Points], str]
+    ) -> None:
+        self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
+
+    def _layer(self, p: Points, waypoint: int) -> _Layer:
+        q, free = self.family.layer(float(p[0]), float(p[1]))
+        idx = np.flatnonzero(free)
+        if idx.size:
+            free[idx] = self.checker.postures_free(q[idx])[0]
+        return _Layer.empty(q, free, waypoint)
+
+    def search(self, pts: Points, q0: Joints | None, max_skip: int) -> Search:
+        """Postures through the waypoints ``pts`` ``(N, 2)``, from ``q0`` (checked free) if given.
+
+        Up to ``max_skip`` consecutive intermediate waypoints may be left out where no free
+        posture is reachable; the last never is. A failed search keeps the keyframes to
+        the last waypoint it reached.
+        """
+        layers: list[_Layer] = []
+        skipped = 0
+        for i, p in enumerate(pts):
+            layer = self._layer(p, i)
+            if not layers and q0 is None:
+                layer.reached[:] = layer.free
+                layer.cost[layer.free] = 0.0
+            elif not layers and q0 is not None:
+                idx = np.flatnonzero(layer.free)
+                ok = self.checker.motions_free(np.broadcast_to(q0, (idx.size, q0.size)), layer.q[idx])
+                layer.reached[idx[ok]] = True
+                layer.cost[idx[ok]] = np.abs(layer.q[idx[ok]] - q0).sum(axis=1)
+            else:
+                self._continue(layers[-1], layer)
+            if layer.reached.any():
+                self._expand(layer)
+            if not layer.reached.any():
+                if skipped < max_skip and i < len(pts) - 1:
+                    skipped += 1
+                    continue
+                why = "every free posture needs a colliding motion" if layer.free.any() else self._no_config_reason(p)
+                partial = self._trace(layers, layers[-1].best()) if layers else []
+                return Search(self._with_start(partial, q0), False, f"waypoint {i}: {why}")
+            skipped = 0
+            layers.append(layer)
+        return Search(self._with_start(self._trace(layers, layers[-1].best()), q0), True, "")
+
+    def _continue(self, prev: _Layer, layer: _Layer) -> None:
+        """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""
+        same = np.flatnonzero(prev.reached & layer.free)
+        ok = self.checker.motions_free(prev.q[same], layer.q[same])
+        for g in same[ok]:
+            layer.reached[g], layer.parent[g] = True, g
+            layer.cost[g] = prev.cost[g] + np.abs(layer.q[g] - prev.q[g]).sum()
+        if layer.reached.any():
+            return
+        src, dst = [], []
+        for h in np.flatnonzero(prev.reached):
+            for g in self.family.neighbours[h]:
+                if layer.free[g]:
+                    src.append(h)
+                    dst.append(g)
+        if not src:
+            return
+        src_a, dst_a = np.asarray(src), np.asarray(dst)
+        ok = self.checker.motions_free(prev.q[src_a], layer.q[dst_a])
+        for h, g in zip(src_a[ok], dst_a[ok]):
+            c = prev.cost[h] + np.abs(layer.q[g] - prev.q[h]).sum()
+            if c < layer.cost[g]:
+                layer.reached[g], layer.parent[g], layer.cost[g] = True, h, c
+
+    def _expand(self, layer: _Layer) -> None:
+        """Reach more free postures of one layer by posture changes (next beta, other elbow), in place."""
+        frontier = np.flatnonzero(layer.reached)
+        while frontier.size:
+            src, dst = [], []
+            for h in frontier:
+                for g in self.family.neighbours[h]:
+                    if layer.free[g] and not layer.reached[g]:
+                        src.append(h)
+                        dst.append(g)
+            if not src:
+                return
+            src_a, dst_a = np.asarray(src), np.asarray(dst)
+            passed = self.checker.motions_free(layer.q[src_a], layer.q[dst_a])
+            new = []
+            for h, g, ok in zip(src_a, dst_a, passed):
+                if ok and not layer.reached[g]:
+                    layer.reached[g] = True
+                    layer.parent[g] = -2 - h
+                    layer.cost[g] = layer.cost[h] + np.abs(layer.q[g] - layer.q[h]).sum()
+                    new.append(g)
+            frontier = np.asarray(new, dtype=np.intp)
+
+    @staticmethod
+    def _trace(layers: list[_Layer], best: int) -> list[tuple[Joints, int]]:
+        """The keyframes ending at posture ``best`` of the last layer."""
+        keyframes: list[tuple[Joints, int]] = []
+        g = best
+        for layer in reversed(layers):
+            chain = [(layer.q[g], layer.waypoint)]
+            while layer.parent[g] <= -2:  # posture changes within the layer
+                g = -2 - layer.parent[g]
+                chain.append((layer.q[g], -1))
+            keyframes.extend(chain)
+            g = layer.parent[g]
+        keyframes.reverse()
+        return keyframes
+
+    @staticmethod
+    def _with_start(keyframes: list[tuple[Joints, int]], q0: Joints | None) -> list[tuple[Joints, int]]:
+        return keyframes if q0 is None else [(q0, -1), *keyframes]

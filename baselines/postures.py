@@ -1,0 +1,96 @@
+"""The ELM posture family a planner searches: every (``beta``, elbow) pair of each group size.
+
+For a target point, each group size ``k`` gives a grid of ``n_beta`` values of ``beta``
+over its whole range, each with both elbows (:class:`~baselines.elm.ELMGrid`). The
+planner checks them with its collision checker; this module only builds and solves them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines import elm
+from hrm_gym.geometry import segment_circle_distance
+from hrm_gym.spec import ArmSpec
+from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
+
+__all__ = ["PostureFamily", "default_groups", "Grid"]
+
+#: A prepared grid of one group size and the chord deviation of each of its postures.
+Grid = tuple[elm.ELMGrid, FloatArray]
+
+
+def default_groups(n: int) -> tuple[int, ...]:
+    """Group sizes to search, the paper's 2 and 3 first, then every other divisor of ``n``."""
+    divisors = [d for d in range(1, n + 1) if n % d == 0]
+    first = [d for d in (2, 3) if d in divisors and n // d >= 2]
+    return tuple(first + [d for d in divisors if d not in first])
+
+
+class PostureFamily:
+    """The grids of every group size, in tiers of preference, and which postures neighbour which.
+
+    Args:
+        spec: The arm.
+        groups: Checked group sizes, in order of preference. The first two, where they are
+            2 or 3, form the first tier; the rest the second.
+        n_beta: Values of ``beta`` per group, over its whole range.
+    """
+
+    def __init__(self, spec: ArmSpec, groups: tuple[int, ...], n_beta: int) -> None:
+        self.spec, self.groups = spec, groups
+        primary = [k for k in groups[:2] if k in (2, 3)] or list(groups[:1])
+        grids = {k: self._beta_grid(k, n_beta) for k in groups}
+        tiers = [[grids[k] for k in primary], [grids[k] for k in groups if k not in primary]]
+        #: Grids searched for one configuration: the second tier only where the first has no free posture.
+        self.tiers: list[list[Grid]] = [t for t in tiers if t]
+        #: Grids of a path's waypoints, every group size at once.
+        self.layer_grids: list[Grid] = [grids[k] for k in groups]
+        #: For every posture of the concatenated layer grids: the next beta either way and the other elbow.
+        self.neighbours: list[np.ndarray] = self._grid_neighbours(self.layer_grids)
+
+    def _beta_grid(self, k: int, n_beta: int) -> Grid:
+        """The prepared solver for every (beta, elbow) pair of group ``k``, and each chord deviation."""
+        m = self.spec.n_links // k
+        if k == 1 or m == 1:
+            betas = np.zeros(1)
+        else:
+            bmax = elm.beta_range(self.spec, k) * (1.0 - 1e-9)
+            betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
+        beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
+        return elm.ELMGrid(self.spec, k, beta, elbow), elm.chord_deviation(self.spec, k, beta)
+
+    @staticmethod
+    def _grid_neighbours(grids: list[Grid]) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
+        offset = 0
+        for grid, _ in grids:
+            size = grid.beta.size
+            for g in range(size):
+                near = [g - 2, g + 2, g ^ 1]
+                out.append(np.array([offset + h for h in near if 0 <= h < size], dtype=np.intp))
+            offset += size
+        return out
+
+    def layer(self, x: float, y: float) -> tuple[Joints, np.ndarray]:
+        """Every posture of the layer grids reaching ``(x, y)`` ``(G, n)``, and which lie within the limits ``(G,)``."""
+        sols = [grid.solve(x, y) for grid, _ in self.layer_grids]
+        return np.concatenate([sol.q for sol in sols]), np.concatenate([sol.ok for sol in sols])
+
+    def chord_clearance_bound(
+        self, sol: elm.GridSolution, k: int, deviation: FloatArray, obstacles: Obstacles
+    ) -> FloatArray:
+        """A lower bound on the clearance of every ``ok`` posture of a solved grid, from its equivalent links.
+
+        Conservative: a real link never leaves its chord by more than the chord
+        deviation, so chord clearance minus the deviation bounds the real clearance.
+        """
+        m = self.spec.n_links // k
+        ok = sol.ok
+        g = np.arange(m)
+        ang = sol.alpha[ok][:, None] - g * sol.theta[ok][:, None]
+        steps = sol.length[ok][:, None, None] * np.stack((np.cos(ang), np.sin(ang)), axis=-1)
+        verts = np.zeros((ang.shape[0], m + 1, 2))
+        np.cumsum(steps, axis=1, out=verts[:, 1:])
+        d = segment_circle_distance(verts[:, :-1], verts[:, 1:], obstacles).min(axis=(1, 2))
+        return d - deviation[ok] - 0.5 * self.spec.link_width
