@@ -322,7 +322,9 @@ class ELMPlanner:
         posture; then "retract, swing, extend" routes that pull the end effector in to
         half (then a third) of the reach, around the base either way, and out to the
         goal. Every motion is checked like any other. With ``shortcut``, the found
-        trajectory is then shortened (see :meth:`shortcut`).
+        trajectory is then shortened (see :meth:`shortcut`). Where no searched posture
+        reaching the target is free, it fails at once, with the plan along the first route
+        as far as that goes (``reason`` says which waypoint stopped it and why).
         """
         plan = self._plan_to(q_start, target)
         return self.shortcut(plan) if shortcut and plan.ok else plan
@@ -361,6 +363,11 @@ class ELMPlanner:
             return self._plan([q0], False, f"q_start is in collision (clearance {clr[0]:.4g} m)")
         start = chain_points(q0, self.spec.link_length)[-1]
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
+        if not self._reachable(goal):
+            # No route ends well: fail fast, with the way along the first as far as it goes.
+            route = self.route(start, goal, base_pad)
+            points = paths.resample(route if route is not None else paths.line(start, goal), self.coarse_spacing)
+            return self.plan_path(points, q_start=q0, max_skip=self.max_skip)
         first: Plan | None = None
         tried: list[np.ndarray] = []
         for scale in (1.0, 2.0, 4.0):
@@ -384,6 +391,11 @@ class ELMPlanner:
                 if plan.ok:
                     return plan
         return first
+
+    def _reachable(self, goal: Points) -> bool:
+        """Whether any searched posture reaching ``goal`` is free of circles and of itself."""
+        q, ok = self.family.layer(float(goal[0]), float(goal[1]))
+        return bool(ok.any() and self.checker.postures_free(q[ok])[0].any())
 
     def _follow(self, route: Points, q0: Joints) -> Plan:
         """``plan_path`` along a route with waypoints ``coarse_spacing`` apart, then ``waypoint_spacing`` apart.

@@ -225,3 +225,20 @@ def test_coarse_waypoints_solve_what_fine_ones_solve() -> None:
         fine = ELMPlanner(spec, scene.obstacles, margin=0.02, coarse_spacing=0.02).plan_to(scene.q0, scene.target)
         both = ELMPlanner(spec, scene.obstacles, margin=0.02).plan_to(scene.q0, scene.target)
         assert both.ok or not fine.ok
+
+
+def test_plan_to_fails_fast_where_no_posture_reaching_the_target_is_free(monkeypatch) -> None:
+    planner = ELMPlanner(ArmSpec(), np.array([[0.3, 0.0, 0.08]]))  # every posture reaching (0.58, 0) crosses it
+    calls: list[int] = []
+    real = planner.plan_path
+
+    def counted(points, q_start=None, max_skip=0):  # type: ignore[no-untyped-def]
+        calls.append(len(points))
+        return real(points, q_start, max_skip)
+
+    monkeypatch.setattr(planner, "plan_path", counted)
+    q0 = np.array([1.2, -0.3, -0.3, -0.3, 0.0, 0.0])
+    plan = planner.plan_to(q0, (0.58, 0.0))
+    assert not plan.ok and "no ELM configuration" in plan.reason
+    assert len(calls) == 1
+    np.testing.assert_array_equal(plan.q[0], q0)
