@@ -128,13 +128,15 @@ class HRMAvoidEnv(gym.Env):
     control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
     w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
     success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
-    dt=None, substeps=None, max_torque=None, servo_gain=5.0, max_speed=1.0,
-    link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
+    dt=None, substeps=None, max_torque=None, servo_gain=5.0, servo_integral=None,
+    max_speed=1.0, link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
     radians, times in seconds; ``gravity`` acts along -y (a vertical plane);
     ``max_torque``, ``link_mass``, ``dt`` and ``substeps`` of ``None`` scale with the arm
     (:meth:`~hrm_gym.physics.PhysicsConfig.for_arm`: 10 substeps of 5 ms for the default
-    arm, more and shorter ones for long thin arms, always a 50 ms control step). :attr:`task` and :attr:`physics` hold
-    them as frozen dataclasses.
+    arm, more and shorter ones for long thin arms, always a 50 ms control step);
+    ``servo_integral=None`` gives the position servo integral action under gravity only
+    (see :class:`~hrm_gym.physics.PhysicsConfig`; its integral is state the observation does
+    not show). :attr:`task` and :attr:`physics` hold them as frozen dataclasses.
 
     ## Version History
     * v0: initial version.
@@ -166,6 +168,7 @@ class HRMAvoidEnv(gym.Env):
         substeps: int | None = None,
         max_torque: float | None = None,
         servo_gain: float = 5.0,
+        servo_integral: float | None = None,
         max_speed: float = 1.0,
         link_mass: float | None = None,
         gravity: float = 0.0,
@@ -193,6 +196,7 @@ class HRMAvoidEnv(gym.Env):
             link_mass=link_mass,
             max_torque=max_torque,
             servo_gain=servo_gain,
+            servo_integral=servo_integral,
             max_speed=max_speed,
             gravity=gravity,
         )

@@ -32,6 +32,8 @@ _ERROR_BIAS = 1e-6
 #: How far a step's link-point speed, measured at three instants, may be exceeded in between:
 #: the travel bound that decides whether a link could reach a circle within the step.
 _TRAVEL_MARGIN = 1.5
+#: Joint error [rad] within which the servo's integral action accumulates (reset beyond it).
+_INTEGRAL_BAND = 0.05
 
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
@@ -86,6 +88,10 @@ class PhysicsConfig:
         servo_gain: Position servo gain [1/s]: commanded speed = gain * angle error,
             updated once per control step; at most ``1 / control_period``, beyond which
             the sampled servo overshoots its target.
+        servo_integral: Integral gain of the position servo [1/s^2], acting on a joint's
+            error while it is within 0.05 rad of its target; ``None`` for ``gain^2 / 4``
+            (critically damped) under gravity and 0 without, where no steady load holds
+            the arm off its targets and integral action only slows settling.
         max_speed: Largest commanded joint speed [rad/s], in ``(0, MAX_JOINT_SPEED]``.
         max_point_speed: Largest speed of any link point the joint commands may add up
             to [m/s]; ``None`` for ``link_width / (2 dt)``, the most at which a link
@@ -101,6 +107,7 @@ class PhysicsConfig:
     link_mass: float = 0.5
     max_torque: float | None = None
     servo_gain: float = 5.0
+    servo_integral: float | None = None
     max_speed: float = 1.0
     max_point_speed: float | None = None
     gravity: float = 0.0
@@ -117,6 +124,8 @@ class PhysicsConfig:
         set_("max_speed", checks.number("max_speed", self.max_speed, 0.0, MAX_JOINT_SPEED, low_open=True))
         gain_max = 1.0 / (self.dt * self.substeps)
         set_("servo_gain", checks.number("servo_gain", self.servo_gain, 0.0, gain_max, low_open=True))
+        if self.servo_integral is not None:
+            set_("servo_integral", checks.number("servo_integral", self.servo_integral, 0.0, gain_max**2))
         if self.max_point_speed is not None:
             set_("max_point_speed", checks.number("max_point_speed", self.max_point_speed, 0.0, low_open=True))
         set_("gravity", checks.number("gravity", self.gravity, -MAX_GRAVITY, MAX_GRAVITY))
@@ -157,6 +166,12 @@ class PhysicsConfig:
     def control_period(self) -> float:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
+
+    def integral_gain(self) -> float:
+        """The servo's integral gain [1/s^2] (see ``servo_integral``)."""
+        if self.servo_integral is not None:
+            return self.servo_integral
+        return 0.25 * self.servo_gain**2 if self.gravity != 0.0 else 0.0
 
     def torques(self, spec: ArmSpec) -> FloatArray:
         """Motor torque of every joint ``(n,)`` [N m]."""
@@ -215,6 +230,7 @@ class ArmSim:
         self.space.on_collision(_LINK, _LINK, pre_solve=self._count_contact)
         self.targets = np.asarray(q0, dtype=np.float64).copy()
         self.speeds = np.zeros(spec.n_links)
+        self._integral = np.zeros(spec.n_links)
         self.mode = "position"
         # What a pickle needs to rebuild this exact state; one entry per command and step.
         self._obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3).copy()
@@ -335,7 +351,15 @@ class ArmSim:
             # A synchronised servo: the speed commands are scaled together, so that the arm
             # heads straight (in joint space) for its targets and stays on a planned path
             # however the joints' errors differ.
-            rates = cfg.servo_gain * (self.targets - q)
+            error = self.targets - q
+            rates = cfg.servo_gain * error
+            ki = cfg.integral_gain()
+            if ki > 0.0:
+                # Integral action where a joint is near its target: a long chain under load
+                # settles short of its targets otherwise (a 30-link arm's tip 5 cm low).
+                near = np.abs(error) < _INTEGRAL_BAND
+                self._integral = np.where(near, self._integral + error * cfg.control_period, 0.0)
+                rates = rates + ki * self._integral
             peak = float(np.abs(rates).max())
             if peak > cfg.max_speed:
                 rates *= cfg.max_speed / peak

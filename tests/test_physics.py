@@ -139,6 +139,8 @@ def test_the_fastest_allowed_commands_do_not_tunnel_through_a_thin_circle(n_link
         ({"substeps": 10**6}, "substeps"),
         ({"gravity": 1e9}, "gravity"),
         ({"max_speed": 1e9}, "max_speed"),
+        ({"servo_integral": -1.0}, "servo_integral"),
+        ({"servo_integral": 1e6}, "servo_integral"),
     ],
 )
 def test_nonsense_physics_is_refused(kwargs: dict, name: str) -> None:
@@ -204,3 +206,27 @@ def test_link_points_stay_under_the_contact_tests_speed_cap() -> None:
         worst = max(worst, float(np.sqrt((moved**2).sum(-1)).max()) / cfg.control_period)
     assert worst <= 1.05 * cfg.point_speed(spec)
     assert worst > 0.5 * cfg.point_speed(spec)
+
+
+@pytest.mark.parametrize(("integral", "tip_error"), [(None, 0.01), (0.0, 0.03)])
+def test_a_long_arm_under_gravity_holds_its_posture_by_integral_action(
+    integral: float | None, tip_error: float
+) -> None:
+    """A 30-link arm of 2 cm links commanded to stay put under gravity: its tip ends within 1 cm with the
+    default integral action, and sags more than 3 cm without it."""
+    spec = ArmSpec(30, 0.02, link_width=0.006)
+    q0 = np.zeros(30)
+    q0[0] = 0.3
+    sim = ArmSim(spec, np.zeros((0, 3)), q0, PhysicsConfig.for_arm(spec, gravity=9.81, servo_integral=integral))
+    sim.command(q0, "position")
+    for _ in range(60):  # 3 s
+        sim.step()
+    gap = float(np.linalg.norm(chain_points(sim.joint_angles(), 0.02)[-1] - chain_points(q0, 0.02)[-1]))
+    assert (gap < tip_error) if integral is None else (gap > tip_error)
+
+
+def test_the_servo_integral_is_off_in_the_horizontal_plane_unless_asked() -> None:
+    spec = ArmSpec()
+    assert PhysicsConfig.for_arm(spec).integral_gain() == 0.0
+    assert PhysicsConfig.for_arm(spec, gravity=9.81).integral_gain() == pytest.approx(0.25 * 5.0**2)
+    assert PhysicsConfig.for_arm(spec, servo_integral=2.0).integral_gain() == 2.0
