@@ -81,10 +81,11 @@ def soak(
     seed: int = 0,
     episode: int = 200,
     max_delta: float = 0.05,
+    iterations: int = 20,
 ) -> SoakResult:
     """Drive the simulation with a command pattern, a new random scene every ``episode`` steps."""
     rng = np.random.default_rng(seed)
-    cfg = PhysicsConfig.for_arm(spec, link_mass=None, gravity=gravity)
+    cfg = PhysicsConfig.for_arm(spec, link_mass=None, gravity=gravity, iterations=iterations)
     excess, drift, missed, done = -math.inf, 0.0, 0, 0
     while done < steps:
         scene = make_scene("random", spec, rng, n_obstacles=n_obstacles)
