@@ -18,8 +18,8 @@ __all__ = ["ELMExpert", "predict_path"]
 class ELMExpert(PlanFollowingPolicy):
     """The expert and baseline policy: :class:`~baselines.planner.ELMPlanner` plans, the arm follows.
 
-    For a target it plans with ``plan_to`` (with ``margin``; again with a quarter link
-    width if that fails; a failed plan is followed as far as it goes, then planned again
+    For a target it plans with ``plan_to`` (with ``margin``; again with half a link
+    width, so that a passed motion still keeps a quarter of it, if that fails; a failed plan is followed as far as it goes, then planned again
     from there, and its reason kept in ``last_reason`` and ``failures``); for a moving
     target (``circle-track``) it solves the ELM posture for the next target point near
     the last one, one waypoint at a time (see :meth:`track`).
@@ -62,14 +62,14 @@ class ELMExpert(PlanFollowingPolicy):
         return self._planners[key]
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
-        """``plan_to`` with the margin, and with a quarter link width where that fails.
+        """``plan_to`` with the margin, and with half a link width where that fails.
 
         A legal start closer to a circle than the margin is planned from with the margin
         it has (see :func:`~baselines.peers.start_margin`).
         """
         plan = self.planner_for(obstacles, start_margin(q, self.c.spec, obstacles, self.margin)).plan_to(q, target)
         if not plan.ok:
-            fallback = self.planner_for(obstacles, 0.25 * self.c.spec.link_width).plan_to(q, target)
+            fallback = self.planner_for(obstacles, 0.5 * self.c.spec.link_width).plan_to(q, target)
             if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
                 plan = fallback
         self.last_reason = plan.reason

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
 from hrm_gym.layout import ObservationLayout
 from hrm_gym.spec import ArmSpec
@@ -210,10 +211,11 @@ class PlanFollowingPolicy(JointTargetPolicy):
     finds the path posture nearest the measured arm (its joint points nearest theirs, on
     the rows and the straight segments between them, at or ahead of where it was) and
     commands the posture ``lookahead`` further along the path. The lookahead shrinks as
-    the arm strays from the path, to nothing at ``max_deviation``, where the command
-    pulls the arm back onto the path before it goes on: a checked plan then keeps its
-    clearance less that deviation, whatever lag the servos have. A target that moves
-    every step (``circle-track``) is tracked with :meth:`track` instead.
+    the arm strays from the path, to nothing at ``max_deviation`` or at half the plan's
+    own clearance from the circles if that is less, where the command pulls the arm back
+    onto the path before it goes on: the arm then keeps the plan's clearance less that
+    deviation, whatever lag the servos have. A target that moves every step
+    (``circle-track``) is tracked with :meth:`track` instead.
 
     Args:
         env: The environment.
@@ -258,12 +260,21 @@ class PlanFollowingPolicy(JointTargetPolicy):
             slot.extra["complete"] = complete or slot.plan.shape[0] <= 1
             if slot.plan.shape[0] == 0:
                 slot.plan = ob.q[None].copy()
+            slot.extra["max_deviation"] = self._deviation_bound(slot.plan, ob.obstacles)
         s, deviation = self._nearest_on_path(slot.plan, ob.q, slot.extra.get("s", 0.0))
         self.deviations.append(deviation)
         slot.extra["s"] = s
         slot.index = int(s)
-        ahead = self.lag * max(0.0, 1.0 - deviation / self.max_deviation)
+        bound = slot.extra.get("max_deviation", self.max_deviation)
+        ahead = self.lag * max(0.0, 1.0 - deviation / bound)
         return self._at(slot.plan, self._advance(slot.plan, s, ahead))
+
+    def _deviation_bound(self, plan: Joints, obstacles: Obstacles) -> float:
+        """``max_deviation``, or half the plan's smallest clearance from the circles where that is less."""
+        if obstacles.shape[0] == 0 or plan.shape[0] == 0:
+            return self.max_deviation
+        clr = float(clearance(plan, self.c.spec, obstacles).min())
+        return min(self.max_deviation, max(0.5 * clr, 1e-4))
 
     @staticmethod
     def _finished_partial(slot: EnvSlot) -> bool:

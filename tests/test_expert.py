@@ -16,6 +16,7 @@ from baselines.expert import ELMExpert, predict_path
 from baselines.peers import DLSAvoidPolicy, FabrikPolicy, RandomPolicy, fabrik
 from baselines.planner import ELMPlanner
 from hrm_gym import ArmSpec, paths
+from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import forward
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -226,3 +227,23 @@ def test_a_failed_plan_still_moves_towards_the_target_and_says_why() -> None:
         action, _ = expert.predict(obs)
         obs, _, term, trunc, info = env.step(action)
     assert expert.last_reason or info["is_success"]
+
+
+def test_the_expert_stays_clear_where_no_posture_reaches_the_target() -> None:
+    """A 20-link arm (not a suite size) in a wrap scene whose target no posture of the family reaches
+    with the margin: the expert's partial plans keep their clearance less what the arm strays."""
+    env = gym.make("HRMAvoid-v0", n_links=20, link_length=0.03, link_width=0.009, max_obstacles=10, scenario="wrap")
+    expert = ELMExpert(env)
+    _, touched = _episode(expert, env, seed=503)
+    assert not touched and expert.failures
+
+
+def test_the_follower_strays_at_most_half_a_tight_plans_clearance() -> None:
+    env = gym.make("HRMAvoid-v0")
+    expert = ELMExpert(env)
+    spec = ArmSpec()
+    circle = np.array([[0.3, 0.05, 0.03]])
+    plan = np.zeros((3, 6))
+    clr = float(clearance(plan, spec, circle).min())
+    assert expert._deviation_bound(plan, circle) == pytest.approx(0.5 * clr)
+    assert expert._deviation_bound(plan, np.zeros((0, 3))) == expert.max_deviation
