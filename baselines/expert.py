@@ -19,8 +19,9 @@ class ELMExpert(PlanFollowingPolicy):
     """The expert and baseline policy: :class:`~baselines.planner.ELMPlanner` plans, the arm follows.
 
     For a target it plans with ``plan_to`` (with ``margin``; again with half a link
-    width, so that a passed motion still keeps a quarter of it, if that fails; a failed plan is followed as far as it goes, then planned again
-    from there, and its reason kept in ``last_reason`` and ``failures``); for a moving
+    width, so that a passed motion still keeps a quarter of it, if that fails; a failed
+    plan is followed as far as it goes, then planned again from there, and its reason
+    kept in ``last_reason`` and ``failures``); for a moving
     target (``circle-track``) it solves the ELM posture for the next target point near
     the last one, one waypoint at a time (see :meth:`track`).
 
