@@ -18,7 +18,8 @@
 4. With ``--finetune STEPS``, PPO fine-tuning of the student on 8 training envs (seeds
    apart from the evaluation ones): the critic alone learns for ``--warmup`` steps (the
    actor frozen, so that an untrained value function cannot undo the cloning), then both;
-   ``evaluations.npz`` records success every ``--eval-freq`` steps, and the run stops at
+   ``evaluations.npz`` records success every ``--eval-freq`` steps, the best evaluated
+   model is kept (``best_model.zip``, and it is the result), and the run stops at
    ``--max-minutes`` of wall clock if the steps are not done by then.
 
 The result is a PPO zip (``PPO.load`` opens it; ``python -m baselines.evaluate --model
@@ -48,6 +49,8 @@ __all__ = ["Dataset", "collect_demonstrations", "behaviour_clone", "dagger_round
 #: First seed of the training scenes; evaluation uses :data:`EVAL_SEED` and on.
 TRAIN_SEED = 10_000
 EVAL_SEED = 100_000
+#: First seed of the scenes on which fine-tuning picks its best model (apart from both).
+VALIDATION_SEED = 50_000
 
 
 @dataclass
@@ -198,13 +201,17 @@ def finetune(
     eval_episodes: int = 50,
     max_minutes: float = 60.0,
     seed: int = 0,
+    learning_rate: float = 3e-5,
 ) -> Any:
     """PPO from the student's policy: the critic alone for ``warmup`` steps, then actor and critic.
 
     Hyperparameters are those of the shipped ``ppo.yml`` (8 envs, 256 steps each, batches of
-    256, learning rate 1e-4) on raw observations, as the student was cloned on them.
-    Evaluations (``eval_episodes`` on seeds from :data:`EVAL_SEED`) go to
-    ``out/evaluations.npz``. Returns the fine-tuned model.
+    256) on raw observations, as the student was cloned on them, with a lower learning rate
+    and a KL target of 0.02, so that the first updates do not undo the cloning.
+    Evaluations (``eval_episodes`` on seeds from :data:`VALIDATION_SEED`, so that picking
+    the best does not see the evaluation seeds) go to ``out/evaluations.npz``, the best
+    evaluated model to ``out/best_model.zip``. Returns the
+    model as training left it.
     """
     import torch
     from stable_baselines3 import PPO
@@ -217,15 +224,18 @@ def finetune(
     kwargs = {**ARMS[n_links]}
     monitor = {"info_keywords": ("is_success", "contacts")}
     train_env = make_vec_env("HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=kwargs, monitor_kwargs=monitor)
-    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=EVAL_SEED, env_kwargs=kwargs)
+    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=kwargs)
+    for stale in ("best_model.zip", "evaluations.npz"):
+        (out / stale).unlink(missing_ok=True)
     tuned = PPO(
-        "MlpPolicy", train_env, n_steps=256, batch_size=256, n_epochs=10, learning_rate=1e-4,
-        policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0,
+        "MlpPolicy", train_env, n_steps=256, batch_size=256, n_epochs=10, learning_rate=learning_rate,
+        target_kl=0.02, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0,
     )  # fmt: skip
     tuned.policy.load_state_dict(model.policy.state_dict())
     evaluations = EvalCallback(
-        eval_env, eval_freq=max(1, eval_freq // 8), n_eval_episodes=eval_episodes, log_path=str(out), verbose=0
-    )
+        eval_env, eval_freq=max(1, eval_freq // 8), n_eval_episodes=eval_episodes, log_path=str(out),
+        best_model_save_path=str(out), verbose=0,
+    )  # fmt: skip
     deadline = StopAfterMinutes(max_minutes)
     callbacks = CallbackList([evaluations, deadline])
     actor = _actor_parameters(tuned.policy)
@@ -271,6 +281,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--warmup", type=int, default=100_000, help="fine-tuning steps that train the critic alone")
     parser.add_argument("--eval-freq", type=int, default=100_000, help="fine-tuning steps between evaluations")
     parser.add_argument("--max-minutes", type=float, default=60.0, help="wall-clock bound of the fine-tuning")
+    parser.add_argument("--finetune-lr", type=float, default=3e-5, help="learning rate of the fine-tuning")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
@@ -302,8 +313,13 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     if args.finetune:
         model = finetune(
             model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq, min(50, args.eval_episodes),
-            args.max_minutes, args.seed,
+            args.max_minutes, args.seed, args.finetune_lr,
         )  # fmt: skip
+        best = args.out / "best_model.zip"
+        if best.is_file():  # written by this run's evaluations
+            from stable_baselines3 import PPO
+
+            model = PPO.load(best, device="cpu")
         counts = (args.episodes, args.rounds * args.round_episodes, len(data))
         stages.append(_stage(f"ppo-{model.num_timesteps}", counts, model, env, data, args, t0))
     model.save(args.out / f"{args.out.name}.zip")
