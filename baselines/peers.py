@@ -11,9 +11,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from baselines.elm import as_target
+from baselines.nullspace import repulsion
 from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
 from hrm_gym.geometry import clearance, points_clearance
-from hrm_gym.kinematics import as_joints, chain_points, jacobian, joint_jacobians
+from hrm_gym.kinematics import as_joints, chain_points, jacobian
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
@@ -199,34 +200,13 @@ class DLSAvoidPolicy(JointTargetPolicy):
         pinv = jac.T @ np.linalg.inv(jjt)
         dq = pinv @ v
         null = np.eye(spec.n_links) - pinv @ jac
-        rep = self._repulsion(q, pts, ob.obstacles)
+        rep = repulsion(q, spec, ob.obstacles, self.influence, self.repulsion)
         centre = -0.2 * q / spec.joint_limit
         dq = dq + null @ (rep + centre)
         clr = float(points_clearance(pts, spec, ob.obstacles)) if ob.obstacles.shape[0] else math.inf
         if clr < 0.5 * self.influence:
             dq = dq + rep
         return q + dq * self.c.period
-
-    def _repulsion(self, q: Joints, pts: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
-        spec = self.c.spec
-        out = np.zeros(spec.n_links)
-        if obstacles.shape[0] == 0:
-            return out
-        jacs = joint_jacobians(q, spec)
-        a, b = pts[:-1], pts[1:]
-        for cx, cy, r in obstacles:
-            c = np.array([cx, cy])
-            ab = b - a
-            t = np.clip(np.einsum("ij,ij->i", c - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
-            closest = a + t[:, None] * ab
-            away = closest - c
-            dist = np.linalg.norm(away, axis=1) - r - 0.5 * spec.link_width
-            for j in np.flatnonzero(dist < self.influence):
-                jp = (1.0 - t[j]) * jacs[j] + t[j] * jacs[j + 1]
-                direction = away[j] / max(np.linalg.norm(away[j]), 1e-12)
-                strength = self.repulsion * (self.influence - dist[j]) / self.influence
-                out += strength * (jp.T @ direction) / max(np.linalg.norm(jp.T @ direction), 1e-9)
-        return out
 
 
 class FabrikPolicy(PlanFollowingPolicy):

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 
 from baselines import elm, routes
 from baselines.collision import CollisionChecker
+from baselines.nullspace import refine_posture
 from baselines.posture_graph import PostureGraph
 from baselines.postures import PostureFamily, default_groups
 from hrm_gym import checks, paths
@@ -323,8 +324,11 @@ class ELMPlanner:
         half (then a third) of the reach, around the base either way, and out to the
         goal. Every motion is checked like any other. With ``shortcut``, the found
         trajectory is then shortened (see :meth:`shortcut`). Where no searched posture
-        reaching the target is free, it fails at once, with the plan along the first route
-        as far as that goes (``reason`` says which waypoint stopped it and why).
+        reaching the target is free, the family's postures and the arm's own are refined in
+        the null space of the end effector (:meth:`refined_goals`) and reached by a checked
+        joint motion from the end of the route or from the start; failing that, it fails at
+        once, with the plan along the first route as far as that goes (``reason`` says which
+        waypoint stopped it and why).
         """
         plan = self._plan_to(q_start, target)
         return self.shortcut(plan) if shortcut and plan.ok else plan
@@ -364,10 +368,7 @@ class ELMPlanner:
         start = chain_points(q0, self.spec.link_length)[-1]
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         if not self._reachable(goal):
-            # No route ends well: fail fast, with the way along the first as far as it goes.
-            route = self.route(start, goal, base_pad)
-            points = paths.resample(route if route is not None else paths.line(start, goal), self.coarse_spacing)
-            return self.plan_path(points, q_start=q0, max_skip=self.max_skip)
+            return self._plan_to_refined(q0, start, goal, base_pad)
         first: Plan | None = None
         tried: list[np.ndarray] = []
         for scale in (1.0, 2.0, 4.0):
@@ -391,6 +392,50 @@ class ELMPlanner:
                 if plan.ok:
                     return plan
         return first
+
+    def _plan_to_refined(self, q0: Joints, start: Points, goal: Points, pad: float) -> Plan:
+        """Where no posture of the family reaching ``goal`` is free: refined postures.
+
+        Along the route to just short of the goal as far as it goes (or from the start), then
+        a checked straight joint motion to a free posture reaching the goal refined from
+        there or from the family's (see :meth:`refined_goals`). Where none passes, the plan
+        along the whole route as far as it goes, failed, with its reason.
+        """
+        route = self.route(start, goal, pad)
+        points = paths.resample(route if route is not None else paths.line(start, goal), self.coarse_spacing)
+        approach = self.plan_path(points[:-1], q_start=q0, max_skip=self.max_skip) if len(points) > 1 else None
+        heads = [list(approach.q)] if approach is not None and approach.q.shape[0] > 1 else []
+        for head in [*heads, [q0]]:
+            goals = self.refined_goals(goal, starts=head[-1][None])
+            if goals.shape[0]:
+                ok = self.motion_free_batch(np.broadcast_to(head[-1], goals.shape), goals)
+                if ok.any():
+                    q_goal = goals[int(np.argmax(ok))]
+                    return self._plan(head + list(self._interpolate(head[-1], q_goal)), True, "")
+        return self.plan_path(points, q_start=q0, max_skip=self.max_skip)
+
+    def refined_goals(self, goal: Points, starts: Joints | None = None, seeds: int = 4) -> Joints:
+        """Free postures reaching ``goal``, refined from ``starts`` and the family's postures of it.
+
+        Each seed (``starts`` first, then the ``seeds`` family postures of most clearance) is
+        moved onto ``goal`` and away from the circles in the null space of the end effector
+        (:func:`~baselines.nullspace.refine_posture`). A result counts where its end effector
+        is within a millimetre per metre of reach of ``goal`` and it is free of circles and of
+        itself. Returns ``(G, n)``, in the order of their seeds.
+        """
+        q, ok = self.family.layer(float(goal[0]), float(goal[1]))
+        q = q[ok]
+        family = q[np.argsort(-self.checker.clearance(q), kind="stable")[:seeds]] if q.shape[0] else q
+        pool = family if starts is None else np.vstack((np.atleast_2d(starts), family))
+        influence = self.margin + 0.5 * self.spec.link_width + self.route_clearance
+        refined = np.array([refine_posture(s, goal, self.spec, self.obstacles, influence) for s in pool])
+        if refined.shape[0] == 0:
+            return refined.reshape(0, self.spec.n_links)
+        reach_error = np.hypot(*(chain_points(refined, self.spec.link_length)[:, -1] - goal).T)
+        keep = reach_error <= 1e-3 * self.spec.reach
+        if keep.any():
+            keep[keep] = self.checker.postures_free(refined[keep])[0]
+        return refined[keep]
 
     def _reachable(self, goal: Points) -> bool:
         """Whether any searched posture reaching ``goal`` is free of circles and of itself."""

@@ -240,5 +240,32 @@ def test_plan_to_fails_fast_where_no_posture_reaching_the_target_is_free(monkeyp
     q0 = np.array([1.2, -0.3, -0.3, -0.3, 0.0, 0.0])
     plan = planner.plan_to(q0, (0.58, 0.0))
     assert not plan.ok and "no ELM configuration" in plan.reason
-    assert len(calls) == 1
+    assert len(calls) <= 2  # the approach to refined postures, then the route as far as it goes
     np.testing.assert_array_equal(plan.q[0], q0)
+
+
+def test_refining_moves_a_posture_off_a_circle_and_keeps_its_end_effector() -> None:
+    from baselines.nullspace import refine_posture
+
+    spec = ArmSpec()
+    q = np.array([0.3, 0.3, 0.3, 0.3, 0.3, 0.3])
+    target = forward(q, spec)[-1]
+    mid = forward(q, spec)[3]
+    circle = np.array([[mid[0] + 0.03, mid[1], 0.03]])  # across link 2 and 3
+    before = float(clearance(q, spec, circle))
+    refined = refine_posture(q, target, spec, circle, influence=0.05)
+    assert before < 0 < float(clearance(refined, spec, circle))
+    assert np.linalg.norm(forward(refined, spec)[-1] - target) < 1e-4
+    assert np.all(np.abs(refined) <= spec.joint_limit)
+
+
+def test_plan_to_reaches_a_target_no_posture_of_the_family_reaches_free() -> None:
+    """A wrap scene of 6 links whose target only postures outside the uniform-beta family reach with the margin."""
+    spec = ArmSpec()
+    scene = hard_scene(spec, np.random.default_rng(3), "wrap")
+    planner = ELMPlanner(spec, scene.obstacles, margin=0.02)
+    assert not planner._reachable(scene.target)
+    plan = planner.plan_to(scene.q0, scene.target)
+    assert plan.ok
+    assert np.linalg.norm(plan.ee[-1] - scene.target) < 1e-3
+    assert all(_densely_clear(planner, a, b) for a, b in zip(plan.q[:-1], plan.q[1:]))
