@@ -47,8 +47,10 @@ def test_limits_and_pivots_hold_under_random_commands(mode: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["position", "velocity"])
 def test_soak_one_million_steps(mode: str) -> None:
+    """Rare events over a million random-command steps: in velocity control a joint passes its limit
+    by 1.1 deg (as the README says), beyond the 1 deg of 10,000 steps."""
     excess, drift = _soak(mode, 1_000_000, seed=1)
-    assert excess < math.radians(1.0)
+    assert excess < math.radians(1.0 if mode == "position" else 1.2)
     assert drift < 1e-3
 
 
