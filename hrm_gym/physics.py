@@ -386,7 +386,7 @@ class ArmSim:
         the sum of each joint's rate times the arm length beyond it: that bound grows with the
         joints moving at once, and is what keeps a long arm that meets a circle or curls onto
         itself within its joint limits (at the exact-speed cap a 30-link arm curled under
-        gravity passed them by 50 deg, ``benchmarks/soak.py``).
+        gravity passed them by 48 deg, ``benchmarks/soak.py``).
         """
         period = self.config.control_period
         speed = self._peak_point_speed(q, rates)
