@@ -405,8 +405,9 @@ class ELMPlanner:
         points = paths.resample(route if route is not None else paths.line(start, goal), self.coarse_spacing)
         approach = self.plan_path(points[:-1], q_start=q0, max_skip=self.max_skip) if len(points) > 1 else None
         heads = [list(approach.q)] if approach is not None and approach.q.shape[0] > 1 else []
+        from_family = self.refined_goals(goal)
         for head in [*heads, [q0]]:
-            goals = self.refined_goals(goal, starts=head[-1][None])
+            goals = np.vstack((self.refined_goals(goal, starts=head[-1][None], seeds=0), from_family))
             if goals.shape[0]:
                 ok = self.motion_free_batch(np.broadcast_to(head[-1], goals.shape), goals)
                 if ok.any():
@@ -423,9 +424,11 @@ class ELMPlanner:
         is within a millimetre per metre of reach of ``goal`` and it is free of circles and of
         itself. Returns ``(G, n)``, in the order of their seeds.
         """
-        q, ok = self.family.layer(float(goal[0]), float(goal[1]))
-        q = q[ok]
-        family = q[np.argsort(-self.checker.clearance(q), kind="stable")[:seeds]] if q.shape[0] else q
+        family = np.zeros((0, self.spec.n_links))
+        if seeds > 0:
+            q, ok = self.family.layer(float(goal[0]), float(goal[1]))
+            if ok.any():
+                family = q[ok][np.argsort(-self.checker.clearance(q[ok]), kind="stable")[:seeds]]
         pool = family if starts is None else np.vstack((np.atleast_2d(starts), family))
         influence = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         refined = np.array([refine_posture(s, goal, self.spec, self.obstacles, influence) for s in pool])

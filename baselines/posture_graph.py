@@ -122,15 +122,9 @@ class PostureGraph:
             layer.cost[g] = prev.cost[g] + np.abs(layer.q[g] - prev.q[g]).sum()
         if layer.reached.any():
             return
-        src, dst = [], []
-        for h in np.flatnonzero(prev.reached):
-            for g in self.family.neighbours[h]:
-                if layer.free[g]:
-                    src.append(h)
-                    dst.append(g)
-        if not src:
+        src_a, dst_a = self._neighbour_pairs(np.flatnonzero(prev.reached), layer.free)
+        if not src_a.size:
             return
-        src_a, dst_a = np.asarray(src), np.asarray(dst)
         ok = self.checker.motions_free(prev.q[src_a], layer.q[dst_a])
         for h, g in zip(src_a[ok], dst_a[ok]):
             c = prev.cost[h] + np.abs(layer.q[g] - prev.q[h]).sum()
@@ -141,15 +135,9 @@ class PostureGraph:
         """Reach more free postures of one layer by posture changes (next beta, other elbow), in place."""
         frontier = np.flatnonzero(layer.reached)
         while frontier.size:
-            src, dst = [], []
-            for h in frontier:
-                for g in self.family.neighbours[h]:
-                    if layer.free[g] and not layer.reached[g]:
-                        src.append(h)
-                        dst.append(g)
-            if not src:
+            src_a, dst_a = self._neighbour_pairs(frontier, layer.free & ~layer.reached)
+            if not src_a.size:
                 return
-            src_a, dst_a = np.asarray(src), np.asarray(dst)
             passed = self.checker.motions_free(layer.q[src_a], layer.q[dst_a])
             new = []
             for h, g, ok in zip(src_a, dst_a, passed):
@@ -159,6 +147,14 @@ class PostureGraph:
                     layer.cost[g] = layer.cost[h] + np.abs(layer.q[g] - layer.q[h]).sum()
                     new.append(g)
             frontier = np.asarray(new, dtype=np.intp)
+
+    def _neighbour_pairs(self, sources: np.ndarray, open_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every (source, neighbour) pair of postures whose neighbour ``open_`` allows, as two index arrays."""
+        pairs = [(h, g) for h in sources for g in self.family.neighbours[h] if open_[g]]
+        if not pairs:
+            return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+        src, dst = np.asarray(pairs, dtype=np.intp).T
+        return src, dst
 
     @staticmethod
     def _trace(layers: list[_Layer], best: int) -> list[tuple[Joints, int]]:
