@@ -1,5 +1,10 @@
 """Soak the simulation: the worst joint-limit overshoot, pivot drift and missed contact per arm size.
 
+Overshoot and drift are measured at the control steps (what observations report); the
+corrections columns are what the substeps had left there and the projection at the end of
+each step removed (``ArmSim.correction``); depth is the deepest a link sat in a circle at a
+step's end.
+
     python benchmarks/soak.py [--steps 100000] [--n-links 6 12 30] [--iterations 20]
 
 Every command pattern of :data:`hrm_gym.soak.PATTERNS` (random, held for 10 steps,
@@ -25,24 +30,31 @@ def main() -> None:
     args = parser.parse_args()
     cases = [(p, m, g) for p in PATTERNS for m in ("position", "velocity") for g in (0.0, 9.81)]
     per_case = max(1, args.steps // len(cases))
-    print("| arm | pattern | control | gravity | overshoot [deg] | pivot drift [mm] | missed contacts | s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| arm | pattern | control | gravity | overshoot [deg] | pivot drift [mm] | missed contacts "
+        "| corrected overshoot [deg] | corrected gap [mm] | depth [mm] | s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.n_links:
-        worst = [-math.inf, 0.0, 0]
+        worst = [-math.inf, 0.0, 0, 0.0, 0.0, 0.0]
         for pattern, mode, gravity in cases:
             t0 = time.perf_counter()
             r = soak(arm_for(n), pattern, per_case, mode=mode, gravity=gravity, iterations=args.iterations)
-            worst = [max(worst[0], r.limit_excess), max(worst[1], r.pivot_drift), worst[2] + r.missed_contacts]
-            print(
-                f"| {n} | {pattern} | {mode} | {gravity:g} | {max(0.0, math.degrees(r.limit_excess)):.2f} | "
-                f"{1e3 * r.pivot_drift:.2f} | {r.missed_contacts} | {time.perf_counter() - t0:.0f} |",
-                flush=True,
-            )
-        print(
-            f"| **{n}, worst** | | | | **{max(0.0, math.degrees(worst[0])):.2f}** | **{1e3 * worst[1]:.2f}** | "
-            f"**{worst[2]}** | |",
-            flush=True,
-        )
+            row = [r.limit_excess, r.pivot_drift, r.missed_contacts, r.corrected_excess, r.corrected_gap, r.penetration]
+            worst = [a + b if i == 2 else max(a, b) for i, (a, b) in enumerate(zip(worst, row))]
+            seconds = time.perf_counter() - t0
+            print(f"| {n} | {pattern} | {mode} | {gravity:g} | {_cells(row)} | {seconds:.0f} |", flush=True)
+        print(f"| **{n}, worst** | | | | {_cells(worst, bold=True)} | |", flush=True)
+
+
+def _cells(row: list, bold: bool = False) -> str:
+    """Table cells of one soak row: degrees and millimetres."""
+    excess, drift, missed, fixed_excess, fixed_gap, depth = row
+    cells = [
+        f"{max(0.0, math.degrees(excess)):.2f}", f"{1e3 * drift:.2f}", f"{missed}",
+        f"{math.degrees(fixed_excess):.2f}", f"{1e3 * fixed_gap:.2f}", f"{1e3 * max(0.0, depth):.2f}",
+    ]  # fmt: skip
+    return " | ".join(f"**{c}**" if bold else c for c in cells)
 
 
 if __name__ == "__main__":

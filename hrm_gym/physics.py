@@ -4,7 +4,9 @@ Links are dynamic bodies carrying segment shapes of the link width, joined by pi
 joints with a rotary limit at the joint limit; adjacent links do not collide with each
 other, non-adjacent links do; obstacles are static circles. Each joint has a motor
 with a finite torque: in ``"position"`` mode a servo sets its speed from the angle
-error every substep, in ``"velocity"`` mode it holds a commanded speed.
+error every control step, in ``"velocity"`` mode it holds a commanded speed. At the end of
+every control step the links are projected back onto a chain of closed pivots within the
+joint limits (:meth:`ArmSim._project`).
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ from typing import Any
 
 import numpy as np
 import pymunk
+import pymunk.batch
 
 from hrm_gym import checks
 from hrm_gym.collide import certified_gaps, motion_may_touch
-from hrm_gym.kinematics import joint_velocities
+from hrm_gym.kinematics import chain_points, joint_jacobians, joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
@@ -34,6 +37,24 @@ _ERROR_BIAS = 1e-6
 _TRAVEL_MARGIN = 1.5
 #: Joint error [rad] within which the servo's integral action accumulates (reset beyond it).
 _INTEGRAL_BAND = 0.05
+#: Fraction of a contact's overlap left after one second (pymunk's default leaves 0.18 %):
+#: a link pressed into a circle by the motors is pushed out within a few steps.
+_COLLISION_BIAS = 1e-8
+#: Solver iterations in a step where a link may touch a circle or another link, per
+#: iteration of a free step: pressed against a circle by the motors, a chain needs them to
+#: hold its contacts (at 6 links the deepest a link sat in a circle over 16,000 soak steps
+#: went from 13.6 to 6.0 mm).
+_CONTACT_ITERATIONS = 3
+#: Pivot gap [m] beyond which the end-of-step projection fits the joint angles to the pivots
+#: rather than taking the links' own angles (below it the two differ by less than this).
+_FIT_GAP = 1e-4
+#: What one batch read or write of the bodies carries: ``[angle, x, y, vx, vy, w]`` per body.
+_STATE_FIELDS = (
+    pymunk.batch.BodyFields.ANGLE
+    | pymunk.batch.BodyFields.POSITION
+    | pymunk.batch.BodyFields.VELOCITY
+    | pymunk.batch.BodyFields.ANGULAR_VELOCITY
+)
 
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
@@ -99,7 +120,8 @@ class PhysicsConfig:
             test, done once per physics step, cannot miss any circle (it may not exceed it).
         gravity: Acceleration along -y [m/s^2]; 0 for a horizontal plane.
         damping: Fraction of velocity kept per second (pymunk's space damping).
-        iterations: Constraint solver iterations per physics step.
+        iterations: Constraint solver iterations per physics step where no link can touch
+            a circle or another link within the step; three times as many where one can.
     """
 
     dt: float = 0.005
@@ -212,10 +234,15 @@ class ArmSim:
         self.space.damping = config.damping
         self.space.collision_slop = 1e-4
         self.space.iterations = config.iterations
+        self.space.collision_bias = _COLLISION_BIAS
         self.bodies: list[pymunk.Body] = []
         self.motors: list[pymunk.SimpleMotor] = []
         self.pivots: list[pymunk.PivotJoint] = []
         self.contacts = 0
+        #: What the last step's projection corrected: the largest joint excess past its
+        #: limit [rad] and the largest pivot gap [m] the substeps left (see :meth:`_project`).
+        self.correction = (0.0, 0.0)
+        self._buffer = pymunk.batch.Buffer()
         self._build_arm(np.asarray(q0, dtype=np.float64))
         # The obstacles get a static body of their own: link 0 is pinned to the space's
         # static body with collide_bodies=False, which would drop every link-0 contact.
@@ -296,23 +323,28 @@ class ArmSim:
                 self.command(values, mode)
 
     # ------------------------------------------------------------------ state
+    def _body_state(self) -> FloatArray:
+        """``(n, 6)`` rows ``[angle, x, y, vx, vy, w]`` of the links, in one batch read.
+
+        The links are the space's first dynamic bodies, in the order they were added.
+        """
+        self._buffer.clear()
+        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
+        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
+        return rows[: len(self.bodies)].copy()
+
     def joint_angles(self) -> Joints:
         """Joint angles ``(n,)`` [rad], relative to the previous link (joint 0 to the base)."""
-        ang = np.fromiter((b.angle for b in self.bodies), dtype=np.float64, count=len(self.bodies))
-        ang[1:] -= ang[:-1].copy()
-        return ang
+        return self.joint_state()[0]
 
     def joint_state(self) -> tuple[Joints, FloatArray]:
         """Joint angles [rad] and speeds [rad/s], ``(n,)`` each, read in one pass."""
-        raw = np.array([(b.angle, b.angular_velocity) for b in self.bodies])
-        raw[1:] -= raw[:-1].copy()
-        return raw[:, 0].copy(), raw[:, 1].copy()
+        state = self._body_state()
+        return np.diff(state[:, 0], prepend=0.0), np.diff(state[:, 5], prepend=0.0)
 
     def joint_speeds(self) -> FloatArray:
         """Joint speeds ``(n,)`` [rad/s]."""
-        w = np.fromiter((b.angular_velocity for b in self.bodies), dtype=np.float64, count=len(self.bodies))
-        w[1:] -= w[:-1].copy()
-        return w
+        return self.joint_state()[1]
 
     def pivot_drift(self) -> float:
         """Largest distance between the two anchors of any pivot [m]: how loose the joints are."""
@@ -371,11 +403,62 @@ class ArmSim:
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate
+        self.space.iterations = cfg.iterations if free else _CONTACT_ITERATIONS * cfg.iterations
         if free:
             self._start_links(q, rates)
         for _ in range(cfg.substeps):
             self.space.step(cfg.dt)
+        self._project()
         return self.contacts
+
+    def _project(self) -> None:
+        """Put the links back on a chain of closed pivots within the joint limits, as near as may be.
+
+        Post-stabilisation (Cline and Pai, 2003): pymunk's iterative solver leaves pivots
+        open by up to a few millimetres and lets a joint pass its limit where a contact
+        whips a light link against it (the limit acts only once crossed) or the arm is
+        jammed against a circle or itself. At the end of every control step the links are
+        placed by forward kinematics from joint angles fitted to where the pivots are (one
+        least-squares step, :func:`_least_motion`), each joint past its limit put back on it
+        and the others moved so that the joint points move least: placing the links by
+        their own angles, or turning the links beyond a joint with it, would shift them
+        into whatever opened the pivot or pushed the joint. The links get the velocities of
+        the measured joint speeds, less any speed out of a limit, corrected the same way.
+        ``correction`` keeps the largest excess and pivot gap that this removed.
+        """
+        state = self._body_state()
+        q = np.diff(state[:, 0], prepend=0.0)
+        rates = np.diff(state[:, 5], prepend=0.0)
+        lim, l0 = self.spec.joint_limit, self.spec.link_length
+        ends = state[:, 1:3] + l0 * np.stack([np.cos(state[:, 0]), np.sin(state[:, 0])], axis=1)
+        starts = np.vstack([[0.0, 0.0], ends[:-1]])  # where each link's pivot is on its parent
+        gap = np.hypot(*(state[:, 1:3] - starts).T)
+        self.correction = (max(0.0, float((np.abs(q) - lim).max())), float(gap.max()))
+        over = np.abs(q) > lim
+        if over.any() or self.correction[1] > _FIT_GAP:
+            pivots = np.vstack([0.5 * (state[:, 1:3] + starts), ends[-1:]])
+            jac = joint_jacobians(q, self.spec).reshape(-1, q.size)
+            miss = (pivots - chain_points(q, l0)).ravel()
+            q = np.clip(q + _least_motion(jac, over, np.clip(q, -lim, lim) - q, miss), -lim, lim)
+        out = ((q >= lim) & (rates > 0.0)) | ((q <= -lim) & (rates < 0.0))
+        if out.any():
+            jac = joint_jacobians(q, self.spec).reshape(-1, q.size)
+            rates = rates + _least_motion(jac, out, -rates, np.zeros(jac.shape[0]))
+        state[:, 0] = np.cumsum(q)
+        state[:, 1:3] = chain_points(q, l0)[:-1]
+        state[:, 3:5] = joint_velocities(q, rates, l0)[:-1]
+        state[:, 5] = np.cumsum(rates)
+        self._set_body_state(state)
+
+    def _set_body_state(self, state: FloatArray) -> None:
+        """Write ``(n, 6)`` link rows (as :meth:`_body_state` reads them) back in one batch."""
+        self._buffer.clear()
+        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
+        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
+        rows[: len(self.bodies)] = state
+        out = pymunk.batch.Buffer()  # a buffer of its own: it keeps a view of rows
+        out.set_float_buf(rows)
+        pymunk.batch.set_space_bodies(self.space, _STATE_FIELDS, out)
 
     def _capped(self, q: Joints, rates: FloatArray, touching: bool) -> tuple[FloatArray, bool]:
         """``rates`` scaled as a whole so that no link point outruns the contact test, and whether the step is free.
@@ -439,3 +522,16 @@ class ArmSim:
         v = joint_velocities(q + steps, rates, self.spec.link_length)
         rim = 0.5 * self.spec.link_width * float(np.abs(np.cumsum(rates)).max(initial=0.0))
         return math.sqrt(float(np.einsum("...i,...i->...", v, v).max())) + rim
+
+
+def _least_motion(jac: FloatArray, fixed: np.ndarray, change: FloatArray, target: FloatArray) -> FloatArray:
+    """Joint changes ``(n,)`` that move the joint points by ``target`` as nearly as may be.
+
+    ``change`` on the ``fixed`` joints; on the others the least-squares change that moves
+    the joint points (Jacobian ``jac``, ``(2 (n + 1), n)``) by ``target`` (raveled).
+    """
+    dq = np.where(fixed, change, 0.0)
+    free = ~fixed
+    if free.any():
+        dq[free] = np.linalg.lstsq(jac[:, free], target - jac[:, fixed] @ dq[fixed], rcond=None)[0]
+    return dq

@@ -34,12 +34,19 @@ class SoakResult:
         missed_contacts: Steps on which a link swept into a circle by more than a quarter
             link width with no contact reported.
         steps: Control steps run.
+        corrected_excess: Largest joint excess past its limit the substeps left and the end
+            of a step's projection removed [rad] (see ``ArmSim.correction``).
+        corrected_gap: Largest pivot gap the projection closed [m].
+        penetration: Deepest a link reached into a circle at the end of a step [m].
     """
 
     limit_excess: float
     pivot_drift: float
     missed_contacts: int
     steps: int
+    corrected_excess: float = 0.0
+    corrected_gap: float = 0.0
+    penetration: float = 0.0
 
 
 def arm_for(n_links: int) -> ArmSpec:
@@ -87,6 +94,7 @@ def soak(
     rng = np.random.default_rng(seed)
     cfg = PhysicsConfig.for_arm(spec, link_mass=None, gravity=gravity, iterations=iterations)
     excess, drift, missed, done = -math.inf, 0.0, 0, 0
+    fixed_excess = fixed_gap = depth = 0.0
     while done < steps:
         scene = make_scene("random", spec, rng, n_obstacles=n_obstacles)
         sim = ArmSim(spec, scene.obstacles, scene.q0, cfg)
@@ -101,9 +109,13 @@ def soak(
             q_new = sim.joint_angles()
             excess = max(excess, float(np.abs(q_new).max()) - spec.joint_limit)
             drift = max(drift, sim.pivot_drift())
+            fixed_excess, fixed_gap = max(fixed_excess, sim.correction[0]), max(fixed_gap, sim.correction[1])
+            if scene.obstacles.size:
+                pts = chain_points(q_new[None], spec.link_length)
+                depth = max(depth, -float(points_clearance(pts, spec, scene.obstacles).min()))
             if contacts == 0 and scene.obstacles.size:
                 if _swept_clearance(q, q_new, spec, scene.obstacles) < -0.25 * spec.link_width:
                     missed += 1
             q = q_new
             done += 1
-    return SoakResult(excess, drift, missed, done)
+    return SoakResult(excess, drift, missed, done, fixed_excess, fixed_gap, depth)

@@ -12,7 +12,7 @@ from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
 from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig
 from hrm_gym.scenarios import make_scene
-from hrm_gym.soak import arm_for
+from hrm_gym.soak import arm_for, soak
 
 
 def _soak(mode: str, steps: int, seed: int = 0) -> tuple[float, float]:
@@ -47,11 +47,50 @@ def test_limits_and_pivots_hold_under_random_commands(mode: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["position", "velocity"])
 def test_soak_one_million_steps(mode: str) -> None:
-    """Rare events over a million random-command steps: in velocity control a joint passes its limit
-    by 1.1 deg (as the README says), beyond the 1 deg of 10,000 steps."""
     excess, drift = _soak(mode, 1_000_000, seed=1)
-    assert excess < math.radians(1.0 if mode == "position" else 1.2)
+    assert excess < math.radians(1.0)
     assert drift < 1e-3
+
+
+@pytest.mark.parametrize("n_links", [6, 12, 30])
+@pytest.mark.parametrize("pattern", ["held", "alternating", "saturated"])
+@pytest.mark.parametrize("gravity", [0.0, 9.81])
+@pytest.mark.parametrize("n_obstacles", [0, 5])
+def test_limits_and_pivots_hold_under_held_alternating_and_saturated_commands(
+    n_links: int, pattern: str, gravity: float, n_obstacles: int
+) -> None:
+    """The README's promise, command pattern by pattern: observed joints within 1 deg of their
+    limits, pivots within 1 mm, and no link sunk by its width into a circle."""
+    spec = arm_for(n_links)
+    for mode in ("position", "velocity"):
+        r = soak(spec, pattern, 200, mode=mode, n_obstacles=n_obstacles, gravity=gravity, episode=100)
+        assert r.limit_excess < math.radians(1.0)
+        assert r.pivot_drift < 1e-3
+        assert r.missed_contacts == 0
+        assert r.penetration < spec.link_width
+
+
+def test_a_joint_whipped_past_its_limit_by_a_contact_is_put_back_at_the_step_end() -> None:
+    """Saturated commands among circles drive a light last link against its limit faster than
+    the limit joint, which acts only once crossed, can stop it; the projection at the end of
+    the step removes what the substeps left."""
+    r = soak(arm_for(6), "saturated", 1000, n_obstacles=5)
+    assert r.corrected_excess > math.radians(0.5)  # the substeps did leave a joint past its limit
+    assert r.limit_excess < 1e-9
+    assert r.pivot_drift < 1e-9
+
+
+def test_the_projection_keeps_the_motion_and_closes_the_pivots() -> None:
+    """A free arm moving under commands: the projection changes its state by at most the
+    solver's own error, and the next steps carry on as commanded."""
+    spec = ArmSpec()
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig())
+    sim.command(np.r_[0.5, np.zeros(5)], "velocity")
+    for _ in range(10):
+        sim.step()
+        assert sim.correction[1] < 1e-4
+    assert sim.pivot_drift() < 1e-12
+    assert sim.joint_speeds()[0] == pytest.approx(0.5, abs=0.02)
 
 
 def test_position_servo_reaches_targets() -> None:
