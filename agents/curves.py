@@ -12,6 +12,7 @@ evaluation seeds, from ``report.json``), and the ELM expert's success on the sui
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import re
 from pathlib import Path
@@ -38,12 +39,18 @@ def _arm_of(run: Path) -> str:
     return found.group(1) if found else "?"
 
 
+def _init_steps(student: Path) -> int:
+    """PPO steps a student's fine-tuning started from (``--init``), from its ``report.json``."""
+    report = student / "report.json"
+    return int(json.loads(report.read_text()).get("init_steps", 0)) if report.is_file() else 0
+
+
 def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/results/evaluation.json")) -> Path:
     """Draw the curves of every run under ``root`` into ``out`` (a PNG)."""
     from baselines._plotting import pyplot
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig, ax = plt.subplots(figsize=(11, 5))
     for npz in sorted(root.glob("*/*/evaluations.npz")):
         data = np.load(npz)
         if "successes" not in data.files or data["successes"].size == 0:
@@ -53,9 +60,12 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
     for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by PPO
         data = np.load(npz)
         if "successes" in data.files and data["successes"].size:
-            label = f"{npz.parent.name} (PPO from the cloned student, fine-tuning steps)"
-            ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="s", ms=3, label=label)
-    for style, report in zip((":", "-.", "--", (0, (1, 4))), sorted(root.glob("*/report.json"))):
+            start = _init_steps(npz.parent)
+            how = f"PPO continued from a student at {start:,} steps" if start else "PPO from the cloned student"
+            label = f"{npz.parent.name} ({how}, fine-tuning steps)"
+            ax.plot(start + data["timesteps"], data["successes"].mean(axis=1), marker="s", ms=3, label=label)
+    styles = itertools.cycle((":", "-.", "--", (0, (1, 4)), (0, (5, 2, 1, 2))))
+    for style, report in zip(styles, sorted(root.glob("*/report.json"))):
         last = json.loads(report.read_text())["stages"][-1]
         label = f"{report.parent.name} ({last['demonstrations']} expert episodes, {last['labels']} labels)"
         ax.axhline(last["success"], ls=style, color="tab:gray", label=label)
@@ -66,7 +76,7 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
     ax.set_ylabel("success rate (evaluation episodes)")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)

@@ -100,6 +100,15 @@ def make_student(env: gym.Env, seed: int) -> Any:
     return PPO("MlpPolicy", env, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0)
 
 
+def load_student(path: Path) -> Any:
+    """A saved PPO student (``--init``); it must be a file you trust, as loading unpickles it."""
+    from stable_baselines3 import PPO
+
+    if not Path(path).is_file():
+        raise ValueError(f"init must be an existing PPO zip, got {str(path)!r}")
+    return PPO.load(path, device="cpu")
+
+
 def action_error(model: Any, data: Dataset) -> float:
     """Mean squared error of the student's deterministic actions against the labels."""
     actions, _ = model.predict(data.obs, deterministic=True)
@@ -282,6 +291,10 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--eval-freq", type=int, default=100_000, help="fine-tuning steps between evaluations")
     parser.add_argument("--max-minutes", type=float, default=60.0, help="wall-clock bound of the fine-tuning")
     parser.add_argument("--finetune-lr", type=float, default=3e-5, help="learning rate of the fine-tuning")
+    parser.add_argument(
+        "--init", type=Path, default=None,
+        help="start from this PPO zip instead of cloning (a trusted file: loading it runs code)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
@@ -292,16 +305,25 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         parser.error("--rounds must be >= 0 and --beta in [0, 1]")
     if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
         parser.error("--finetune and --warmup must be >= 0, --eval-freq >= 1 and --max-minutes > 0")
+    if args.init is not None and not args.init.is_file():
+        parser.error(f"--init must be an existing PPO zip, got {str(args.init)!r}")
     args.out.mkdir(parents=True, exist_ok=True)
     env = make_env(args.n_links)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     data = collect_demonstrations(env, args.episodes)
-    model = make_student(env, args.seed)
-    untrained = evaluate(model, env, args.eval_episodes)
-    stages = [Stage("untrained", 0, 0, 0, untrained["success"], untrained["contact"], action_error(model, data), 0.0)]
-    behaviour_clone(model, data, args.epochs, args.loss, args.seed)
-    stages.append(_stage("bc", (args.episodes, 0, len(data)), model, env, data, args, t0))
+    init_steps = 0
+    if args.init is not None:
+        model = load_student(args.init)
+        init_steps = int(model.num_timesteps)
+        stages = [_stage("init", (0, 0, 0), model, env, data, args, t0)]
+    else:
+        model = make_student(env, args.seed)
+        untrained = evaluate(model, env, args.eval_episodes)
+        error = action_error(model, data)
+        stages = [Stage("untrained", 0, 0, 0, untrained["success"], untrained["contact"], error, 0.0)]
+        behaviour_clone(model, data, args.epochs, args.loss, args.seed)
+        stages.append(_stage("bc", (args.episodes, 0, len(data)), model, env, data, args, t0))
     seed = TRAIN_SEED + args.episodes
     for r in range(1, args.rounds + 1):
         new, _ = dagger_round(model, env, args.round_episodes, args.beta**r, args.label, seed, rng)
@@ -317,13 +339,15 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         )  # fmt: skip
         best = args.out / "best_model.zip"
         if best.is_file():  # written by this run's evaluations
-            from stable_baselines3 import PPO
-
-            model = PPO.load(best, device="cpu")
+            model = load_student(best)
         counts = (args.episodes, args.rounds * args.round_episodes, len(data))
         stages.append(_stage(f"ppo-{model.num_timesteps}", counts, model, env, data, args, t0))
     model.save(args.out / f"{args.out.name}.zip")
-    report = {"args": {k: str(v) for k, v in vars(args).items()}, "stages": [asdict(s) for s in stages]}
+    report = {
+        "args": {k: str(v) for k, v in vars(args).items()},
+        "init_steps": init_steps,  # PPO steps the --init model had trained before this run
+        "stages": [asdict(s) for s in stages],
+    }
     (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     command = "python -m agents.imitate " + " ".join(sys.argv[1:] if argv is None else argv)
     (args.out / "command.txt").write_text(f"{command}\nwall time {time.perf_counter() - t0:.0f} s\n")

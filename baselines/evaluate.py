@@ -35,6 +35,7 @@ from baselines.results import (
     EpisodeResult,
     failure_counts,
     markdown_table,
+    paired_steps,
     read_episodes,
     summarise,
     write_summary,
@@ -564,7 +565,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     log.rewrite(results)
     rows = summarise(results)
     failures = failure_counts(results)
-    write_summary(rows, args.out, failures)
+    paired = paired_steps(results, results[0].policy) if results else []
+    write_summary(rows, args.out, failures, paired)
     print(markdown_table(rows))
     if failures:
         print("Why episodes failed:\n" + markdown_table(failures))

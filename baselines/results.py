@@ -212,13 +212,46 @@ def failure_counts(results: list[EpisodeResult]) -> list[dict[str, Any]]:
     return [{"policy": p, "n_links": n, "failure": f, "episodes": c} for (p, n, f), c in counts.items()]
 
 
+def paired_steps(results: list[EpisodeResult], reference: str) -> list[dict[str, Any]]:
+    """Steps to the goal of each policy against ``reference`` on the scenes both solved.
+
+    One row per other policy, arm and scenario with at least one such scene: how many, the
+    mean steps of each, and the share of them the policy solved in fewer steps.
+    """
+    solved = {(r.scenario, r.seed, r.n_links): r.steps for r in results if r.policy == reference and r.success}
+    pairs: dict[tuple[str, int, str], list[tuple[int, int]]] = {}
+    for r in results:
+        ref = solved.get((r.scenario, r.seed, r.n_links))
+        if r.policy != reference and r.success and ref is not None:
+            pairs.setdefault((r.policy, r.n_links, r.scenario), []).append((r.steps, ref))
+    return [
+        {
+            "policy": policy,
+            "n_links": n,
+            "scenario": scenario,
+            "scenes": len(both),
+            "steps": _mean([float(a) for a, _ in both]),
+            f"{reference}_steps": _mean([float(b) for _, b in both]),
+            "fewer_steps": _mean([float(a < b) for a, b in both]),
+        }  # fmt: skip
+        for (policy, n, scenario), both in pairs.items()
+    ]
+
+
 def _strict(value: Any) -> Any:
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
-def write_summary(rows: list[dict[str, Any]], out: Path, failures: list[dict[str, Any]] | None = None) -> None:
-    """``evaluation.md`` (with why episodes failed), ``.csv`` and ``.json`` in ``out``, each written atomically."""
+def write_summary(
+    rows: list[dict[str, Any]],
+    out: Path,
+    failures: list[dict[str, Any]] | None = None,
+    paired: list[dict[str, Any]] | None = None,
+) -> None:
+    """``evaluation.md`` (with failures and paired steps), ``.csv`` and ``.json`` in ``out``, written atomically."""
     why = f"\n## Why episodes failed\n\n{markdown_table(failures)}" if failures else ""
+    if paired:
+        why += f"\n## Steps to the goal on the scenes both solved\n\n{markdown_table(paired)}"
     atomic_write_text(out / "evaluation.md", markdown_table(rows) + why)
     buf = io.StringIO()
     if rows:

@@ -11,7 +11,7 @@ import imageio.v2 as imageio
 import pytest
 
 from baselines import evaluate, figures
-from baselines.results import TIMING_COLUMNS, read_episodes
+from baselines.results import TIMING_COLUMNS, EpisodeResult, paired_steps, read_episodes
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -38,6 +38,21 @@ def test_failure_reasons_say_what_stopped_the_episode() -> None:
     assert evaluate.failure_reason(False, None) == "time-out"
     assert "not finished" in evaluate.failure_reason(False, [])
     assert evaluate.failure_reason(False, ["no posture", "no posture", "no route"]) == "time-out: no posture; no route"
+
+
+def _episode(policy: str, seed: int, success: bool, steps: int) -> EpisodeResult:
+    nan = float("nan")
+    return EpisodeResult(policy, "random", seed, 6, success, False, steps, nan, nan, nan, nan, nan, nan)
+
+
+def test_paired_steps_compare_only_the_scenes_both_solved() -> None:
+    runs = [
+        _episode("elm", 0, True, 30), _episode("elm", 1, True, 20), _episode("elm", 2, False, 150),
+        _episode("ppo", 0, True, 20), _episode("ppo", 1, True, 40), _episode("ppo", 2, True, 10),
+    ]  # fmt: skip
+    (row,) = paired_steps(runs, "elm")
+    assert row["policy"] == "ppo" and row["scenes"] == 2  # seed 2: the reference failed it
+    assert row["steps"] == 30.0 and row["elm_steps"] == 25.0 and row["fewer_steps"] == 0.5
 
 
 def test_suite_is_fixed() -> None:

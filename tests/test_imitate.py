@@ -54,6 +54,23 @@ def test_the_cli_writes_an_sb3_zip_and_a_report(tmp_path) -> None:
     assert (out / "report.json").is_file() and (out / "command.txt").is_file()
 
 
+def test_init_starts_the_finetuning_from_a_saved_student(env, tmp_path) -> None:
+    import json
+
+    student = imitate.make_student(env, seed=0)
+    student.num_timesteps = 12_345
+    student.save(tmp_path / "start.zip")
+    out = tmp_path / "continued"
+    stages = imitate.main(["--init", str(tmp_path / "start.zip"), "--episodes", "1", "--rounds", "0"]
+                          + ["--finetune", "2048", "--warmup", "0", "--eval-freq", "2048", "--eval-episodes", "1"]
+                          + ["--out", str(out)])  # fmt: skip
+    assert [s.stage for s in stages][0] == "init" and stages[-1].stage.startswith("ppo-")
+    report = json.loads((out / "report.json").read_text())
+    assert report["init_steps"] == 12_345
+    with pytest.raises(SystemExit):
+        imitate.main(["--init", str(tmp_path / "missing.zip"), "--out", str(out)])
+
+
 def _params(module) -> list[np.ndarray]:
     return [p.detach().cpu().numpy().copy() for p in module.parameters()]
 
