@@ -44,18 +44,31 @@ def env_rate(n: int, steps: int) -> tuple[float, float]:
 
 
 def bare_rate(n: int, steps: int) -> float:
-    """Steps per second of the same pymunk bodies, substeps and servo, with no env around them."""
+    """Steps per second of the same pymunk bodies, substeps and servo, with no env around them.
+
+    A new scene (not timed) follows every contact, as the env's episode ends there: steps
+    in contact take more solver iterations.
+    """
     env = gym.make("HRMAvoid-v0", n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
     env.reset(seed=0)
     base = unwrap(env)
-    scene = make_scene("random", base.spec_arm, np.random.default_rng(0))
-    sim = ArmSim(base.spec_arm, scene.obstacles, scene.q0, base.physics)
+    rng = np.random.default_rng(0)
+
+    def fresh() -> ArmSim:
+        scene = make_scene("random", base.spec_arm, rng)
+        return ArmSim(base.spec_arm, scene.obstacles, scene.q0, base.physics)
+
+    sim = fresh()
     deltas = np.random.default_rng(0).uniform(-1, 1, (steps, n)) * base.max_delta
-    t0 = time.perf_counter()
+    stepping = 0.0
     for d in deltas:
+        t0 = time.perf_counter()
         sim.command(sim.targets + d, "position")
-        sim.step()
-    return steps / (time.perf_counter() - t0)
+        contacts = sim.step()
+        stepping += time.perf_counter() - t0
+        if contacts:
+            sim = fresh()
+    return steps / stepping
 
 
 def vec_rate(steps: int, mode: str) -> float:

@@ -46,7 +46,8 @@ _COLLISION_BIAS = 1e-8
 #: went from 13.6 to 6.0 mm).
 _CONTACT_ITERATIONS = 3
 #: Pivot gap [m] beyond which the end-of-step projection fits the joint angles to the pivots
-#: rather than taking the links' own angles (below it the two differ by less than this).
+#: rather than taking the links' own angles; a step that leaves every pivot closer than this
+#: and every joint within its limits is not projected at all.
 _FIT_GAP = 1e-4
 #: What one batch read or write of the bodies carries: ``[angle, x, y, vx, vy, w]`` per body.
 _STATE_FIELDS = (
@@ -340,7 +341,7 @@ class ArmSim:
     def joint_state(self) -> tuple[Joints, FloatArray]:
         """Joint angles [rad] and speeds [rad/s], ``(n,)`` each, read in one pass."""
         state = self._body_state()
-        return np.diff(state[:, 0], prepend=0.0), np.diff(state[:, 5], prepend=0.0)
+        return _relative(state[:, 0]), _relative(state[:, 5])
 
     def joint_speeds(self) -> FloatArray:
         """Joint speeds ``(n,)`` [rad/s]."""
@@ -427,18 +428,22 @@ class ArmSim:
         ``correction`` keeps the largest excess and pivot gap that this removed.
         """
         state = self._body_state()
-        q = np.diff(state[:, 0], prepend=0.0)
-        rates = np.diff(state[:, 5], prepend=0.0)
+        q = _relative(state[:, 0])
         lim, l0 = self.spec.joint_limit, self.spec.link_length
-        ends = state[:, 1:3] + l0 * np.stack([np.cos(state[:, 0]), np.sin(state[:, 0])], axis=1)
-        starts = np.vstack([[0.0, 0.0], ends[:-1]])  # where each link's pivot is on its parent
-        gap = np.hypot(*(state[:, 1:3] - starts).T)
-        self.correction = (max(0.0, float((np.abs(q) - lim).max())), float(gap.max()))
+        # Link origins and ends as complex numbers: the cheapest test of a step that needs nothing.
+        origin = state[:, 1] + 1j * state[:, 2]
+        ends = origin + l0 * np.exp(1j * state[:, 0])
+        starts = np.concatenate(([0j], ends[:-1]))  # where each link's pivot is on its parent
+        gap = float(np.abs(origin - starts).max())
+        self.correction = (max(0.0, float(np.abs(q).max()) - lim), gap)
+        if not self.correction[0] and gap <= _FIT_GAP:
+            return  # within the limits and closed to within the fit's own tolerance already
+        rates = _relative(state[:, 5])
         over = np.abs(q) > lim
-        if over.any() or self.correction[1] > _FIT_GAP:
-            pivots = np.vstack([0.5 * (state[:, 1:3] + starts), ends[-1:]])
+        if over.any() or gap > _FIT_GAP:
+            pivots = np.concatenate([0.5 * (origin + starts), ends[-1:]])
             jac = joint_jacobians(q, self.spec).reshape(-1, q.size)
-            miss = (pivots - chain_points(q, l0)).ravel()
+            miss = (np.stack([pivots.real, pivots.imag], axis=1) - chain_points(q, l0)).ravel()
             q = np.clip(q + _least_motion(jac, over, np.clip(q, -lim, lim) - q, miss), -lim, lim)
         out = ((q >= lim) & (rates > 0.0)) | ((q <= -lim) & (rates < 0.0))
         if out.any():
@@ -522,6 +527,13 @@ class ArmSim:
         v = joint_velocities(q + steps, rates, self.spec.link_length)
         rim = 0.5 * self.spec.link_width * float(np.abs(np.cumsum(rates)).max(initial=0.0))
         return math.sqrt(float(np.einsum("...i,...i->...", v, v).max())) + rim
+
+
+def _relative(absolute: FloatArray) -> FloatArray:
+    """Each link's angle (or turn rate) relative to the link before it; link 0's to the base."""
+    out = absolute.copy()
+    out[1:] -= absolute[:-1]
+    return out
 
 
 def _least_motion(jac: FloatArray, fixed: np.ndarray, change: FloatArray, target: FloatArray) -> FloatArray:

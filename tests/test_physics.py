@@ -77,20 +77,41 @@ def test_a_joint_whipped_past_its_limit_by_a_contact_is_put_back_at_the_step_end
     r = soak(arm_for(6), "saturated", 1000, n_obstacles=5)
     assert r.corrected_excess > math.radians(0.5)  # the substeps did leave a joint past its limit
     assert r.limit_excess < 1e-9
-    assert r.pivot_drift < 1e-9
+    assert r.pivot_drift <= 1e-4  # pivots closer than that are left as they are
 
 
-def test_the_projection_keeps_the_motion_and_closes_the_pivots() -> None:
-    """A free arm moving under commands: the projection changes its state by at most the
-    solver's own error, and the next steps carry on as commanded."""
+def test_the_projection_keeps_the_motion_of_a_free_arm() -> None:
     spec = ArmSpec()
     sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig())
     sim.command(np.r_[0.5, np.zeros(5)], "velocity")
     for _ in range(10):
         sim.step()
-        assert sim.correction[1] < 1e-4
-    assert sim.pivot_drift() < 1e-12
+        assert sim.correction == (0.0, pytest.approx(0.0, abs=1e-4))
     assert sim.joint_speeds()[0] == pytest.approx(0.5, abs=0.02)
+
+
+def test_the_projection_closes_pivots_and_puts_a_joint_back_with_least_motion() -> None:
+    """Joint 2 pushed 0.05 rad past its limit (the links beyond it turned with it) and a pivot
+    opened 2 mm: afterwards the chain is closed and within its limits, and its tip has moved
+    far less than turning the links beyond joint 2 back would move it."""
+    spec = ArmSpec()
+    lim = spec.joint_limit
+    q0 = np.array([0.2, -0.3, lim - 0.01, 0.4, -0.2, 0.1])
+    sim = ArmSim(spec, np.zeros((0, 3)), q0, PhysicsConfig())
+    for body in sim.bodies[2:]:
+        pivot = sim.bodies[2].position
+        body.position = pivot + (body.position - pivot).rotated(0.06)
+        body.angle += 0.06
+    sim.bodies[4].position += (0.002, 0.0)
+    tip_before = sim.bodies[-1].local_to_world((spec.link_length, 0.0))
+    sim._project()
+    assert sim.correction[0] == pytest.approx(0.05, abs=1e-9)
+    assert sim.correction[1] == pytest.approx(0.002, abs=1e-6)
+    assert np.abs(sim.joint_angles()).max() <= lim + 1e-12
+    assert sim.pivot_drift() < 1e-9
+    tip_after = np.asarray(sim.bodies[-1].local_to_world((spec.link_length, 0.0)))
+    turned_back = 0.05 * (tip_before - sim.bodies[2].position).length
+    assert np.linalg.norm(tip_after - np.asarray(tip_before)) < 0.5 * turned_back
 
 
 def test_position_servo_reaches_targets() -> None:
