@@ -244,6 +244,8 @@ class ArmSim:
         #: limit [rad] and the largest pivot gap [m] the substeps left (see :meth:`_project`).
         self.correction = (0.0, 0.0)
         self._buffer = pymunk.batch.Buffer()
+        #: The links' state as the last step left it (what joint_state reads), None once stale.
+        self._state: FloatArray | None = None
         self._build_arm(np.asarray(q0, dtype=np.float64))
         # The obstacles get a static body of their own: link 0 is pinned to the space's
         # static body with collide_bodies=False, which would drop every link-0 contact.
@@ -340,7 +342,7 @@ class ArmSim:
 
     def joint_state(self) -> tuple[Joints, FloatArray]:
         """Joint angles [rad] and speeds [rad/s], ``(n,)`` each, read in one pass."""
-        state = self._body_state()
+        state = self._state if self._state is not None else self._body_state()
         return _relative(state[:, 0]), _relative(state[:, 5])
 
     def joint_speeds(self) -> FloatArray:
@@ -437,7 +439,8 @@ class ArmSim:
         gap = float(np.abs(origin - starts).max())
         self.correction = (max(0.0, float(np.abs(q).max()) - lim), gap)
         if not self.correction[0] and gap <= _FIT_GAP:
-            return  # within the limits and closed to within the fit's own tolerance already
+            self._state = state  # within the limits and closed to within the fit's tolerance already
+            return
         rates = _relative(state[:, 5])
         over = np.abs(q) > lim
         if over.any() or gap > _FIT_GAP:
@@ -454,6 +457,7 @@ class ArmSim:
         state[:, 3:5] = joint_velocities(q, rates, l0)[:-1]
         state[:, 5] = np.cumsum(rates)
         self._set_body_state(state)
+        self._state = state
 
     def _set_body_state(self, state: FloatArray) -> None:
         """Write ``(n, 6)`` link rows (as :meth:`_body_state` reads them) back in one batch."""
@@ -461,6 +465,7 @@ class ArmSim:
         pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
         rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
         rows[: len(self.bodies)] = state
+        self._state = None
         out = pymunk.batch.Buffer()  # a buffer of its own: it keeps a view of rows
         out.set_float_buf(rows)
         pymunk.batch.set_space_bodies(self.space, _STATE_FIELDS, out)
@@ -510,11 +515,10 @@ class ArmSim:
         could reach a circle or another link within the step: there the motors' torque
         limits, not the commands, must decide how hard a link meets it.
         """
-        omega = np.cumsum(rates)
-        v = joint_velocities(q, rates, self.spec.link_length)[:-1]  # at each link's proximal joint
-        for body, w, (x, y) in zip(self.bodies, omega.tolist(), v.tolist()):
-            body.angular_velocity = w
-            body.velocity = (x, y)
+        state = self._body_state()
+        state[:, 3:5] = joint_velocities(q, rates, self.spec.link_length)[:-1]  # at each link's proximal joint
+        state[:, 5] = np.cumsum(rates)
+        self._set_body_state(state)
 
     def _peak_point_speed(self, q: Joints, rates: FloatArray) -> float:
         """Largest speed of any link point [m/s] along the step's joint motion, at its start, middle and end.
