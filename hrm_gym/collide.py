@@ -20,7 +20,7 @@ from numba import njit
 
 from hrm_gym.type_aliases import FloatArray
 
-__all__ = ["postures_clearance", "motions_free", "certified_gaps", "motion_may_touch"]
+__all__ = ["postures_clearance", "motions_free", "certified_gaps", "motion_may_touch", "peak_point_speed"]
 
 
 @njit(cache=True)
@@ -260,3 +260,28 @@ def motion_may_touch(q: FloatArray, l0: float, width: float, circles: FloatArray
     if _obstacle_clearance(pts, circles, 0.5 * width) < reach:
         return True
     return n >= 3 and min_gap < n - 2 and _self_clearance(pts, l0, width, min_gap, 2.0 * reach) < 2.0 * reach
+
+
+@njit(cache=True)
+def peak_point_speed(q: FloatArray, rates: FloatArray, l0: float, period: float, half_width: float) -> float:
+    """Largest speed of any link point [m/s] along the motion ``q + t rates``, at ``t`` = 0, period / 2, period.
+
+    At each instant the joint points' velocities (as :func:`hrm_gym.kinematics.joint_velocities`
+    gives them; points along a link move at speeds between its two ends'), plus the largest
+    link turn rate times ``half_width`` for the rim.
+    """
+    n = q.shape[0]
+    best, rim, turn = 0.0, 0.0, 0.0
+    for i in range(n):
+        turn += rates[i]
+        rim = max(rim, abs(turn))
+    for k in range(3):
+        t = 0.5 * k * period
+        phi, omega, vx, vy = 0.0, 0.0, 0.0, 0.0
+        for i in range(n):
+            phi += q[i] + t * rates[i]
+            omega += rates[i]
+            vx -= l0 * omega * math.sin(phi)
+            vy += l0 * omega * math.cos(phi)
+            best = max(best, vx * vx + vy * vy)
+    return math.sqrt(best) + half_width * rim

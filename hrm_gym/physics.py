@@ -20,7 +20,7 @@ import pymunk
 import pymunk.batch
 
 from hrm_gym import checks
-from hrm_gym.collide import certified_gaps, motion_may_touch
+from hrm_gym.collide import certified_gaps, motion_may_touch, peak_point_speed
 from hrm_gym.kinematics import chain_points, joint_jacobians, joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
@@ -527,10 +527,8 @@ class ArmSim:
         that bound grows with the number of joints moving at once. The rim of a link adds its
         turn rate times half the width.
         """
-        steps = np.array([0.0, 0.5, 1.0])[:, None] * (rates * self.config.control_period)
-        v = joint_velocities(q + steps, rates, self.spec.link_length)
-        rim = 0.5 * self.spec.link_width * float(np.abs(np.cumsum(rates)).max(initial=0.0))
-        return math.sqrt(float(np.einsum("...i,...i->...", v, v).max())) + rim
+        spec = self.spec
+        return peak_point_speed(q, rates, spec.link_length, self.config.control_period, 0.5 * spec.link_width)
 
 
 def _relative(absolute: FloatArray) -> FloatArray:

@@ -94,3 +94,17 @@ def test_armspec_rejects_bad_fields(kwargs: dict, field: str) -> None:
 def test_forward_rejects_bad_q(spec: ArmSpec, q: object) -> None:
     with pytest.raises(ValueError, match="q"):
         forward(q, spec)
+
+
+@pytest.mark.parametrize("n", [1, 6, 30])
+def test_the_compiled_peak_point_speed_is_the_largest_joint_point_speed_at_three_instants(n: int) -> None:
+    from hrm_gym.collide import peak_point_speed
+
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        q, rates = rng.uniform(-1.4, 1.4, n), rng.uniform(-1.0, 1.0, n)
+        instants = np.array([0.0, 0.025, 0.05])[:, None]
+        v = joint_velocities(q + instants * rates, rates, 0.1)
+        rim = 0.01 * np.abs(np.cumsum(rates)).max()
+        expected = float(np.sqrt((v**2).sum(axis=-1)).max()) + rim
+        assert peak_point_speed(q, rates, 0.1, 0.05, 0.01) == pytest.approx(expected, rel=1e-12)
