@@ -36,7 +36,9 @@ class HRMAvoidEnv(gym.Env):
     a horizontal plane, each joint within ``+-joint_limit`` (85 deg). It is simulated by
     pymunk: the links are rigid bodies joined by pivots with rotary limits, non-adjacent
     links collide with each other, every link collides with the static circular
-    obstacles. The task is the one the equivalent-links method of Wang et al. solves:
+    obstacles. At the end of every control step the links are put back on a chain of
+    closed pivots within the joint limits, so that what is observed keeps the limits
+    exactly (see :class:`~hrm_gym.physics.ArmSim`). The task is the one the equivalent-links method of Wang et al. solves:
     reach the target (or follow a moving one) without touching an obstacle.
 
     ## Action Space
