@@ -45,6 +45,12 @@ def _init_steps(student: Path) -> int:
     return int(json.loads(report.read_text()).get("init_steps", 0)) if report.is_file() else 0
 
 
+def _algo(student: Path) -> str:
+    """The algorithm a student's ``report.json`` names (``ppo`` where it names none)."""
+    report = student / "report.json"
+    return str(json.loads(report.read_text()).get("algo", "ppo")) if report.is_file() else "ppo"
+
+
 def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/results/evaluation.json")) -> Path:
     """Draw the curves of every run under ``root`` into ``out`` (a PNG)."""
     from baselines._plotting import pyplot
@@ -57,11 +63,13 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
             continue
         label = f"{npz.parent.parent.name} ({_arm_of(npz.parent)} links, {npz.parent.name})"
         ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=label)
-    for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by PPO
+    for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by RL
         data = np.load(npz)
         if "successes" in data.files and data["successes"].size:
-            start = _init_steps(npz.parent)
+            start, algo = _init_steps(npz.parent), _algo(npz.parent)
             how = f"PPO continued from a student at {start:,} steps" if start else "PPO from the cloned student"
+            if algo != "ppo":
+                how = f"{algo.upper()} with expert transitions in its replay buffer"
             label = f"{npz.parent.name} ({how}, fine-tuning steps)"
             ax.plot(start + data["timesteps"], data["successes"].mean(axis=1), marker="s", ms=3, label=label)
     styles = itertools.cycle((":", "-.", "--", (0, (1, 4)), (0, (5, 2, 1, 2))))

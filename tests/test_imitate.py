@@ -98,3 +98,33 @@ def test_finetuning_after_warmup_moves_the_actor_and_stops_at_its_wall_clock_bou
     )
     stopped = imitate.finetune(student, 6, steps=10**6, warmup=0, out=tmp_path, max_minutes=1e-4, eval_episodes=1)
     assert stopped.num_timesteps < 10**5
+
+
+def test_offpolicy_fills_the_replay_buffer_with_the_experts_transitions(env) -> None:
+    from agents import offpolicy
+
+    model = offpolicy.make_agent("tqc", env, seed=0)
+    count = offpolicy.add_expert_transitions(model, env, episodes=2)
+    buffer = model.replay_buffer
+    assert count == buffer.size() > 0
+    # Each stored transition is the expert's action from the stored observation, and the
+    # next observation is the one after it within an episode.
+    obs, _ = env.reset(seed=imitate.TRAIN_SEED)
+    np.testing.assert_array_equal(buffer.observations[0, 0], obs)
+    np.testing.assert_array_equal(buffer.next_observations[0, 0], buffer.observations[1, 0])
+    assert buffer.dones[:count, 0].sum() == 2  # both episodes end in the buffer
+
+
+def test_offpolicy_cli_writes_an_agent_the_suite_scores(tmp_path) -> None:
+    from sb3_contrib import TQC
+
+    from agents import offpolicy, shipped_agents
+
+    out = tmp_path / "tqc-demos"
+    offpolicy.main(["--episodes", "1", "--steps", "1100", "--eval-freq", "1100", "--eval-episodes", "1"]
+                   + ["--out", str(out)])  # fmt: skip
+    TQC.load(out / "tqc-demos.zip", device="cpu")
+    assert shipped_agents(tmp_path) == [("tqc", out / "tqc-demos.zip")]
+    assert (out / "evaluations.npz").is_file() and (out / "command.txt").is_file()
+    with pytest.raises(ValueError, match="algo"):
+        offpolicy.make_agent("ppo", None, seed=0)
