@@ -38,8 +38,9 @@ class HRMAvoidEnv(gym.Env):
     links collide with each other, every link collides with the static circular
     obstacles. At the end of every control step the links are put back on a chain of
     closed pivots within the joint limits, so that what is observed keeps the limits
-    exactly (see :class:`~hrm_gym.physics.ArmSim`). The task is the one the equivalent-links method of Wang et al. solves:
-    reach the target (or follow a moving one) without touching an obstacle.
+    exactly (see :class:`~hrm_gym.physics.ArmSim`). The task is the one the
+    equivalent-links method of Wang et al. solves: reach the target (or follow a moving
+    one) without touching an obstacle.
 
     ## Action Space
     ``Box(-1, 1, (n_links,), float32)``. With ``control="position"`` (default), the
