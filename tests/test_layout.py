@@ -69,6 +69,7 @@ def test_rollouts_stay_inside_the_bounds_with_spread() -> None:
     for seed in range(4):
         for policy in ("expert", "random"):
             obs, _ = env.reset(seed=seed)
+            env.action_space.seed(seed)  # a fixed draw: the spread asserted is the rollouts', not luck's
             expert = ELMExpert(env)
             done = False
             while not done:
