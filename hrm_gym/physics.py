@@ -246,6 +246,7 @@ class ArmSim:
         self._buffer = pymunk.batch.Buffer()
         #: The links' state as the last step left it (what joint_state reads), None once stale.
         self._state: FloatArray | None = None
+        self._static_rows: FloatArray | None = None  # the batch rows of the static bodies
         self._build_arm(np.asarray(q0, dtype=np.float64))
         # The obstacles get a static body of their own: link 0 is pinned to the space's
         # static body with collide_bodies=False, which would drop every link-0 contact.
@@ -460,11 +461,17 @@ class ArmSim:
         self._state = state
 
     def _set_body_state(self, state: FloatArray) -> None:
-        """Write ``(n, 6)`` link rows (as :meth:`_body_state` reads them) back in one batch."""
-        self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
-        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
-        rows[: len(self.bodies)] = state
+        """Write ``(n, 6)`` link rows (as :meth:`_body_state` reads them) back in one batch.
+
+        The batch covers every body; the static ones after the links never move, so their
+        rows are read once.
+        """
+        if self._static_rows is None:
+            self._buffer.clear()
+            pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
+            every = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
+            self._static_rows = every[len(self.bodies) :].copy()
+        rows = np.concatenate([state, self._static_rows])
         self._state = None
         out = pymunk.batch.Buffer()  # a buffer of its own: it keeps a view of rows
         out.set_float_buf(rows)
@@ -515,7 +522,7 @@ class ArmSim:
         could reach a circle or another link within the step: there the motors' torque
         limits, not the commands, must decide how hard a link meets it.
         """
-        state = self._body_state()
+        state = self._state.copy() if self._state is not None else self._body_state()
         state[:, 3:5] = joint_velocities(q, rates, self.spec.link_length)[:-1]  # at each link's proximal joint
         state[:, 5] = np.cumsum(rates)
         self._set_body_state(state)
