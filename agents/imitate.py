@@ -1,13 +1,15 @@
 """Learning from the ELM expert: behaviour cloning, then DAgger, into an ordinary SB3 policy.
 
     python -m agents.imitate [--episodes 100] [--rounds 2] [--label fresh|follow] [--loss nll|mse]
-                             [--finetune STEPS] [--out agents/trained/bc-dagger]
+                             [--student gaussian|mixture] [--finetune STEPS] [--out agents/trained/bc-dagger]
 
 1. Demonstrations: ``--episodes`` expert episodes on ``random`` scenes (seeds from
    :data:`TRAIN_SEED`), every (observation, action) pair kept.
-2. Behaviour cloning into the actor of an SB3 PPO ``MlpPolicy`` (a Gaussian policy):
-   ``mse`` regresses its mean on the expert's action, ``nll`` maximises the likelihood of
-   the expert's action under its distribution.
+2. Behaviour cloning into the actor of an SB3 PPO policy: ``--student gaussian`` is SB3's
+   ``MlpPolicy`` (one Gaussian), ``mixture`` a :class:`~agents.mixture.MixturePolicy` of
+   ``--components`` Gaussians that can keep several routes. ``mse`` regresses the
+   Gaussian's mean on the expert's action, ``nll`` maximises the likelihood of the
+   expert's action under the student's distribution.
 3. ``--rounds`` of DAgger: the student drives (each step the expert's action instead with
    probability ``beta ** round``), the expert labels every state the student visited, the
    student is trained again on all labels so far. ``--label fresh`` labels a state with the
@@ -40,6 +42,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from rl_zoo3.utils import StoreDict
 
 import hrm_gym  # noqa: F401  (registers the environments)
 from baselines.evaluate import ARMS
@@ -91,13 +94,30 @@ def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) 
     return Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
 
 
-def make_student(env: gym.Env, seed: int) -> Any:
-    """An untrained SB3 PPO model whose policy is the student."""
+#: The students :func:`make_student` builds.
+STUDENTS = ("gaussian", "mixture")
+
+
+def make_student(env: gym.Env, seed: int, student: str = "gaussian", n_components: int = 5) -> Any:
+    """An untrained SB3 PPO model whose policy is the student.
+
+    ``gaussian``: SB3's ``MlpPolicy`` (one Gaussian); ``mixture``:
+    :class:`~agents.mixture.MixturePolicy` with ``n_components`` Gaussians, which can keep
+    several routes apart.
+    """
     import torch
     from stable_baselines3 import PPO
 
+    from agents.mixture import MixturePolicy
+
+    if student not in STUDENTS:
+        raise ValueError(f"student must be one of {STUDENTS}, got {student!r}")
     torch.set_num_threads(1)
-    return PPO("MlpPolicy", env, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0)
+    kwargs: dict[str, Any] = {"net_arch": [256, 256]}
+    if student == "mixture":
+        kwargs["n_components"] = n_components
+    policy = MixturePolicy if student == "mixture" else "MlpPolicy"
+    return PPO(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0)
 
 
 def load_student(path: Path) -> Any:
@@ -118,6 +138,7 @@ def action_error(model: Any, data: Dataset) -> float:
 def behaviour_clone(model: Any, data: Dataset, epochs: int = 30, loss: str = "nll", seed: int = 0) -> list[float]:
     """Train the student's policy on the dataset (Adam, batches of 256); the loss per epoch."""
     import torch
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
 
     policy = model.policy
     policy.set_training_mode(True)
@@ -133,6 +154,8 @@ def behaviour_clone(model: Any, data: Dataset, epochs: int = 30, loss: str = "nl
             idx = torch.as_tensor(order[start : start + 256])
             dist = policy.get_distribution(obs[idx])
             if loss == "mse":
+                if not isinstance(dist, DiagGaussianDistribution):
+                    raise ValueError("loss 'mse' needs a Gaussian student; use loss 'nll' for a mixture")
                 value = ((dist.distribution.mean - target[idx]) ** 2).mean()
             else:
                 value = -dist.log_prob(target[idx]).mean()
@@ -200,6 +223,19 @@ def _actor_parameters(policy: Any) -> list[Any]:
     return params
 
 
+def check_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``env_kwargs`` if every key is a parameter of ``HRMAvoid-v0`` other than the arm's; else ``ValueError``."""
+    import inspect
+
+    from hrm_gym.env import HRMAvoidEnv
+
+    allowed = set(inspect.signature(HRMAvoidEnv.__init__).parameters) - {"self", "joint_limit", "render_mode", *ARMS[6]}
+    unknown = sorted(set(env_kwargs) - allowed)
+    if unknown:
+        raise ValueError(f"env_kwargs: unknown {unknown}; allowed: {sorted(allowed)}")
+    return env_kwargs
+
+
 def finetune(
     model: Any,
     n_links: int,
@@ -211,6 +247,7 @@ def finetune(
     max_minutes: float = 60.0,
     seed: int = 0,
     learning_rate: float = 3e-5,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Any:
     """PPO from the student's policy: the critic alone for ``warmup`` steps, then actor and critic.
 
@@ -219,7 +256,8 @@ def finetune(
     and a KL target of 0.02, so that the first updates do not undo the cloning.
     Evaluations (``eval_episodes`` on seeds from :data:`VALIDATION_SEED`, so that picking
     the best does not see the evaluation seeds) go to ``out/evaluations.npz``, the best
-    evaluated model to ``out/best_model.zip``. Returns the
+    evaluated model to ``out/best_model.zip``. ``env_kwargs`` (for example a heavier
+    ``w_collision``) change the training and validation envs, not the arm. Returns the
     model as training left it.
     """
     import torch
@@ -230,15 +268,15 @@ def finetune(
     from agents.callbacks import StopAfterMinutes
 
     torch.set_num_threads(1)
-    kwargs = {**ARMS[n_links]}
+    kwargs = {**ARMS[n_links], **check_env_kwargs(env_kwargs or {})}
     monitor = {"info_keywords": ("is_success", "contacts")}
     train_env = make_vec_env("HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=kwargs, monitor_kwargs=monitor)
     eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=kwargs)
     for stale in ("best_model.zip", "evaluations.npz"):
         (out / stale).unlink(missing_ok=True)
     tuned = PPO(
-        "MlpPolicy", train_env, n_steps=256, batch_size=256, n_epochs=10, learning_rate=learning_rate,
-        target_kl=0.02, policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu", verbose=0,
+        model.policy_class, train_env, n_steps=256, batch_size=256, n_epochs=10, learning_rate=learning_rate,
+        target_kl=0.02, policy_kwargs=model.policy_kwargs, seed=seed, device="cpu", verbose=0,
     )  # fmt: skip
     tuned.policy.load_state_dict(model.policy.state_dict())
     evaluations = EvalCallback(
@@ -283,6 +321,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--beta", type=float, default=0.5, help="expert share of control in round 1 (beta**round)")
     parser.add_argument("--label", choices=["fresh", "follow"], default="fresh")
     parser.add_argument("--loss", choices=["nll", "mse"], default="nll")
+    parser.add_argument("--student", choices=STUDENTS, default="gaussian", help="the student's action distribution")
+    parser.add_argument("--components", type=int, default=5, help="Gaussians of a mixture student")
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--n-links", type=int, default=6, choices=sorted(ARMS))
@@ -295,16 +335,27 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         "--init", type=Path, default=None,
         help="start from this PPO zip instead of cloning (a trusted file: loading it runs code)",
     )  # fmt: skip
+    parser.add_argument("--val-episodes", type=int, default=50, help="validation episodes per fine-tuning evaluation")
+    parser.add_argument(
+        "--env-kwargs", nargs="+", action=StoreDict, default={},
+        help="fine-tuning env parameters as key:value (rl_zoo3's syntax), e.g. w_collision:100",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
-    for name in ("episodes", "epochs", "eval_episodes", "round_episodes"):
+    for name in ("episodes", "epochs", "eval_episodes", "round_episodes", "val_episodes", "components"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.student == "mixture" and args.loss == "mse":
+        parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
     if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
         parser.error("--rounds must be >= 0 and --beta in [0, 1]")
     if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
         parser.error("--finetune and --warmup must be >= 0, --eval-freq >= 1 and --max-minutes > 0")
+    try:
+        check_env_kwargs(args.env_kwargs)
+    except ValueError as err:
+        parser.error(str(err))
     if args.init is not None and not args.init.is_file():
         parser.error(f"--init must be an existing PPO zip, got {str(args.init)!r}")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -318,7 +369,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         init_steps = int(model.num_timesteps)
         stages = [_stage("init", (0, 0, 0), model, env, data, args, t0)]
     else:
-        model = make_student(env, args.seed)
+        model = make_student(env, args.seed, args.student, args.components)
         untrained = evaluate(model, env, args.eval_episodes)
         error = action_error(model, data)
         stages = [Stage("untrained", 0, 0, 0, untrained["success"], untrained["contact"], error, 0.0)]
@@ -334,8 +385,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         stages.append(_stage(f"dagger-{r}", counts, model, env, data, args, t0))
     if args.finetune:
         model = finetune(
-            model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq, min(50, args.eval_episodes),
-            args.max_minutes, args.seed, args.finetune_lr,
+            model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq,
+            min(args.val_episodes, args.eval_episodes), args.max_minutes, args.seed, args.finetune_lr, args.env_kwargs,
         )  # fmt: skip
         best = args.out / "best_model.zip"
         if best.is_file():  # written by this run's evaluations
