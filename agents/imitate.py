@@ -318,6 +318,9 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--episodes", type=int, default=100, help="expert demonstration episodes")
     parser.add_argument("--rounds", type=int, default=2, help="DAgger rounds")
     parser.add_argument("--round-episodes", type=int, default=50, help="student episodes per DAgger round")
+    parser.add_argument(
+        "--dagger-minutes", type=float, default=None, help="start no DAgger round after this many minutes of the run"
+    )
     parser.add_argument("--beta", type=float, default=0.5, help="expert share of control in round 1 (beta**round)")
     parser.add_argument("--label", choices=["fresh", "follow"], default="fresh")
     parser.add_argument("--loss", choices=["nll", "mse"], default="nll")
@@ -348,6 +351,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.student == "mixture" and args.loss == "mse":
         parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
+    if args.dagger_minutes is not None and args.dagger_minutes <= 0:
+        parser.error("--dagger-minutes must be > 0")
     if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
         parser.error("--rounds must be >= 0 and --beta in [0, 1]")
     if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
@@ -375,14 +380,21 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         stages = [Stage("untrained", 0, 0, 0, untrained["success"], untrained["contact"], error, 0.0)]
         behaviour_clone(model, data, args.epochs, args.loss, args.seed)
         stages.append(_stage("bc", (args.episodes, 0, len(data)), model, env, data, args, t0))
+    save = _Saver(args, argv, init_steps, t0)
+    save(model, stages)
     seed = TRAIN_SEED + args.episodes
+    dagger_episodes = 0
     for r in range(1, args.rounds + 1):
+        if args.dagger_minutes is not None and time.perf_counter() - t0 > 60.0 * args.dagger_minutes:
+            break
         new, _ = dagger_round(model, env, args.round_episodes, args.beta**r, args.label, seed, rng)
         seed += args.round_episodes
+        dagger_episodes += args.round_episodes
         data = data.extend(new.obs, new.actions)
         behaviour_clone(model, data, args.epochs, args.loss, args.seed + r)
-        counts = (args.episodes, r * args.round_episodes, len(data))
+        counts = (args.episodes, dagger_episodes, len(data))
         stages.append(_stage(f"dagger-{r}", counts, model, env, data, args, t0))
+        save(model, stages)
     if args.finetune:
         model = finetune(
             model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq,
@@ -391,17 +403,9 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         best = args.out / "best_model.zip"
         if best.is_file():  # written by this run's evaluations
             model = load_student(best)
-        counts = (args.episodes, args.rounds * args.round_episodes, len(data))
+        counts = (args.episodes, dagger_episodes, len(data))
         stages.append(_stage(f"ppo-{model.num_timesteps}", counts, model, env, data, args, t0))
-    model.save(args.out / f"{args.out.name}.zip")
-    report = {
-        "args": {k: str(v) for k, v in vars(args).items()},
-        "init_steps": init_steps,  # PPO steps the --init model had trained before this run
-        "stages": [asdict(s) for s in stages],
-    }
-    (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-    command = "python -m agents.imitate " + " ".join(sys.argv[1:] if argv is None else argv)
-    (args.out / "command.txt").write_text(f"{command}\nwall time {time.perf_counter() - t0:.0f} s\n")
+        save(model, stages)
     print("| stage | expert episodes | DAgger episodes | labels | success | contact | action MSE | s |")
     print("|---|---|---|---|---|---|---|---|")
     for s in stages:
@@ -410,6 +414,28 @@ def main(argv: list[str] | None = None) -> list[Stage]:
             f"{s.contact:.2f} | {s.action_mse:.3f} | {s.seconds:.0f} |"
         )
     return stages
+
+
+@dataclass
+class _Saver:
+    """Writes the student, ``report.json`` and ``command.txt`` after each stage (a stopped run keeps its last)."""
+
+    args: Any
+    argv: list[str] | None
+    init_steps: int
+    t0: float
+
+    def __call__(self, model: Any, stages: list[Stage]) -> None:
+        out = self.args.out
+        model.save(out / f"{out.name}.zip")
+        report = {
+            "args": {k: str(v) for k, v in vars(self.args).items()},
+            "init_steps": self.init_steps,  # PPO steps the --init model had trained before this run
+            "stages": [asdict(s) for s in stages],
+        }
+        (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+        command = "python -m agents.imitate " + " ".join(sys.argv[1:] if self.argv is None else self.argv)
+        (out / "command.txt").write_text(f"{command}\nwall time {time.perf_counter() - self.t0:.0f} s\n")
 
 
 def _stage(

@@ -128,3 +128,17 @@ def test_offpolicy_cli_writes_an_agent_the_suite_scores(tmp_path) -> None:
     assert (out / "evaluations.npz").is_file() and (out / "command.txt").is_file()
     with pytest.raises(ValueError, match="algo"):
         offpolicy.make_agent("ppo", None, seed=0)
+
+
+def test_dagger_stops_at_its_wall_clock_bound_and_keeps_what_it_made(tmp_path) -> None:
+    import json
+
+    out = tmp_path / "bounded"
+    stages = imitate.main(["--episodes", "1", "--rounds", "50", "--round-episodes", "1", "--eval-episodes", "1"]
+                          + ["--epochs", "1", "--dagger-minutes", "1e-6", "--out", str(out)])  # fmt: skip
+    assert [s.stage for s in stages] == ["untrained", "bc"]
+    report = json.loads((out / "report.json").read_text())
+    assert [s["stage"] for s in report["stages"]] == ["untrained", "bc"]
+    assert (out / "bounded.zip").is_file()
+    with pytest.raises(SystemExit):
+        imitate.main(["--dagger-minutes", "0", "--out", str(out)])
