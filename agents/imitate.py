@@ -15,7 +15,8 @@
    student is trained again on all labels so far. ``--label fresh`` labels a state with the
    first step of a plan made from that state alone (a function of the observation);
    ``follow`` runs the expert alongside the episode with its memory (it follows its plan
-   and replans when the arm strays), as it acts when it drives.
+   and replans when the arm strays), as it acts when it drives. ``--dagger-minutes``
+   starts no round after that much wall clock.
 
 4. With ``--finetune STEPS``, PPO fine-tuning of the student on 8 training envs (seeds
    apart from the evaluation ones): the critic alone learns for ``--warmup`` steps (the
