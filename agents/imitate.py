@@ -37,6 +37,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,16 @@ from rl_zoo3.utils import StoreDict
 import hrm_gym  # noqa: F401  (registers the environments)
 from baselines.evaluate import ARMS
 
-__all__ = ["Dataset", "collect_demonstrations", "behaviour_clone", "dagger_round", "evaluate", "finetune", "main"]
+__all__ = [
+    "Dataset",
+    "expert_steps",
+    "collect_demonstrations",
+    "behaviour_clone",
+    "dagger_round",
+    "evaluate",
+    "finetune",
+    "main",
+]
 
 #: First seed of the training scenes; evaluation uses :data:`EVAL_SEED` and on.
 TRAIN_SEED = 10_000
@@ -77,21 +87,29 @@ def make_env(n_links: int) -> gym.Env:
     return gym.make("HRMAvoid-v0", **ARMS[n_links])
 
 
-def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Dataset:
-    """Every (observation, action) of ``episodes`` expert episodes."""
+#: One env step: observation, action, reward, next observation, terminated, truncated, info.
+Step = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, bool, dict[str, Any]]
+
+
+def expert_steps(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Iterator[Step]:
+    """Every step of ``episodes`` expert episodes, on the scenes of seeds ``seed``, ``seed + 1``, ..."""
     from baselines.expert import ELMExpert
 
     expert = ELMExpert(env)
-    obs_list, act_list = [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
         start, done = True, False
         while not done:
             action, _ = expert.predict(obs, episode_start=np.array([start]))
-            obs_list.append(obs)
-            act_list.append(action)
-            obs, _, terminated, truncated, _ = env.step(action)
-            start, done = False, terminated or truncated
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            yield obs, action, float(reward), next_obs, terminated, truncated, info
+            obs, start, done = next_obs, False, terminated or truncated
+
+
+def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Dataset:
+    """Every (observation, action) of ``episodes`` expert episodes."""
+    steps = [(obs, action) for obs, action, *_ in expert_steps(env, episodes, seed)]
+    obs_list, act_list = zip(*steps) if steps else ((), ())
     return Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
 
 
@@ -228,13 +246,11 @@ def check_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """``env_kwargs`` if every key is a parameter of ``HRMAvoid-v0`` other than the arm's; else ``ValueError``."""
     import inspect
 
+    from hrm_gym import checks
     from hrm_gym.env import HRMAvoidEnv
 
     allowed = set(inspect.signature(HRMAvoidEnv.__init__).parameters) - {"self", "joint_limit", "render_mode", *ARMS[6]}
-    unknown = sorted(set(env_kwargs) - allowed)
-    if unknown:
-        raise ValueError(f"env_kwargs: unknown {unknown}; allowed: {sorted(allowed)}")
-    return env_kwargs
+    return checks.mapping("env_kwargs", env_kwargs, allowed)
 
 
 def finetune(

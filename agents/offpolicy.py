@@ -30,7 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.imitate import EVAL_SEED, TRAIN_SEED, VALIDATION_SEED, evaluate, make_env
+from agents.imitate import EVAL_SEED, TRAIN_SEED, VALIDATION_SEED, evaluate, expert_steps, make_env
 from baselines.evaluate import ARMS
 
 __all__ = ["add_expert_transitions", "make_agent", "main"]
@@ -61,25 +61,14 @@ def make_agent(algo: str, env: Any, seed: int) -> Any:
 
 def add_expert_transitions(model: Any, env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> int:
     """Add every transition of ``episodes`` expert episodes to ``model``'s replay buffer; return how many."""
-    from baselines.expert import ELMExpert
-
-    expert = ELMExpert(env)
     count = 0
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        start, done = True, False
-        while not done:
-            action, _ = expert.predict(obs, episode_start=np.array([start]))
-            action = np.clip(action, -1.0, 1.0)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
-            # SB3 bootstraps through a time limit: the buffer tells the two ends apart by this key.
-            info = {**info, "TimeLimit.truncated": truncated and not terminated}
-            model.replay_buffer.add(
-                obs[None], next_obs[None], action[None], np.array([reward]), np.array([done]), [info]
-            )  # fmt: skip
-            obs, start = next_obs, False
-            count += 1
+    for obs, action, reward, next_obs, terminated, truncated, info in expert_steps(env, episodes, seed):
+        action = np.clip(action, -1.0, 1.0)
+        # SB3 bootstraps through a time limit: the buffer tells the two ends apart by this key.
+        info = {**info, "TimeLimit.truncated": truncated and not terminated}
+        done = np.array([terminated or truncated])
+        model.replay_buffer.add(obs[None], next_obs[None], action[None], np.array([reward]), done, [info])
+        count += 1
     return count
 
 
