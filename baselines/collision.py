@@ -57,6 +57,19 @@ class CollisionChecker:
         obstacle, selfc = postures_clearance(q2, spec.link_length, spec.link_width, self.obstacles, self.self_margin)
         return (obstacle >= self.margin) & (selfc >= self.self_margin), obstacle
 
+    def slack(self, q: ArrayLike) -> FloatArray:
+        """How far each posture ``(C, n)`` lies inside the free set [m] (negative outside it).
+
+        The smaller of its obstacle clearance less ``margin`` and its self clearance less
+        ``self_margin``; the self term is exact up to ``3 * self_margin`` and held there
+        beyond, so it has a slope near the margin and costs little far from it.
+        """
+        q2 = np.ascontiguousarray(np.atleast_2d(as_joints(q, self.spec)), dtype=np.float64)
+        spec = self.spec
+        cap = 4.0 * self.self_margin
+        obstacle, selfc = postures_clearance(q2, spec.link_length, spec.link_width, self.obstacles, cap)
+        return np.minimum(obstacle - self.margin, selfc - self.self_margin)
+
     def self_free(self, q: ArrayLike) -> BoolArray:
         """Whether non-adjacent links of each posture ``(C, n)`` keep ``self_margin`` apart."""
         q2 = np.ascontiguousarray(np.atleast_2d(as_joints(q, self.spec)), dtype=np.float64)

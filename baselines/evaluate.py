@@ -6,6 +6,7 @@
     python -m baselines.evaluate --suite default --ray auto       # the running Ray cluster
     python -m baselines.evaluate --suite default --resume         # skip what episodes.csv holds
     python -m baselines.evaluate --suite hard --policies elm ompl fabrik random   # 6, 12, 30, 64 links
+    python -m baselines.evaluate --suite small --policies fabrik --model ppo:RUN --shield   # each also shielded
 
 Writes ``episodes.csv`` (one row per episode, appended as episodes finish) and
 ``evaluation.md``, ``evaluation.csv``, ``evaluation.json`` (one row per policy, arm and
@@ -22,7 +23,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +77,8 @@ HARD_MAX_OBSTACLES = 10
 #: The suite's own policies (``ompl-<planner>`` too, for the planners in :data:`OMPL_PLANNERS`).
 POLICY_NAMES = ("elm", "dls-avoid", "fabrik", "ompl", "random")
 OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT", "prm": "PRM", "kpiece1": "KPIECE1"}
+#: What the label of a shielded policy ends with.
+SHIELD_SUFFIX = "+shield"
 SB3_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "sac", "td3", "tqc", "trpo", "crossq")
 
 
@@ -235,16 +238,27 @@ class PolicySpec:
         algo: The SB3 algorithm of a model; empty for the suite's own policies.
         path: The model zip or run folder.
         goal: Whether it acts in ``HRMAvoidGoal-v0``.
+        shield: Whether its actions pass through :class:`~baselines.shield.ShieldedPolicy`
+            (its label then ends in ``+shield``).
     """
 
     label: str
     algo: str = ""
     path: str = ""
     goal: bool = False
+    shield: bool = False
 
     def build(self, env: gym.Env) -> Any:
         """The policy, for ``env``."""
-        return SB3Policy(self.path, self.algo) if self.algo else make_policy(self.label, env)
+        from baselines.shield import ShieldedPolicy
+
+        base = self.label.removesuffix(SHIELD_SUFFIX) if self.shield else self.label
+        policy = SB3Policy(self.path, self.algo) if self.algo else make_policy(base, env)
+        return ShieldedPolicy(policy, env) if self.shield else policy
+
+    def shielded(self) -> PolicySpec:
+        """The same policy behind the safety shield."""
+        return replace(self, label=self.label + SHIELD_SUFFIX, shield=True)
 
 
 # ------------------------------------------------------------------ episodes
@@ -259,6 +273,7 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
     collision, steps, reached = False, 0, math.nan
     start = np.array([True])
     plans_before = len(getattr(policy, "planning_times", []))
+    shield_before = (getattr(policy, "decisions", 0), getattr(policy, "interventions", 0))
     failures_before = len(getattr(policy, "failures", []))
     done = False
     while not done:
@@ -280,6 +295,9 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
     tracking = episode.scenario == "circle-track"
     success = bool(info["is_success"]) and not collision
     reasons = getattr(policy, "failures", None)
+    shielded = isinstance(getattr(policy, "interventions", None), int)
+    changed = getattr(policy, "interventions", 0) - shield_before[1]
+    share = changed / max(1, getattr(policy, "decisions", 0) - shield_before[0]) if shielded else math.nan
     return EpisodeResult(
         policy=name,
         scenario=episode.scenario,
@@ -296,6 +314,7 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
         planning_ms=1e3 * statistics.median(plans) if plans else math.nan,
         decision_mean_ms=1e3 * statistics.fmean(decisions),
         failure="" if success else failure_reason(collision, None if reasons is None else reasons[failures_before:]),
+        shield_share=share,
     )
 
 
@@ -432,6 +451,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
     parser.add_argument("--chunk-size", type=int, default=10, help="episodes per Ray task")
+    parser.add_argument(
+        "--shield", action="store_true",
+        help="score every policy and model also behind the safety shield (baselines.shield), as NAME+shield",
+    )  # fmt: skip
     return parser
 
 
@@ -512,6 +535,11 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
             raise UsageError(f"--model {text}: a second policy named {spec.label!r}")
         labels.add(spec.label)
         plan += [(spec, e) for e in episodes if e.n_links in fits]
+    if args.shield:
+        by_spec: dict[PolicySpec, list[Episode]] = {}
+        for spec, e in plan:
+            by_spec.setdefault(spec, []).append(e)
+        plan = [(s, e) for spec, eps in by_spec.items() for s in (spec, spec.shielded()) for e in eps]
     return plan
 
 

@@ -58,6 +58,8 @@ class EpisodeResult:
     #: Why a failed episode failed ("" on success): contact, the policy's error, or a time-out
     #: with the planner's reasons where the policy plans (see :func:`baselines.evaluate.failure_reason`).
     failure: str = ""
+    #: Share of the steps whose action the safety shield changed (NaN for a policy without it).
+    shield_share: float = math.nan
 
     @property
     def key(self) -> tuple[str, str, int, int]:
@@ -178,6 +180,7 @@ def summarise(results: list[EpisodeResult]) -> list[dict[str, Any]]:
                 "decision_ms": _median([r.decision_ms for r in rs]),
                 "planning_ms": _median([r.planning_ms for r in rs]),
                 "decision_mean_ms": _mean([r.decision_mean_ms for r in rs]),
+                "shield_share": _mean([r.shield_share for r in rs]),
                 "errors": sum(bool(r.error) for r in rs),
             }
         )
