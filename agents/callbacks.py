@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
+import os
 import time
+from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-__all__ = ["ContactRateCallback", "SuccessThresholdSchedule", "StopAfterMinutes"]
+__all__ = ["ContactRateCallback", "SuccessEvalCallback", "SuccessThresholdSchedule", "StopAfterMinutes"]
 
 
 class ContactRateCallback(BaseCallback):
@@ -86,3 +89,33 @@ class StopAfterMinutes(BaseCallback):
         assert self._start is not None
         self.continue_training = self.continue_training and time.monotonic() - self._start < self.seconds
         return self.continue_training
+
+
+class SuccessEvalCallback(EvalCallback):
+    """SB3's ``EvalCallback`` whose best model is the one of the highest success rate, not return.
+
+    The mean return breaks ties. The return weighs a contact against distance covered and
+    steps taken, so its best can be an early model that fails more often; the success
+    rate is what the evaluation reports. Takes ``EvalCallback``'s arguments; the best
+    model goes to ``best_model_save_path/best_model.zip`` as there.
+    """
+
+    def __init__(self, eval_env: Any, *, best_model_save_path: str | None = None, **kwargs: Any) -> None:
+        super().__init__(eval_env, best_model_save_path=None, **kwargs)
+        self.success_save_path = best_model_save_path
+        self.best_score = (-math.inf, -math.inf)
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        if self.success_save_path is not None:
+            os.makedirs(self.success_save_path, exist_ok=True)
+
+    def _on_step(self) -> bool:
+        continue_training = super()._on_step()
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0 and self._is_success_buffer:
+            score = (float(np.mean(self._is_success_buffer)), self.last_mean_reward)
+            if score > self.best_score:
+                self.best_score = score
+                if self.success_save_path is not None:
+                    self.model.save(os.path.join(self.success_save_path, "best_model"))
+        return continue_training

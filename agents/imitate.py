@@ -37,7 +37,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -82,9 +82,12 @@ class Dataset:
         return Dataset(np.concatenate([self.obs, obs]), np.concatenate([self.actions, actions]))
 
 
-def make_env(n_links: int) -> gym.Env:
-    """The training and evaluation env: the suite's arm, ``random`` scenes."""
-    return gym.make("HRMAvoid-v0", **ARMS[n_links])
+def make_env(n_links: int, shield: bool = False) -> gym.Env:
+    """The training and evaluation env: the suite's arm, ``random`` scenes; behind the safety shield if asked."""
+    from baselines.shield import ShieldWrapper
+
+    env = gym.make("HRMAvoid-v0", **ARMS[n_links])
+    return ShieldWrapper(env) if shield else env
 
 
 #: One env step: observation, action, reward, next observation, terminated, truncated, info.
@@ -113,16 +116,21 @@ def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) 
     return Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
 
 
+#: How :func:`finetune` picks its best model.
+SELECTIONS = ("reward", "success")
+
 #: The students :func:`make_student` builds.
 STUDENTS = ("gaussian", "mixture")
 
 
-def make_student(env: gym.Env, seed: int, student: str = "gaussian", n_components: int = 5) -> Any:
+def make_student(
+    env: gym.Env, seed: int, student: str = "gaussian", n_components: int = 5, net_arch: Sequence[int] = (256, 256)
+) -> Any:
     """An untrained SB3 PPO model whose policy is the student.
 
     ``gaussian``: SB3's ``MlpPolicy`` (one Gaussian); ``mixture``:
     :class:`~agents.mixture.MixturePolicy` with ``n_components`` Gaussians, which can keep
-    several routes apart.
+    several routes apart. ``net_arch``: the hidden layer widths of actor and critic.
     """
     import torch
     from stable_baselines3 import PPO
@@ -131,8 +139,10 @@ def make_student(env: gym.Env, seed: int, student: str = "gaussian", n_component
 
     if student not in STUDENTS:
         raise ValueError(f"student must be one of {STUDENTS}, got {student!r}")
+    if not net_arch or any(int(w) < 1 for w in net_arch):
+        raise ValueError(f"net_arch must be one or more layer widths >= 1, got {list(net_arch)}")
     torch.set_num_threads(1)
-    kwargs: dict[str, Any] = {"net_arch": [256, 256]}
+    kwargs: dict[str, Any] = {"net_arch": [int(w) for w in net_arch]}
     if student == "mixture":
         kwargs["n_components"] = n_components
     policy = MixturePolicy if student == "mixture" else "MlpPolicy"
@@ -265,6 +275,9 @@ def finetune(
     seed: int = 0,
     learning_rate: float = 3e-5,
     env_kwargs: dict[str, Any] | None = None,
+    shield: bool = False,
+    w_intervention: float = 0.0,
+    select: str = "reward",
 ) -> Any:
     """PPO from the student's policy: the critic alone for ``warmup`` steps, then actor and critic.
 
@@ -274,21 +287,31 @@ def finetune(
     Evaluations (``eval_episodes`` on seeds from :data:`VALIDATION_SEED`, so that picking
     the best does not see the evaluation seeds) go to ``out/evaluations.npz``, the best
     evaluated model to ``out/best_model.zip``. ``env_kwargs`` (for example a heavier
-    ``w_collision``) change the training and validation envs, not the arm. Returns the
-    model as training left it.
+    ``w_collision``) change the training and validation envs, not the arm. With ``shield``
+    both envs act through :class:`~baselines.shield.ShieldWrapper` (the training env charging
+    ``w_intervention`` per unit of change). ``select``: the best model is the one of the
+    highest mean return (``reward``) or success rate (``success``, return breaking ties).
+    Returns the model as training left it.
     """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    from agents.callbacks import StopAfterMinutes
+    from agents.callbacks import StopAfterMinutes, SuccessEvalCallback
+    from baselines.shield import ShieldWrapper
 
+    if select not in SELECTIONS:
+        raise ValueError(f"select must be one of {SELECTIONS}, got {select!r}")
     torch.set_num_threads(1)
     kwargs = {**ARMS[n_links], **check_env_kwargs(env_kwargs or {})}
     monitor = {"info_keywords": ("is_success", "contacts")}
-    train_env = make_vec_env("HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=kwargs, monitor_kwargs=monitor)
-    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=kwargs)
+    wrap: dict[str, Any] = {"wrapper_class": ShieldWrapper} if shield else {}
+    train_env = make_vec_env(
+        "HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=kwargs, monitor_kwargs=monitor,
+        wrapper_kwargs={"w_intervention": w_intervention} if shield else None, **wrap,
+    )  # fmt: skip
+    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=kwargs, **wrap)
     for stale in ("best_model.zip", "evaluations.npz"):
         (out / stale).unlink(missing_ok=True)
     tuned = PPO(
@@ -296,7 +319,7 @@ def finetune(
         target_kl=0.02, policy_kwargs=model.policy_kwargs, seed=seed, device="cpu", verbose=0,
     )  # fmt: skip
     tuned.policy.load_state_dict(model.policy.state_dict())
-    evaluations = EvalCallback(
+    evaluations = (SuccessEvalCallback if select == "success" else EvalCallback)(
         eval_env, eval_freq=max(1, eval_freq // 8), n_eval_episodes=eval_episodes, log_path=str(out),
         best_model_save_path=str(out), verbose=0,
     )  # fmt: skip
@@ -344,6 +367,9 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--student", choices=STUDENTS, default="gaussian", help="the student's action distribution")
     parser.add_argument("--components", type=int, default=5, help="Gaussians of a mixture student")
     parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument(
+        "--net-arch", type=int, nargs="+", default=[256, 256], help="hidden layer widths of a new student"
+    )
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--n-links", type=int, default=6, choices=sorted(ARMS))
     parser.add_argument("--finetune", type=int, default=0, help="PPO fine-tuning steps after cloning (0: none)")
@@ -357,31 +383,27 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     )  # fmt: skip
     parser.add_argument("--val-episodes", type=int, default=50, help="validation episodes per fine-tuning evaluation")
     parser.add_argument(
+        "--select", choices=SELECTIONS, default="reward",
+        help="the fine-tuned model kept: best validation return, or best success rate (return breaks ties)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--shield", action="store_true",
+        help="act through the safety shield (baselines.shield) in DAgger, fine-tuning and every evaluation",
+    )  # fmt: skip
+    parser.add_argument(
+        "--w-intervention", type=float, default=0.0,
+        help="with --shield: fine-tuning reward taken off per unit of mean squared change the shield makes",
+    )  # fmt: skip
+    parser.add_argument(
         "--env-kwargs", nargs="+", action=StoreDict, default={},
         help="fine-tuning env parameters as key:value (rl_zoo3's syntax), e.g. w_collision:100",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
-    for name in ("episodes", "epochs", "eval_episodes", "round_episodes", "val_episodes", "components"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name.replace('_', '-')} must be >= 1")
-    if args.student == "mixture" and args.loss == "mse":
-        parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
-    if args.dagger_minutes is not None and args.dagger_minutes <= 0:
-        parser.error("--dagger-minutes must be > 0")
-    if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
-        parser.error("--rounds must be >= 0 and --beta in [0, 1]")
-    if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
-        parser.error("--finetune and --warmup must be >= 0, --eval-freq >= 1 and --max-minutes > 0")
-    try:
-        check_env_kwargs(args.env_kwargs)
-    except ValueError as err:
-        parser.error(str(err))
-    if args.init is not None and not args.init.is_file():
-        parser.error(f"--init must be an existing PPO zip, got {str(args.init)!r}")
+    _check_args(parser, args)
     args.out.mkdir(parents=True, exist_ok=True)
-    env = make_env(args.n_links)
+    env = make_env(args.n_links, args.shield)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     data = collect_demonstrations(env, args.episodes)
@@ -391,7 +413,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         init_steps = int(model.num_timesteps)
         stages = [_stage("init", (0, 0, 0), model, env, data, args, t0)]
     else:
-        model = make_student(env, args.seed, args.student, args.components)
+        model = make_student(env, args.seed, args.student, args.components, args.net_arch)
         untrained = evaluate(model, env, args.eval_episodes)
         error = action_error(model, data)
         stages = [Stage("untrained", 0, 0, 0, untrained["success"], untrained["contact"], error, 0.0)]
@@ -416,6 +438,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         model = finetune(
             model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq,
             min(args.val_episodes, args.eval_episodes), args.max_minutes, args.seed, args.finetune_lr, args.env_kwargs,
+            args.shield, args.w_intervention, args.select,
         )  # fmt: skip
         best = args.out / "best_model.zip"
         if best.is_file():  # written by this run's evaluations
@@ -431,6 +454,31 @@ def main(argv: list[str] | None = None) -> list[Stage]:
             f"{s.contact:.2f} | {s.action_mse:.3f} | {s.seconds:.0f} |"
         )
     return stages
+
+
+def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Exit with a usage error naming the flag when a setting is out of range."""
+    for name in ("episodes", "epochs", "eval_episodes", "round_episodes", "val_episodes", "components"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1")
+    if min(args.net_arch) < 1:
+        parser.error("--net-arch widths must be >= 1")
+    if args.w_intervention < 0 or (args.w_intervention and not args.shield):
+        parser.error("--w-intervention must be >= 0 and needs --shield")
+    if args.student == "mixture" and args.loss == "mse":
+        parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
+    if args.dagger_minutes is not None and args.dagger_minutes <= 0:
+        parser.error("--dagger-minutes must be > 0")
+    if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
+        parser.error("--rounds must be >= 0 and --beta in [0, 1]")
+    if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
+        parser.error("--finetune and --warmup must be >= 0, --eval-freq >= 1 and --max-minutes > 0")
+    try:
+        check_env_kwargs(args.env_kwargs)
+    except ValueError as err:
+        parser.error(str(err))
+    if args.init is not None and not args.init.is_file():
+        parser.error(f"--init must be an existing PPO zip, got {str(args.init)!r}")
 
 
 @dataclass

@@ -133,3 +133,18 @@ def test_the_success_threshold_schedule_reaches_every_training_env() -> None:
     assert venv.get_attr("success_threshold") == [0.02, 0.02]
     with pytest.raises(ValueError, match="start"):
         SuccessThresholdSchedule(start=0.0)
+
+
+def test_the_zoo_trains_behind_the_shield_from_its_hyperparameters(tmp_path) -> None:
+    wrapper = "env_wrapper:[{'baselines.shield.ShieldWrapper': {'w_intervention': 1.0}}]"
+    argv = ["--algo", "ppo", "-n", "64", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "64"]
+    train.main([*argv, "--eval-episodes", "1", "-params", "n_steps:32", wrapper])
+    config = (tmp_path / "ppo" / "HRMAvoid-v0_1" / "HRMAvoid-v0" / "config.yml").read_text()
+    assert "baselines.shield.ShieldWrapper" in config
+    from rl_zoo3.utils import get_wrapper_class
+
+    wrap = get_wrapper_class({"env_wrapper": [{"baselines.shield.ShieldWrapper": {"w_intervention": 1.0}}]})
+    assert wrap is not None
+    env = wrap(gym.make("HRMAvoid-v0"))
+    env.reset(seed=0)
+    assert "shield" in env.step(np.zeros(6, dtype=np.float32))[-1]

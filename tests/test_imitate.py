@@ -142,3 +142,41 @@ def test_dagger_stops_at_its_wall_clock_bound_and_keeps_what_it_made(tmp_path) -
     assert (out / "bounded.zip").is_file()
     with pytest.raises(SystemExit):
         imitate.main(["--dagger-minutes", "0", "--out", str(out)])
+
+
+def test_success_selection_keeps_the_evaluation_of_the_highest_success_rate(env, tmp_path, monkeypatch) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common import callbacks as sb3_callbacks
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.callbacks import SuccessEvalCallback
+
+    # Scripted evaluations (success of two episodes, their returns): the best return comes
+    # first, the best success rate second, a tie on success with a lower return third.
+    script = iter([([1, 0], [10.0, 10.0]), ([1, 1], [2.0, 2.0]), ([1, 1], [1.0, 1.0])])
+
+    def scripted(model, eval_env, n_eval_episodes, callback=None, **kwargs):
+        successes, returns = next(script)
+        for ok in successes:
+            callback({"done": True, "info": {"is_success": bool(ok)}}, {})
+        return returns, [5] * len(returns)
+
+    monkeypatch.setattr(sb3_callbacks, "evaluate_policy", scripted)
+    saved: list[int] = []
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0, device="cpu")
+    monkeypatch.setattr(model, "save", lambda path: saved.append(model.num_timesteps))
+    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=imitate.VALIDATION_SEED)
+    callback = SuccessEvalCallback(eval_env, eval_freq=64, log_path=str(tmp_path), best_model_save_path=str(tmp_path))
+    model.learn(192, callback=callback)
+    assert saved == [64, 128]  # the first, then the better success rate; not the tie with a lower return
+    assert callback.best_score == (1.0, 2.0)
+
+
+def test_the_cli_acts_through_the_shield_when_asked(tmp_path) -> None:
+    out = tmp_path / "shielded"
+    stages = imitate.main(["--episodes", "1", "--rounds", "1", "--round-episodes", "1", "--eval-episodes", "3"]
+                          + ["--epochs", "1", "--shield", "--out", str(out)])  # fmt: skip
+    assert all(s.contact == 0.0 for s in stages)
+    for bad in (["--w-intervention", "1"], ["--w-intervention", "-1", "--shield"], ["--select", "luck"]):
+        with pytest.raises(SystemExit):
+            imitate.main([*bad, "--out", str(out)])
