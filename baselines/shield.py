@@ -52,17 +52,24 @@ class SafetyShield:
         env: The environment (or vector env) the actions are for; its arm and control
             constants are read once.
         margin: Clearance every commanded posture keeps to every circle [m]; ``None`` for
-            a quarter link width, the smallest the checker allows. A start closer than
-            the margin is shielded with 90 % of the clearance it has.
-        self_margin: Clearance between non-adjacent links [m]; ``None`` for half a link width.
+            1 % of the reach (6 mm for the suite's arms), as the links follow their commands
+            within a few millimetres; never below a quarter link width, the smallest the
+            checker allows. A start closer than the margin is shielded with 90 % of the
+            clearance it has.
+        self_margin: Clearance between non-adjacent links [m]; ``None`` for 1 % of the
+            reach or half a link width, whichever is larger.
     """
 
     def __init__(self, env: Any, margin: float | None = None, self_margin: float | None = None) -> None:
         self.c = EnvConstants.from_env(env)
         spec = self.c.spec
         floor = 0.25 * spec.link_width
-        self.margin = floor if margin is None else max(checks.number("margin", margin, low=0.0), floor)
-        self.self_margin = self_margin
+        default = 0.01 * spec.reach
+        self.margin = max(default if margin is None else checks.number("margin", margin, low=0.0), floor)
+        if self_margin is None:
+            self.self_margin = max(default, 0.5 * spec.link_width)
+        else:
+            self.self_margin = checks.number("self_margin", self_margin, low=0.5 * spec.link_width)
         self._checkers: dict[bytes, CollisionChecker] = {}
 
     def checker_for(self, obstacles: Obstacles, margin: float) -> CollisionChecker:
@@ -164,15 +171,16 @@ class ShieldedPolicy:
         policy: Anything with ``predict(obs, state, episode_start, deterministic)``.
         env: The environment the policy acts in.
         margin: As for :class:`SafetyShield`.
+        self_margin: As for :class:`SafetyShield`.
 
     Attributes:
         decisions: Actions filtered so far.
         interventions: How many of them the shield changed.
     """
 
-    def __init__(self, policy: Any, env: Any, margin: float | None = None) -> None:
+    def __init__(self, policy: Any, env: Any, margin: float | None = None, self_margin: float | None = None) -> None:
         self.policy = policy
-        self.shield = SafetyShield(env, margin)
+        self.shield = SafetyShield(env, margin, self_margin)
         self.decisions = 0
         self.interventions = 0
 
@@ -219,11 +227,14 @@ class ShieldWrapper(gym.Wrapper):
         w_intervention: Reward taken off per unit of mean squared change of the action, so
             that a policy learns not to lean on the shield (0: none). Added to the step's
             reward only; a goal env's ``compute_reward`` (HER) does not see it.
+        self_margin: As for :class:`SafetyShield`.
     """
 
-    def __init__(self, env: gym.Env, margin: float | None = None, w_intervention: float = 0.0) -> None:
+    def __init__(
+        self, env: gym.Env, margin: float | None = None, w_intervention: float = 0.0, self_margin: float | None = None
+    ) -> None:
         super().__init__(env)
-        self.shield = SafetyShield(env, margin)
+        self.shield = SafetyShield(env, margin, self_margin)
         self.w_intervention = checks.number("w_intervention", w_intervention, low=0.0)
         self._obs: Any = None
 

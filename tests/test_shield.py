@@ -54,12 +54,13 @@ def test_a_policy_that_drives_into_a_circle_is_held_off_it(control: str) -> None
     assert 0 < shielded.interventions <= shielded.decisions
 
 
-def test_random_constant_actions_never_touch_in_position_control() -> None:
-    env = gym.make("HRMAvoid-v0")
+@pytest.mark.parametrize("n_links", [6, 12])
+def test_random_constant_actions_never_touch_in_position_control(n_links: int) -> None:
+    env = gym.make("HRMAvoid-v0", **evaluate.ARMS[n_links])
     rng = np.random.default_rng(1)
     raw = shielded = 0
     for seed in range(12):
-        action = rng.uniform(-1.0, 1.0, 6)
+        action = rng.uniform(-1.0, 1.0, n_links)
         for shield in (False, True):
             policy = ShieldedPolicy(Constant(action), env) if shield else Constant(action)
             obs, _ = env.reset(seed=seed)
@@ -122,6 +123,7 @@ def test_the_wrapper_filters_reports_and_charges_the_change() -> None:
     [
         ({"w_intervention": -1.0}, None, "w_intervention"),
         ({"margin": float("nan")}, None, "margin"),
+        ({"self_margin": 0.0}, None, "self_margin"),
         ({}, np.zeros(5), "action"),
         ({}, np.array([0, 0, 0, np.nan, 0, 0]), "action"),
         ({}, "left", "action"),
