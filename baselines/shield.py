@@ -55,8 +55,7 @@ class SafetyShield:
         margin: Clearance every commanded posture keeps to every circle [m]; ``None`` for
             1 % of the reach (6 mm for the suite's arms), as the links follow their commands
             within a few millimetres; never below a quarter link width, the smallest the
-            checker allows. A start closer than the margin is shielded with 90 % of the
-            clearance it has.
+            checker allows. An arm closer than the margin is kept from coming closer.
         self_margin: Clearance between non-adjacent links [m]; ``None`` for 1 % of the
             reach or half a link width, whichever is larger.
     """
@@ -158,11 +157,15 @@ class SafetyShield:
         return grad / norm
 
     def _margin_at(self, ob: Observation) -> float:
-        """The margin, or 90 % of the observed clearance where the arm is closer (at least a quarter width)."""
+        """The margin, or the observed clearance where the arm is closer, so that it comes no closer.
+
+        Never below a quarter link width: closer than that, no action passes and the one
+        furthest inside the free set is sent.
+        """
         if ob.obstacles.shape[0] == 0:
             return self.margin
         c0 = float(clearance(ob.q, self.c.spec, ob.obstacles))
-        return self.margin if c0 >= self.margin else max(0.25 * self.c.spec.link_width, 0.9 * c0)
+        return max(0.25 * self.c.spec.link_width, min(self.margin, c0))
 
 
 class ShieldedPolicy:
