@@ -39,6 +39,15 @@ def _arm_of(run: Path) -> str:
     return found.group(1) if found else "?"
 
 
+def _shielded(run: Path) -> str:
+    """``", behind the shield"`` for a run trained behind :class:`~baselines.shield.ShieldWrapper`, else ``""``."""
+    config = next(iter(run.glob("*/config.yml")), None)
+    report = run / "report.json"
+    zoo = config is not None and "ShieldWrapper" in config.read_text()
+    student = report.is_file() and json.loads(report.read_text()).get("args", {}).get("shield") == "True"
+    return ", behind the shield" if zoo or student else ""
+
+
 def _init_steps(student: Path) -> int:
     """PPO steps a student's fine-tuning started from (``--init``), from its ``report.json``."""
     report = student / "report.json"
@@ -61,7 +70,7 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
         data = np.load(npz)
         if "successes" not in data.files or data["successes"].size == 0:
             continue
-        label = f"{npz.parent.parent.name} ({_arm_of(npz.parent)} links, {npz.parent.name})"
+        label = f"{npz.parent.parent.name} ({_arm_of(npz.parent)} links, {npz.parent.name}{_shielded(npz.parent)})"
         ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=label)
     for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by RL
         data = np.load(npz)
@@ -70,7 +79,7 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
             how = f"PPO continued from a student at {start:,} steps" if start else "PPO from the cloned student"
             if algo != "ppo":
                 how = f"{algo.upper()} with expert transitions in its replay buffer"
-            label = f"{npz.parent.name} ({how}, fine-tuning steps)"
+            label = f"{npz.parent.name} ({how}, fine-tuning steps{_shielded(npz.parent)})"
             ax.plot(start + data["timesteps"], data["successes"].mean(axis=1), marker="s", ms=3, label=label)
     styles = itertools.cycle((":", "-.", "--", (0, (1, 4)), (0, (5, 2, 1, 2))))
     for style, report in zip(styles, sorted(root.glob("*/report.json"))):
