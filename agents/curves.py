@@ -48,10 +48,21 @@ def _shielded(run: Path) -> str:
     return ", behind the shield" if zoo or student else ""
 
 
-def _init_steps(student: Path) -> int:
-    """PPO steps a student's fine-tuning started from (``--init``), from its ``report.json``."""
+def _init_steps(student: Path, depth: int = 0) -> int:
+    """PPO steps a student's fine-tuning started from (``--init``), from its ``report.json``.
+
+    Where the ``--init`` zip is itself a shipped student's, that student's own start is
+    added, so a chain of continued runs lines up end to end.
+    """
     report = student / "report.json"
-    return int(json.loads(report.read_text()).get("init_steps", 0)) if report.is_file() else 0
+    if not report.is_file():
+        return 0
+    data = json.loads(report.read_text())
+    steps = int(data.get("init_steps", 0))
+    parent = student.parent / Path(str(data.get("args", {}).get("init", "None"))).parent.name
+    if steps and depth < 8 and parent != student and (parent / "report.json").is_file():
+        steps += _init_steps(parent, depth + 1)
+    return steps
 
 
 def _algo(student: Path) -> str:

@@ -162,3 +162,19 @@ def test_learning_curves_draw_every_run_and_name_the_shielded_ones(tmp_path) -> 
     assert curves._shielded(tmp_path / "tqc" / "HRMAvoid-v0_2") == ", behind the shield"
     out = curves.plot_curves(tmp_path / "curves.png", root=tmp_path, results=tmp_path / "none.json")
     assert out.stat().st_size > 1000
+
+
+def test_a_chain_of_continued_students_lines_up_end_to_end(tmp_path) -> None:
+    import json
+
+    from agents import curves
+
+    def student(name: str, init: str, steps: int) -> None:
+        (tmp_path / name).mkdir()
+        report = {"args": {"init": init}, "init_steps": steps, "stages": []}
+        (tmp_path / name / "report.json").write_text(json.dumps(report))
+
+    student("first", "None", 0)
+    student("second", "agents/trained/first/first.zip", 300)
+    student("third", "agents/trained/second/second.zip", 200)
+    assert [curves._init_steps(tmp_path / n) for n in ("first", "second", "third")] == [0, 300, 500]
