@@ -211,6 +211,15 @@ class ShieldedPolicy:
         self.decisions += 1
         self.interventions += int(changed)
 
+    @property
+    def slots(self) -> Any:
+        """The wrapped policy's per-env memory, so that clearing it here clears the policy's."""
+        return self.policy.slots
+
+    @slots.setter
+    def slots(self, value: Any) -> None:
+        self.policy.slots = value
+
     def __getattr__(self, name: str) -> Any:
         # The wrapped policy's planning_times, failures, ... for the evaluation's records.
         if name == "policy":

@@ -164,3 +164,8 @@ def test_a_shielded_planner_keeps_its_records() -> None:
     env = gym.make("HRMAvoid-v0")
     shielded = ShieldedPolicy(FabrikPolicy(env), env)
     assert shielded.decision_times == [] and shielded.planning_times == []
+    shielded.predict(env.reset(seed=0)[0])
+    assert shielded.policy.slots
+    shielded.slots = []  # what the suite does between episodes
+    assert shielded.policy.slots == []
+    assert not hasattr(ShieldedPolicy(Constant(np.zeros(6)), env), "slots")
