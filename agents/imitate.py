@@ -82,11 +82,15 @@ class Dataset:
         return Dataset(np.concatenate([self.obs, obs]), np.concatenate([self.actions, actions]))
 
 
-def make_env(n_links: int, shield: bool = False) -> gym.Env:
-    """The training and evaluation env: the suite's arm, ``random`` scenes; behind the safety shield if asked."""
+def make_env(n_links: int, shield: bool = False, env_kwargs: dict[str, Any] | None = None) -> gym.Env:
+    """The training and evaluation env: the suite's arm, ``random`` scenes; behind the safety shield if asked.
+
+    ``env_kwargs`` are further ``HRMAvoid-v0`` parameters (not the arm's), checked by
+    :func:`check_env_kwargs`.
+    """
     from baselines.shield import ShieldWrapper
 
-    env = gym.make("HRMAvoid-v0", **ARMS[n_links])
+    env = gym.make("HRMAvoid-v0", **ARMS[n_links], **check_env_kwargs(env_kwargs or {}))
     return ShieldWrapper(env) if shield else env
 
 
@@ -396,14 +400,14 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     )  # fmt: skip
     parser.add_argument(
         "--env-kwargs", nargs="+", action=StoreDict, default={},
-        help="fine-tuning env parameters as key:value (rl_zoo3's syntax), e.g. w_collision:100",
+        help="env parameters of every env of the run as key:value (rl_zoo3's syntax), e.g. observe_links:True",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
     _check_args(parser, args)
     args.out.mkdir(parents=True, exist_ok=True)
-    env = make_env(args.n_links, args.shield)
+    env = make_env(args.n_links, args.shield, args.env_kwargs)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     data = collect_demonstrations(env, args.episodes)

@@ -240,6 +240,8 @@ class PolicySpec:
         goal: Whether it acts in ``HRMAvoidGoal-v0``.
         shield: Whether its actions pass through :class:`~baselines.shield.ShieldedPolicy`
             (its label then ends in ``+shield``).
+        observe_links: Whether it observes the link geometry blocks (a model trained
+            with ``observe_links=True``).
     """
 
     label: str
@@ -247,6 +249,7 @@ class PolicySpec:
     path: str = ""
     goal: bool = False
     shield: bool = False
+    observe_links: bool = False
 
     def build(self, env: gym.Env) -> Any:
         """The policy, for ``env``."""
@@ -351,17 +354,25 @@ def _tracking_rms(errors: list[float], reached: float) -> float:
 
 
 def run_episodes(
-    name: str, factory: Callable[[gym.Env], Any], goal: bool, episodes: list[Episode]
+    name: str,
+    factory: Callable[[gym.Env], Any],
+    goal: bool,
+    episodes: list[Episode],
+    observe_links: bool = False,
 ) -> list[EpisodeResult]:
     """One arm's episodes with one env and one policy object, fresh policy memory per episode.
 
     A policy that raises fails that episode (its ``error`` says why) and the rest go on.
+    ``observe_links`` makes the env with the link geometry blocks in its observation.
     """
     if not episodes:
         return []
     if len({e.n_links for e in episodes}) != 1:
         raise ValueError("episodes must all be of one arm")
-    env = make_env(episodes[0].n_links, goal=goal, **env_kwargs_for(e.scenario for e in episodes))
+    kwargs = env_kwargs_for(e.scenario for e in episodes)
+    if observe_links:
+        kwargs["observe_links"] = True
+    env = make_env(episodes[0].n_links, goal=goal, **kwargs)
     policy = factory(env)
     results = []
     for episode in episodes:
@@ -379,7 +390,7 @@ def run_episodes(
 
 def run_chunk(spec: PolicySpec, episodes: list[Episode]) -> list[EpisodeResult]:
     """:func:`run_episodes` for a :class:`PolicySpec` (what a Ray task runs)."""
-    return run_episodes(spec.label, spec.build, spec.goal, episodes)
+    return run_episodes(spec.label, spec.build, spec.goal, episodes, spec.observe_links)
 
 
 def evaluate_policy_on(
@@ -488,12 +499,18 @@ def _check_model(text: str, arms: list[int], env_kwargs: dict[str, Any]) -> tupl
         model = SB3Policy(path, algo)
     except Exception as exc:  # noqa: BLE001 - whatever loading raised, the user needs one line
         raise UsageError(f"--model {text}: cannot load it as {algo.upper()}: {type(exc).__name__}: {exc}") from exc
-    fits = [n for n in arms if model.fits(make_env(n, goal=model.goal, **env_kwargs))]
-    if not fits:
-        raise UsageError(f"--model {text}: its observation space fits none of the arms {arms}")
+    for links in (False, True):
+        kwargs = {**env_kwargs, "observe_links": links}
+        fits = [n for n in arms if model.fits(make_env(n, goal=model.goal, **kwargs))]
+        if fits:
+            break
+    else:
+        raise UsageError(
+            f"--model {text}: its observation space fits none of the arms {arms}, with or without observe_links"
+        )
     p = Path(path)
     label = f"{algo}:{p.name}" if p.is_dir() else f"{algo}:{p.parent.name}/{p.stem}"
-    return PolicySpec(label, algo.lower(), str(p), model.goal), fits
+    return PolicySpec(label, algo.lower(), str(p), model.goal, observe_links=links), fits
 
 
 def _check_out(out: Path) -> None:

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
-from hrm_gym.geometry import as_obstacles, in_collision, points_clearance
+from hrm_gym.geometry import as_obstacles, in_collision, nearest_obstacles, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import SPEED_BOUND, ObservationLayout
 from hrm_gym.physics import ArmSim, PhysicsConfig
@@ -70,6 +70,13 @@ class HRMAvoidEnv(gym.Env):
     With ``control="velocity"`` the ``servo`` block is absent (the action sets the
     speeds directly, so the observation is Markov without it) and the later blocks move
     up by ``n``. Obstacles are listed in the scene's order; absent slots are zeros.
+
+    With ``observe_links=True`` three blocks follow the obstacles, computed from the
+    blocks above (so they add no information, only geometry a network need not learn):
+    ``joints`` (``2 (n - 1)``: joints 1 .. n-1, x, y / R), ``link_clearance`` (``n``:
+    each link's surface distance to its nearest circle / R, clipped to ``[-1, 1]``, 1
+    with no circle) and ``link_direction`` (``2 n``: the unit vector from each link's
+    nearest point towards that circle's centre, zeros with no circle).
 
     ## Rewards
     The sum of the named terms of :mod:`hrm_gym.reward`, each weighted by its argument
@@ -131,7 +138,7 @@ class HRMAvoidEnv(gym.Env):
     control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
     w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
     success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
-    dt=None, substeps=None, max_torque=None, servo_gain=5.0, servo_integral=None,
+    observe_links=False, dt=None, substeps=None, max_torque=None, servo_gain=5.0, servo_integral=None,
     max_speed=1.0, link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
     radians, times in seconds; ``gravity`` acts along -y (a vertical plane);
     ``max_torque``, ``link_mass``, ``dt`` and ``substeps`` of ``None`` scale with the arm
@@ -167,6 +174,7 @@ class HRMAvoidEnv(gym.Env):
         success_threshold: float = 0.02,
         terminate_on_collision: bool = True,
         terminate_on_success: bool = True,
+        observe_links: bool = False,
         dt: float | None = None,
         substeps: int | None = None,
         max_torque: float | None = None,
@@ -191,6 +199,7 @@ class HRMAvoidEnv(gym.Env):
             terminate_on_collision,
             terminate_on_success,
             reward,
+            observe_links,
         )
         self.physics = PhysicsConfig.for_arm(
             self.spec_arm,
@@ -206,7 +215,9 @@ class HRMAvoidEnv(gym.Env):
         self._check_scene_sampler()
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.physics.control_period}
-        self.layout = ObservationLayout(self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position")
+        self.layout = ObservationLayout(
+            self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position", links=observe_links
+        )
         self.action_space = spaces.Box(-1.0, 1.0, (self.spec_arm.n_links,), dtype=np.float32)
         self.observation_space: spaces.Space = self.layout.space()
         self._reward = self.task.reward  # the task's, or another threshold (set_success_threshold)
@@ -465,7 +476,17 @@ class HRMAvoidEnv(gym.Env):
             buf[sl["target"]] = self.target / r
             buf[sl["delta"]] = self.target / r - ee
         buf[sl["obstacles"]] = self._obstacle_block
+        if "joints" in sl:
+            self._link_blocks(buf)
         return buf
+
+    def _link_blocks(self, buf: np.ndarray) -> None:
+        """Write the link geometry blocks of :attr:`layout` into ``buf``."""
+        sl, r = self.layout.slices, self.spec_arm.reach
+        buf[sl["joints"]] = (self._points[1:-1] / r).ravel()
+        distance, direction = nearest_obstacles(self._points, self.spec_arm, self.obstacles)
+        buf[sl["link_clearance"]] = np.minimum(np.maximum(distance / r, -1.0), 1.0)
+        buf[sl["link_direction"]] = direction.ravel()
 
     def _observation(self) -> Any:
         return self._flat_observation()
@@ -538,7 +559,11 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
     def __init__(self, terminate_on_success: bool = False, **kwargs: Any) -> None:
         super().__init__(terminate_on_success=terminate_on_success, **kwargs)
         self.layout = ObservationLayout(
-            self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position", goal=True
+            self.spec_arm.n_links,
+            self.max_obstacles,
+            servo=self.control == "position",
+            goal=True,
+            links=self.task.observe_links,
         )
         goal = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = spaces.Dict(

@@ -20,6 +20,7 @@ __all__ = [
     "as_obstacles",
     "point_segment_distance",
     "segment_circle_distance",
+    "nearest_obstacles",
     "segment_segment_distance",
     "link_clearances",
     "clearance",
@@ -82,14 +83,49 @@ def segment_circle_distance(a: Points, b: Points, circles: Obstacles) -> FloatAr
     Returns:
         Shape ``(..., S, K)``; negative where a segment enters a circle.
     """
+    offset, _ = _local_offsets(a, b, circles)
+    return np.abs(offset) - circles[:, 2]
+
+
+def _local_offsets(a: Points, b: Points, circles: Obstacles) -> tuple[np.ndarray, np.ndarray]:
+    """Each circle centre less its nearest segment point, in the segment's frame, and the frame.
+
+    Returns complex arrays ``(..., S, K)`` (x along the segment, y across it) and
+    ``(..., S, 1)``, the unit direction of each segment (a zero-length one gives 0).
+    """
     za = _as_complex(a)[..., None]
     u = _as_complex(b)[..., None] - za
     length = np.abs(u)
-    # Each centre in its segment's frame: x along the segment from a, y across it.
-    local = (circles[:, 0] + 1j * circles[:, 1] - za) * (u.conj() / np.maximum(length, 1e-300))
-    x, y = local.real, local.imag
-    dx = x - np.minimum(np.maximum(x, 0.0), length)
-    return np.sqrt(dx * dx + y * y) - circles[:, 2]
+    unit = u / np.maximum(length, 1e-300)
+    local = (circles[:, 0] + 1j * circles[:, 1] - za) * unit.conj()
+    x = local.real
+    return (x - np.minimum(np.maximum(x, 0.0), length)) + 1j * local.imag, unit
+
+
+def nearest_obstacles(points: Points, spec: ArmSpec, obstacles: Obstacles) -> tuple[FloatArray, FloatArray]:
+    """Each link's nearest obstacle: its surface distance and the direction towards it.
+
+    Args:
+        points: Joint points ``(..., n + 1, 2)``.
+        spec: The arm (its ``link_width`` counts).
+        obstacles: ``(K, 3)`` circles.
+
+    Returns:
+        ``distance`` ``(..., n)`` [m], as :func:`points_clearance` measures it per link
+        (``+inf`` with no obstacles), and ``direction`` ``(..., n, 2)``, the unit vector
+        from the link's nearest point to that circle's centre (zeros with no obstacles).
+    """
+    n = points.shape[-2] - 1
+    if obstacles.shape[0] == 0:
+        return np.full(points.shape[:-2] + (n,), np.inf), np.zeros(points.shape[:-2] + (n, 2))
+    offset, unit = _local_offsets(points[..., :-1, :], points[..., 1:, :], obstacles)
+    gap = np.abs(offset) - obstacles[:, 2]
+    k = np.argmin(gap, axis=-1)[..., None]
+    nearest = np.take_along_axis(offset, k, axis=-1)[..., 0]
+    world = nearest * unit[..., 0]
+    size = np.maximum(np.abs(world), 1e-300)
+    direction = np.stack((world.real / size, world.imag / size), axis=-1)
+    return np.take_along_axis(gap, k, axis=-1)[..., 0] - 0.5 * spec.link_width, direction
 
 
 def _cross(u: FloatArray, v: FloatArray) -> FloatArray:

@@ -58,6 +58,12 @@ class ObservationLayout:
     ``joint_limit``, which the next action changes; ``ee`` ``(2,)`` and ``target`` ``(2,)``
     / R; ``delta`` ``(2,)``, (target - end effector) / R; ``obstacles`` ``(4 K,)``, per
     circle x / R, y / R, radius / R and 1 where a circle is present (zeros pad the rest).
+    With ``links``, three more blocks follow, all functions of the blocks before them:
+    ``joints`` ``(2 (n - 1),)``, joints 1 .. n-1 x, y / R (the base is fixed, the last
+    joint point is ``ee``); ``link_clearance`` ``(n,)``, each link's surface distance to
+    its nearest circle / R, clipped to ``[-1, 1]`` (1 with no circle); ``link_direction``
+    ``(2 n,)``, the unit vector from each link's nearest point towards that circle's
+    centre (zeros with no circle).
 
     Args:
         n_links: Number of joints.
@@ -65,11 +71,14 @@ class ObservationLayout:
         servo: Whether the servo targets are part of it (position control).
         goal: The ``observation`` part of the goal env's Dict: without ``target`` and
             ``delta``, which live in ``desired_goal``.
+        links: Whether the link geometry blocks are part of it.
     """
 
-    def __init__(self, n_links: int, max_obstacles: int, servo: bool = True, goal: bool = False) -> None:
+    def __init__(
+        self, n_links: int, max_obstacles: int, servo: bool = True, goal: bool = False, links: bool = False
+    ) -> None:
         n, k = n_links, max_obstacles
-        self.n_links, self.max_obstacles, self.servo, self.goal = n, k, servo, goal
+        self.n_links, self.max_obstacles, self.servo, self.goal, self.links = n, k, servo, goal, links
         fields = [
             _field("sin_q", "sin of joint angle i", n, -1.0, 1.0),
             _field("cos_q", "cos of joint angle i", n, -1.0, 1.0),
@@ -90,6 +99,10 @@ class ObservationLayout:
                 [2.0, 2.0, 1.0, 1.0],
             )
         )
+        if links:
+            fields.append(_field("joints", "joint i + 1 x, y / R", 2 * (n - 1), -1.0, 1.0))
+            fields.append(_field("link_clearance", "link i to its nearest circle / R", n, -1.0, 1.0))
+            fields.append(_field("link_direction", "link i towards its nearest circle: unit x, y", 2 * n, -1.0, 1.0))
         self.fields: tuple[Field, ...] = tuple(fields)
         self.slices: dict[str, slice] = {}
         start = 0

@@ -33,6 +33,8 @@ class TaskConfig:
         terminate_on_collision: Whether a contact ends the episode.
         terminate_on_success: Whether reaching the target ends the episode.
         reward: Weights of the reward terms and the success threshold.
+        observe_links: Whether the observation also holds the link geometry blocks
+            (joint points, each link's clearance and direction to its nearest circle).
     """
 
     scenario: str = "random"
@@ -43,6 +45,7 @@ class TaskConfig:
     terminate_on_collision: bool = True
     terminate_on_success: bool = True
     reward: RewardConfig = field(default_factory=RewardConfig)
+    observe_links: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenario", checks.choice("scenario", self.scenario, SCENARIOS))
@@ -53,7 +56,7 @@ class TaskConfig:
         object.__setattr__(self, "control", checks.choice("control", self.control, CONTROL_MODES))
         # Beyond 0.5 rad a step the servo's sampled error outruns what one step can follow.
         object.__setattr__(self, "max_delta", checks.number("max_delta", self.max_delta, 0.0, 0.5, low_open=True))
-        for name in ("terminate_on_collision", "terminate_on_success"):
+        for name in ("terminate_on_collision", "terminate_on_success", "observe_links"):
             object.__setattr__(self, name, checks.flag(name, getattr(self, name)))
         if not isinstance(self.reward, RewardConfig):
             raise ValueError(f"reward must be a RewardConfig, got {type(self.reward).__name__}")

@@ -258,3 +258,20 @@ def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
         assert (tmp_path / "fig" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = claim.claim_table(read_episodes(tmp_path / "episodes.csv"))
     assert "| fabrik | 6 | 4 |" in table and "| random | 6 | 4 |" in table
+
+
+def test_the_suite_scores_a_model_that_observes_the_links(tmp_path) -> None:
+    """A model trained with observe_links=True is scored in an env that writes those blocks."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = gym.make("HRMAvoid-v0", observe_links=True)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    path = tmp_path / "links.zip"
+    model.save(path)
+    argv = ["--suite", "tiny", "--n-links", "6", "--policies", "--model", f"ppo:{path}", "--out", str(tmp_path / "res")]
+    rows = evaluate.main(argv)
+    assert sum(r["episodes"] for r in rows) == 3 + 4
+    assert all(r["errors"] == 0 for r in rows)

@@ -180,3 +180,17 @@ def test_the_cli_acts_through_the_shield_when_asked(tmp_path) -> None:
     for bad in (["--w-intervention", "1"], ["--w-intervention", "-1", "--shield"], ["--select", "luck"]):
         with pytest.raises(SystemExit):
             imitate.main([*bad, "--out", str(out)])
+
+
+def test_env_kwargs_reach_every_env_of_the_run(tmp_path) -> None:
+    """--env-kwargs observe_links:True: the student is cloned and evaluated on the larger observation."""
+    from stable_baselines3 import PPO
+
+    out = tmp_path / "links"
+    imitate.main(["--episodes", "1", "--rounds", "1", "--round-episodes", "1", "--eval-episodes", "1"]
+                 + ["--epochs", "1", "--env-kwargs", "observe_links:True", "--out", str(out)])  # fmt: skip
+    model = PPO.load(out / "links.zip", device="cpu")
+    links = imitate.make_env(6, env_kwargs={"observe_links": True})
+    assert model.observation_space == links.observation_space != imitate.make_env(6).observation_space
+    with pytest.raises(ValueError, match="env_kwargs"):
+        imitate.make_env(6, env_kwargs={"n_links": 12})

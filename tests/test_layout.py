@@ -86,3 +86,51 @@ def test_rollouts_stay_inside_the_bounds_with_spread() -> None:
     # for contacts without clipping often.
     speed = np.abs(parts["speed"])
     assert 0.5 < np.quantile(speed, 0.99) < 0.6 * layout.high[layout.slices["speed"]][0]
+
+
+def test_link_blocks_hold_each_links_nearest_circle() -> None:
+    """observe_links: joints, per-link clearance and direction, checked against sampled link points."""
+    env = gym.make("HRMAvoid-v0", observe_links=True, n_obstacles=4)
+    base = env.unwrapped
+    obs, _ = env.reset(seed=5)
+    for _ in range(8):
+        obs, *_ = env.step(env.action_space.sample())
+    blocks, r = base.layout.decode(obs), base.spec_arm.reach
+    points = base.joint_points
+    np.testing.assert_allclose(blocks["joints"].reshape(-1, 2) * r, points[1:-1], atol=1e-6)
+    half = 0.5 * base.spec_arm.link_width
+    for i, direction in enumerate(blocks["link_direction"].reshape(-1, 2)):
+        along = points[i] + np.linspace(0.0, 1.0, 2001)[:, None] * (points[i + 1] - points[i])
+        to_centre = base.obstacles[None, :, :2] - along[:, None, :]
+        gaps = np.linalg.norm(to_centre, axis=-1) - base.obstacles[:, 2] - half
+        j, k = np.unravel_index(np.argmin(gaps), gaps.shape)
+        assert blocks["link_clearance"][i] * r == pytest.approx(min(gaps.min(), r), abs=1e-4)
+        np.testing.assert_allclose(direction, to_centre[j, k] / np.linalg.norm(to_centre[j, k]), atol=2e-2)
+    assert min(blocks["link_clearance"]) * r == pytest.approx(base._clearance, abs=1e-6)
+
+
+def test_link_blocks_without_circles_and_in_the_goal_env() -> None:
+    env = gym.make("HRMAvoidGoal-v0", observe_links=True, n_obstacles=0)
+    obs, _ = env.reset(seed=0)
+    blocks = env.unwrapped.layout.decode(obs["observation"])
+    np.testing.assert_array_equal(blocks["link_clearance"], 1.0)
+    np.testing.assert_array_equal(blocks["link_direction"], 0.0)
+    plain = gym.make("HRMAvoidGoal-v0", n_obstacles=0).observation_space["observation"].shape[0]
+    assert obs["observation"].shape[0] == plain + 2 * 5 + 6 + 12
+
+
+def test_link_blocks_stay_inside_their_bounds() -> None:
+    env = gym.make("HRMAvoid-v0", observe_links=True, n_obstacles=5)
+    env.action_space.seed(0)
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            assert env.observation_space.contains(obs)
+            done = terminated or truncated
+
+
+def test_observe_links_must_be_a_flag() -> None:
+    with pytest.raises(ValueError, match="observe_links"):
+        gym.make("HRMAvoid-v0", observe_links="yes")
