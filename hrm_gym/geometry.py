@@ -83,15 +83,16 @@ def segment_circle_distance(a: Points, b: Points, circles: Obstacles) -> FloatAr
     Returns:
         Shape ``(..., S, K)``; negative where a segment enters a circle.
     """
-    offset, _ = _local_offsets(a, b, circles)
-    return np.abs(offset) - circles[:, 2]
+    dx, dy, _ = _local_offsets(a, b, circles)
+    return np.sqrt(dx * dx + dy * dy) - circles[:, 2]
 
 
-def _local_offsets(a: Points, b: Points, circles: Obstacles) -> tuple[np.ndarray, np.ndarray]:
+def _local_offsets(a: Points, b: Points, circles: Obstacles) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Each circle centre less its nearest segment point, in the segment's frame, and the frame.
 
-    Returns complex arrays ``(..., S, K)`` (x along the segment, y across it) and
-    ``(..., S, 1)``, the unit direction of each segment (a zero-length one gives 0).
+    Returns ``dx`` (along the segment) and ``dy`` (across it), ``(..., S, K)`` each, and
+    the unit direction of each segment as complex numbers ``(..., S, 1)`` (0 for a
+    zero-length one).
     """
     za = _as_complex(a)[..., None]
     u = _as_complex(b)[..., None] - za
@@ -99,7 +100,7 @@ def _local_offsets(a: Points, b: Points, circles: Obstacles) -> tuple[np.ndarray
     unit = u / np.maximum(length, 1e-300)
     local = (circles[:, 0] + 1j * circles[:, 1] - za) * unit.conj()
     x = local.real
-    return (x - np.minimum(np.maximum(x, 0.0), length)) + 1j * local.imag, unit
+    return x - np.minimum(np.maximum(x, 0.0), length), local.imag, unit
 
 
 def nearest_obstacles(points: Points, spec: ArmSpec, obstacles: Obstacles) -> tuple[FloatArray, FloatArray]:
@@ -118,10 +119,10 @@ def nearest_obstacles(points: Points, spec: ArmSpec, obstacles: Obstacles) -> tu
     n = points.shape[-2] - 1
     if obstacles.shape[0] == 0:
         return np.full(points.shape[:-2] + (n,), np.inf), np.zeros(points.shape[:-2] + (n, 2))
-    offset, unit = _local_offsets(points[..., :-1, :], points[..., 1:, :], obstacles)
-    gap = np.abs(offset) - obstacles[:, 2]
+    dx, dy, unit = _local_offsets(points[..., :-1, :], points[..., 1:, :], obstacles)
+    gap = np.sqrt(dx * dx + dy * dy) - obstacles[:, 2]
     k = np.argmin(gap, axis=-1)[..., None]
-    nearest = np.take_along_axis(offset, k, axis=-1)[..., 0]
+    nearest = np.take_along_axis(dx, k, axis=-1)[..., 0] + 1j * np.take_along_axis(dy, k, axis=-1)[..., 0]
     world = nearest * unit[..., 0]
     size = np.maximum(np.abs(world), 1e-300)
     direction = np.stack((world.real / size, world.imag / size), axis=-1)
