@@ -2,7 +2,8 @@
 
     python benchmarks/bench_env.py [--quick]
 
-Env steps/s for n = 6, 12, 30 in one process (``step()`` calls; resets timed apart) and the
+Env steps/s for n = 6, 12, 30 in one process (``step()`` calls; resets timed apart), with
+the default observation and with ``observe_links=True``, and the
 share of that time in the simulation's step (``ArmSim.step``: servo, speed cap, pymunk,
 projection), the rest being the env's own work (action check, kinematics, clearance,
 reward, observation, wrappers); then ``gym.make_vec`` with two workers, sync and async
@@ -22,11 +23,12 @@ import hrm_gym  # noqa: F401  (registers the environments)
 from hrm_gym.physics import ArmSim
 
 
-def env_rate(n: int, steps: int) -> tuple[float, float, float]:
+def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float]:
     """Env ``step()`` calls per second, the share of that time in ``ArmSim.step``, and ``reset()`` [ms].
 
     ``gym.make("HRMAvoid-v0")`` under random actions. The median ``reset()`` time is timed
-    apart: random actions end episodes early.
+    apart: random actions end episodes early. ``observe_links`` adds the link geometry
+    blocks to the observation.
     """
     simulating = [0.0]
     original = ArmSim.step
@@ -37,7 +39,8 @@ def env_rate(n: int, steps: int) -> tuple[float, float, float]:
         simulating[0] += time.perf_counter() - t0
         return contacts
 
-    env = gym.make("HRMAvoid-v0", n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
+    arm = {"n_links": n, "link_length": 0.6 / n, "link_width": min(0.02, 0.3 / n)}
+    env = gym.make("HRMAvoid-v0", observe_links=observe_links, **arm)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n)).astype(np.float32)
     stepping, resets = 0.0, []
@@ -77,10 +80,15 @@ def main() -> None:
     args = parser.parse_args()
     steps, reps = (1000, 1) if args.quick else (4000, 3)
     for n in (6, 12, 30):
-        runs = [env_rate(n, steps) for _ in range(reps)]
-        env, share = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
-        reset_ms = statistics.median(r[2] for r in runs)
-        print(f"n={n:2d}  env {env:8.0f} steps/s   of it in ArmSim.step {share:4.0%}   reset {reset_ms:5.1f} ms")
+        for links in (False, True):
+            runs = [env_rate(n, steps, links) for _ in range(reps)]
+            env, share = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+            reset_ms = statistics.median(r[2] for r in runs)
+            label = "observe_links" if links else "default      "
+            print(
+                f"n={n:2d} {label}  env {env:8.0f} steps/s   of it in ArmSim.step {share:4.0%}   "
+                f"reset {reset_ms:5.1f} ms"
+            )
     for mode in ("sync", "async"):
         print(f"make_vec {mode:5s}, 2 envs, n=6: {vec_rate(steps, mode):8.0f} steps/s")
 
