@@ -282,6 +282,7 @@ def finetune(
     shield: bool = False,
     w_intervention: float = 0.0,
     select: str = "reward",
+    action_std: float | None = None,
 ) -> Any:
     """PPO from the student's policy: the critic alone for ``warmup`` steps, then actor and critic.
 
@@ -295,6 +296,9 @@ def finetune(
     both envs act through :class:`~baselines.shield.ShieldWrapper` (the training env charging
     ``w_intervention`` per unit of change). ``select``: the best model is the one of the
     highest mean return (``reward``) or success rate (``success``, return breaking ties).
+    ``action_std`` (a Gaussian student only) sets the exploration noise to this standard
+    deviation in action units and holds it there, so that the policy PPO trains is close to
+    the deterministic one that is evaluated; ``None`` keeps the student's own, learned.
     Returns the model as training left it.
     """
     import torch
@@ -323,13 +327,15 @@ def finetune(
         target_kl=0.02, policy_kwargs=model.policy_kwargs, seed=seed, device="cpu", verbose=0,
     )  # fmt: skip
     tuned.policy.load_state_dict(model.policy.state_dict())
+    if action_std is not None:
+        _hold_action_std(tuned.policy, action_std)
     evaluations = (SuccessEvalCallback if select == "success" else EvalCallback)(
         eval_env, eval_freq=max(1, eval_freq // 8), n_eval_episodes=eval_episodes, log_path=str(out),
         best_model_save_path=str(out), verbose=0,
     )  # fmt: skip
     deadline = StopAfterMinutes(max_minutes)
     callbacks = CallbackList([evaluations, deadline])
-    actor = _actor_parameters(tuned.policy)
+    actor = [p for p in _actor_parameters(tuned.policy) if p.requires_grad]  # not a held std
     for p in actor:
         p.requires_grad_(False)
     tuned.learn(min(warmup, steps), callback=callbacks, reset_num_timesteps=True)
@@ -340,6 +346,20 @@ def finetune(
     train_env.close()
     eval_env.close()
     return tuned
+
+
+def _hold_action_std(policy: Any, std: float) -> None:
+    """Set a Gaussian policy's state-independent standard deviation to ``std`` and stop it learning."""
+    import math
+
+    from hrm_gym import checks
+
+    std = checks.number("action_std", std, low=0.0, high=1.0, low_open=True)
+    log_std = getattr(policy, "log_std", None)
+    if log_std is None:
+        raise ValueError("action_std needs a Gaussian student (SB3's MlpPolicy), not a mixture")
+    log_std.data.fill_(math.log(std))
+    log_std.requires_grad_(False)
 
 
 @dataclass
@@ -381,6 +401,10 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--eval-freq", type=int, default=100_000, help="fine-tuning steps between evaluations")
     parser.add_argument("--max-minutes", type=float, default=60.0, help="wall-clock bound of the fine-tuning")
     parser.add_argument("--finetune-lr", type=float, default=3e-5, help="learning rate of the fine-tuning")
+    parser.add_argument(
+        "--finetune-std", type=float, default=None,
+        help="hold the fine-tuning's exploration noise at this std (action units, in (0, 1]); default: learned",
+    )  # fmt: skip
     parser.add_argument(
         "--init", type=Path, default=None,
         help="start from this PPO zip instead of cloning (a trusted file: loading it runs code)",
@@ -442,7 +466,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         model = finetune(
             model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq,
             min(args.val_episodes, args.eval_episodes), args.max_minutes, args.seed, args.finetune_lr, args.env_kwargs,
-            args.shield, args.w_intervention, args.select,
+            args.shield, args.w_intervention, args.select, args.finetune_std,
         )  # fmt: skip
         best = args.out / "best_model.zip"
         if best.is_file():  # written by this run's evaluations
@@ -469,6 +493,10 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error("--net-arch widths must be >= 1")
     if args.w_intervention < 0 or (args.w_intervention and not args.shield):
         parser.error("--w-intervention must be >= 0 and needs --shield")
+    if args.finetune_std is not None and not 0.0 < args.finetune_std <= 1.0:
+        parser.error("--finetune-std must be in (0, 1]")
+    if args.finetune_std is not None and args.student == "mixture":
+        parser.error("--finetune-std needs --student gaussian")
     if args.student == "mixture" and args.loss == "mse":
         parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
     if args.dagger_minutes is not None and args.dagger_minutes <= 0:

@@ -100,6 +100,22 @@ def test_finetuning_after_warmup_moves_the_actor_and_stops_at_its_wall_clock_bou
     assert stopped.num_timesteps < 10**5
 
 
+def test_finetuning_holds_the_action_std_it_is_given_while_the_mean_learns(env, tmp_path) -> None:
+    student = imitate.make_student(env, seed=0)
+    learned = imitate.finetune(student, 6, steps=2048, warmup=0, out=tmp_path, eval_freq=10**6, eval_episodes=1)
+    held = imitate.finetune(
+        student, 6, steps=2048, warmup=0, out=tmp_path, eval_freq=10**6, eval_episodes=1, action_std=0.1
+    )
+    np.testing.assert_allclose(np.exp(held.policy.log_std.detach().numpy()), 0.1, rtol=1e-6)
+    assert not np.allclose(np.exp(learned.policy.log_std.detach().numpy()), 0.1)
+    assert any(
+        not np.array_equal(x, y) for x, y in zip(_params(student.policy.action_net), _params(held.policy.action_net))
+    )
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="action_std"):
+            imitate.finetune(student, 6, steps=64, warmup=0, out=tmp_path, eval_episodes=1, action_std=bad)
+
+
 def test_offpolicy_fills_the_replay_buffer_with_the_experts_transitions(env) -> None:
     from agents import offpolicy
 
