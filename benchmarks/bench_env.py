@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -39,7 +40,7 @@ def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, fl
         simulating[0] += time.perf_counter() - t0
         return contacts
 
-    arm = {"n_links": n, "link_length": 0.6 / n, "link_width": min(0.02, 0.3 / n)}
+    arm: dict[str, Any] = {"n_links": n, "link_length": 0.6 / n, "link_width": min(0.02, 0.3 / n)}
     env = gym.make("HRMAvoid-v0", observe_links=observe_links, **arm)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n)).astype(np.float32)
