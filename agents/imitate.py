@@ -16,7 +16,8 @@
    first step of a plan made from that state alone (a function of the observation);
    ``follow`` runs the expert alongside the episode with its memory (it follows its plan
    and replans when the arm strays), as it acts when it drives. ``--dagger-minutes``
-   starts no round after that much wall clock.
+   starts no round after that much wall clock. ``--mirror`` adds the mirror image about
+   the x-axis of every label, demonstrations and DAgger alike (the arm is symmetric).
 
 4. With ``--finetune STEPS``, PPO fine-tuning of the student on 8 training envs (seeds
    apart from the evaluation ones): the critic alone learns for ``--warmup`` steps (the
@@ -48,6 +49,7 @@ from rl_zoo3.utils import StoreDict
 
 import hrm_gym  # noqa: F401  (registers the environments)
 from baselines.evaluate import ARMS
+from hrm_gym.layout import ObservationLayout
 
 __all__ = [
     "Dataset",
@@ -80,6 +82,14 @@ class Dataset:
     def extend(self, obs: np.ndarray, actions: np.ndarray) -> Dataset:
         """A dataset with these pairs added."""
         return Dataset(np.concatenate([self.obs, obs]), np.concatenate([self.actions, actions]))
+
+    def with_mirror(self, layout: ObservationLayout) -> Dataset:
+        """This dataset and its mirror image about the x-axis (mirrored observations, negated actions).
+
+        The arm and its physics are symmetric about the x-axis, so an expert label stays
+        a correct label of the mirrored state: twice the labels from the same episodes.
+        """
+        return self.extend(layout.mirror(self.obs), -self.actions)
 
 
 def make_env(n_links: int, shield: bool = False, env_kwargs: dict[str, Any] | None = None) -> gym.Env:
@@ -385,6 +395,9 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument(
         "--dagger-minutes", type=float, default=None, help="start no DAgger round after this many minutes of the run"
     )
+    parser.add_argument(
+        "--mirror", action="store_true", help="add every label's mirror image about the x-axis (twice the labels)"
+    )
     parser.add_argument("--beta", type=float, default=0.5, help="expert share of control in round 1 (beta**round)")
     parser.add_argument("--label", choices=["fresh", "follow"], default="fresh")
     parser.add_argument("--loss", choices=["nll", "mse"], default="nll")
@@ -435,6 +448,9 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     data = collect_demonstrations(env, args.episodes)
+    layout: ObservationLayout = env.get_wrapper_attr("layout")
+    if args.mirror:
+        data = data.with_mirror(layout)
     init_steps = 0
     if args.init is not None:
         model = load_student(args.init)
@@ -455,6 +471,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         if args.dagger_minutes is not None and time.perf_counter() - t0 > 60.0 * args.dagger_minutes:
             break
         new, _ = dagger_round(model, env, args.round_episodes, args.beta**r, args.label, seed, rng)
+        if args.mirror:
+            new = new.with_mirror(layout)
         seed += args.round_episodes
         dagger_episodes += args.round_episodes
         data = data.extend(new.obs, new.actions)

@@ -28,12 +28,14 @@ class Field:
         doc: What each entry holds, with its unit or scale.
         low: Lower bound of every entry ``(size,)``.
         high: Upper bound of every entry ``(size,)``.
+        flip: Each entry's sign when the scene is mirrored about the x-axis ``(size,)``.
     """
 
     name: str
     doc: str
     low: np.ndarray
     high: np.ndarray
+    flip: np.ndarray
 
     @property
     def size(self) -> int:
@@ -41,10 +43,16 @@ class Field:
         return int(self.low.size)
 
 
-def _field(name: str, doc: str, size: int, low: float | list[float], high: float | list[float]) -> Field:
+def _field(
+    name: str, doc: str, size: int, low: float | list[float], high: float | list[float], flip: float | list[float]
+) -> Field:
     lo = np.resize(np.asarray(low, dtype=np.float32), size)
     hi = np.resize(np.asarray(high, dtype=np.float32), size)
-    return Field(name, doc, lo, hi)
+    return Field(name, doc, lo, hi, np.resize(np.asarray(flip, dtype=np.float32), size))
+
+
+#: Sign of a point's x and y under the mirror about the x-axis.
+_POINT = [1.0, -1.0]
 
 
 class ObservationLayout:
@@ -80,16 +88,16 @@ class ObservationLayout:
         n, k = n_links, max_obstacles
         self.n_links, self.max_obstacles, self.servo, self.goal, self.links = n, k, servo, goal, links
         fields = [
-            _field("sin_q", "sin of joint angle i", n, -1.0, 1.0),
-            _field("cos_q", "cos of joint angle i", n, -1.0, 1.0),
-            _field("speed", "joint speed i / max_speed", n, -SPEED_BOUND, SPEED_BOUND),
+            _field("sin_q", "sin of joint angle i", n, -1.0, 1.0, -1.0),
+            _field("cos_q", "cos of joint angle i", n, -1.0, 1.0, 1.0),
+            _field("speed", "joint speed i / max_speed", n, -SPEED_BOUND, SPEED_BOUND, -1.0),
         ]
         if servo:
-            fields.append(_field("servo", "servo target i / joint_limit", n, -1.0, 1.0))
-        fields.append(_field("ee", "end effector x, y / R", 2, -1.0, 1.0))
+            fields.append(_field("servo", "servo target i / joint_limit", n, -1.0, 1.0, -1.0))
+        fields.append(_field("ee", "end effector x, y / R", 2, -1.0, 1.0, _POINT))
         if not goal:
-            fields.append(_field("target", "target x, y / R", 2, -1.0, 1.0))
-            fields.append(_field("delta", "(target - end effector) x, y / R", 2, -2.0, 2.0))
+            fields.append(_field("target", "target x, y / R", 2, -1.0, 1.0, _POINT))
+            fields.append(_field("delta", "(target - end effector) x, y / R", 2, -2.0, 2.0, _POINT))
         fields.append(
             _field(
                 "obstacles",
@@ -97,12 +105,15 @@ class ObservationLayout:
                 4 * k,
                 [-2.0, -2.0, 0.0, 0.0],
                 [2.0, 2.0, 1.0, 1.0],
+                [1.0, -1.0, 1.0, 1.0],
             )
         )
         if links:
-            fields.append(_field("joints", "joint i + 1 x, y / R", 2 * (n - 1), -1.0, 1.0))
-            fields.append(_field("link_clearance", "link i to its nearest circle / R", n, -1.0, 1.0))
-            fields.append(_field("link_direction", "link i towards its nearest circle: unit x, y", 2 * n, -1.0, 1.0))
+            fields.append(_field("joints", "joint i + 1 x, y / R", 2 * (n - 1), -1.0, 1.0, _POINT))
+            fields.append(_field("link_clearance", "link i to its nearest circle / R", n, -1.0, 1.0, 1.0))
+            fields.append(
+                _field("link_direction", "link i towards its nearest circle: unit x, y", 2 * n, -1.0, 1.0, _POINT)
+            )
         self.fields: tuple[Field, ...] = tuple(fields)
         self.slices: dict[str, slice] = {}
         start = 0
@@ -112,6 +123,7 @@ class ObservationLayout:
         self.size = start
         self.low = np.concatenate([f.low for f in self.fields]).astype(np.float32)
         self.high = np.concatenate([f.high for f in self.fields]).astype(np.float32)
+        self.flip = np.concatenate([f.flip for f in self.fields]).astype(np.float32)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -133,6 +145,17 @@ class ObservationLayout:
         if obs.shape[-1:] != (self.size,):
             raise ValueError(f"observation must have shape (..., {self.size}) for this layout, got {obs.shape}")
         return {name: obs[..., s] for name, s in self.slices.items()}
+
+    def mirror(self, obs: np.ndarray) -> np.ndarray:
+        """Observations ``(..., size)`` of the scene mirrored about the x-axis (y to -y, angles negated).
+
+        The arm, its limits and the physics are symmetric about the x-axis, so the mirrored
+        state with every action negated behaves as the mirror image of the original.
+        """
+        obs = np.asarray(obs)
+        if obs.shape[-1:] != (self.size,):
+            raise ValueError(f"observation must have shape (..., {self.size}) for this layout, got {obs.shape}")
+        return (obs * self.flip).astype(obs.dtype, copy=False)
 
     def encode(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """A ``float32`` observation from its blocks (every name of the layout), clipped to the bounds."""

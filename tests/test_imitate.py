@@ -210,3 +210,14 @@ def test_env_kwargs_reach_every_env_of_the_run(tmp_path) -> None:
     assert model.observation_space == links.observation_space != imitate.make_env(6).observation_space
     with pytest.raises(ValueError, match="env_kwargs"):
         imitate.make_env(6, env_kwargs={"n_links": 12})
+
+
+def test_mirror_doubles_the_labels_with_mirrored_states_and_negated_actions(env, tmp_path) -> None:
+    data = imitate.collect_demonstrations(env, 1)
+    both = data.with_mirror(env.unwrapped.layout)
+    assert len(both) == 2 * len(data)
+    np.testing.assert_array_equal(both.actions[len(data) :], -data.actions)
+    np.testing.assert_array_equal(env.unwrapped.layout.mirror(both.obs[len(data) :]), data.obs)
+    stages = imitate.main(["--episodes", "1", "--rounds", "1", "--round-episodes", "1", "--eval-episodes", "1"]
+                          + ["--epochs", "1", "--mirror", "--out", str(tmp_path / "m")])  # fmt: skip
+    assert stages[1].labels == 2 * len(data)

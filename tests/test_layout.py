@@ -134,3 +134,25 @@ def test_link_blocks_stay_inside_their_bounds() -> None:
 def test_observe_links_must_be_a_flag() -> None:
     with pytest.raises(ValueError, match="observe_links"):
         gym.make("HRMAvoid-v0", observe_links="yes")
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"control": "velocity"}, {"observe_links": True}])
+def test_the_mirrored_scene_under_negated_actions_is_the_mirror_image(kwargs) -> None:
+    """layout.mirror: the env is symmetric about the x-axis, step for step."""
+    env = gym.make("HRMAvoid-v0", n_obstacles=3, **kwargs)
+    obs, _ = env.reset(seed=4)
+    scene, layout = env.unwrapped.scene, env.unwrapped.layout
+    flip = np.array([1.0, -1.0])
+    mirrored = gym.make("HRMAvoid-v0", **kwargs)
+    options = {"obstacles": scene.obstacles * [1.0, -1.0, 1.0], "target": scene.target * flip, "q0": -scene.q0}
+    obs_m, _ = mirrored.reset(seed=0, options=options)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        np.testing.assert_allclose(layout.mirror(obs), obs_m, atol=1e-5)
+        action = rng.uniform(-1, 1, 6).astype(np.float32)
+        obs, reward, *_ = env.step(action)
+        obs_m, reward_m, *_ = mirrored.step(-action)
+        assert reward == pytest.approx(reward_m, abs=1e-6)
+    assert not np.allclose(layout.mirror(obs), obs)  # the scene is not its own mirror image
+    with pytest.raises(ValueError, match="observation"):
+        layout.mirror(np.zeros(3))
