@@ -318,6 +318,7 @@ def run_episode(policy: Any, env: gym.Env, episode: Episode, name: str) -> Episo
         decision_mean_ms=1e3 * statistics.fmean(decisions),
         failure="" if success else failure_reason(collision, None if reasons is None else reasons[failures_before:]),
         shield_share=share,
+        closest_m=min(errors) if errors else math.nan,
     )
 
 

@@ -60,6 +60,8 @@ class EpisodeResult:
     failure: str = ""
     #: Share of the steps whose action the safety shield changed (NaN for a policy without it).
     shield_share: float = math.nan
+    #: The end effector's closest approach to the target over the episode's steps [m].
+    closest_m: float = math.nan
 
     @property
     def key(self) -> tuple[str, str, int, int]:

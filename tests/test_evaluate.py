@@ -31,6 +31,11 @@ def test_cli_runs_tiny_suite_and_writes_outputs(tmp_path) -> None:
     random_failures = {r.failure for r in episodes if r.policy == "random" and not r.success}
     assert random_failures and random_failures <= {"contact", "time-out"}
     assert "Why episodes failed" in (tmp_path / "evaluation.md").read_text()
+    # The closest approach: within the threshold on a success, and the end distance bounds it.
+    reached = [r.closest_m for r in episodes if r.success and r.scenario != "circle-track"]
+    assert reached and max(reached) <= 0.02
+    timed_out = [r for r in episodes if r.failure == "time-out"]
+    assert all(r.closest_m > 0.02 for r in timed_out)
 
 
 def test_failure_reasons_say_what_stopped_the_episode() -> None:
@@ -207,7 +212,7 @@ def test_ray_gives_the_sequential_answer(tmp_path) -> None:
 class _DiesOnce:
     """A policy spec whose first worker dies (a killed process); the retry builds a random policy."""
 
-    label, goal = "dies-once", False
+    label, goal, observe_links = "dies-once", False, False
 
     def __init__(self, marker: str) -> None:
         self.marker = marker
