@@ -7,9 +7,11 @@ surface to surface: negative when the shapes overlap.
 
 from __future__ import annotations
 
+import math
 from functools import cache
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from hrm_gym.kinematics import as_joints, chain_points
@@ -160,11 +162,40 @@ def link_clearances(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) ->
 
 
 def points_clearance(points: Points, spec: ArmSpec, obstacles: Obstacles) -> FloatArray:
-    """Like :func:`clearance`, from joint points ``(..., n + 1, 2)`` already computed."""
+    """Like :func:`clearance`, from joint points ``(..., n + 1, 2)`` already computed.
+
+    One posture's points ``(n + 1, 2)`` go through a compiled loop of the same
+    arithmetic in real numbers (equal to the batched result within 1e-15 m: numpy's
+    complex products and magnitudes round differently in the last bit).
+    """
     if obstacles.shape[0] == 0:
         return np.full(points.shape[:-2], np.inf)
+    if points.ndim == 2 and points.dtype == np.float64 and obstacles.dtype == np.float64:
+        return np.asarray(_clearance_one(points, obstacles) - 0.5 * spec.link_width)
     d = segment_circle_distance(points[..., :-1, :], points[..., 1:, :], obstacles)
     return d.reshape(d.shape[:-2] + (d.shape[-2] * d.shape[-1],)).min(axis=-1) - 0.5 * spec.link_width
+
+
+@njit(cache=True)
+def _clearance_one(points: Points, circles: Obstacles) -> float:
+    """Smallest :func:`segment_circle_distance` of one posture's links to the circles, as a loop.
+
+    The complex products of :func:`_local_offsets` written out in their real parts.
+    """
+    best = math.inf
+    for i in range(points.shape[0] - 1):
+        ax, ay = points[i, 0], points[i, 1]
+        ux, uy = points[i + 1, 0] - ax, points[i + 1, 1] - ay
+        length = math.hypot(ux, uy)
+        scale = 1.0 / max(length, 1e-300)  # as numpy divides a complex number by a real one
+        ux, uy = ux * scale, uy * scale
+        for k in range(circles.shape[0]):
+            cx, cy = circles[k, 0] - ax, circles[k, 1] - ay
+            along = cx * ux + cy * uy
+            across = cy * ux - cx * uy
+            dx = along - min(max(along, 0.0), length)
+            best = min(best, math.sqrt(dx * dx + across * across) - circles[k, 2])
+    return best
 
 
 def clearance(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) -> FloatArray:

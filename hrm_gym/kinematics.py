@@ -1,12 +1,17 @@
 """Forward kinematics, Jacobians and joint-limit helpers, batched over leading axes.
 
 Every function takes joint angles ``q`` of shape ``(..., n)``; with ``m`` leading
-configurations the result has ``m`` entries along the same leading axes.
+configurations the result has ``m`` entries along the same leading axes. One posture
+(``q`` of shape ``(n,)``, as a simulation step has) goes through a compiled loop that
+does the same operations in the same order, so that both paths give the same floats.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from hrm_gym.spec import ArmSpec
@@ -46,11 +51,31 @@ def chain_points(q: Joints, link_length: float) -> Points:
     The single implementation behind :func:`forward`; hot loops that already hold a
     checked float array call it directly.
     """
+    if _one_posture(q):
+        return _chain_one(q, float(link_length))
     phi = np.cumsum(q, axis=-1)
     out = np.zeros(q.shape[:-1] + (q.shape[-1] + 1, 2))
     out[..., 1:, 0] = np.cumsum(np.cos(phi), axis=-1)
     out[..., 1:, 1] = np.cumsum(np.sin(phi), axis=-1)
     out *= link_length
+    return out
+
+
+def _one_posture(a: object) -> bool:
+    """Whether ``a`` is one posture's float array ``(n,)``, for the compiled path."""
+    return isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64
+
+
+@njit(cache=True)
+def _chain_one(q: Joints, link_length: float) -> Points:
+    """:func:`chain_points` of one posture ``(n,)``, operation for operation."""
+    out = np.zeros((q.shape[0] + 1, 2))
+    phi, x, y = 0.0, 0.0, 0.0
+    for i in range(q.shape[0]):
+        phi += q[i]
+        x += math.cos(phi)
+        y += math.sin(phi)
+        out[i + 1, 0], out[i + 1, 1] = x * link_length, y * link_length
     return out
 
 
@@ -115,12 +140,28 @@ def joint_velocities(q: Joints, rates: FloatArray, link_length: float) -> Points
     vector rotated by 90 degrees. Points along a link move at speeds between those of
     its two ends, so these bound every point on the links' axes.
     """
+    if _one_posture(q) and _one_posture(rates):
+        return _velocities_one(q, rates, float(link_length))
     omega = np.cumsum(rates, axis=-1)
     phi = np.cumsum(q, axis=-1)
     out = np.zeros(np.broadcast_shapes(np.shape(q), np.shape(rates))[:-1] + (np.shape(q)[-1] + 1, 2))
     out[..., 1:, 0] = np.cumsum(-omega * np.sin(phi), axis=-1)
     out[..., 1:, 1] = np.cumsum(omega * np.cos(phi), axis=-1)
     out *= link_length
+    return out
+
+
+@njit(cache=True)
+def _velocities_one(q: Joints, rates: FloatArray, link_length: float) -> Points:
+    """:func:`joint_velocities` of one posture ``(n,)``, operation for operation."""
+    out = np.zeros((q.shape[0] + 1, 2))
+    phi, omega, vx, vy = 0.0, 0.0, 0.0, 0.0
+    for i in range(q.shape[0]):
+        phi += q[i]
+        omega += rates[i]
+        vx += -omega * math.sin(phi)
+        vy += omega * math.cos(phi)
+        out[i + 1, 0], out[i + 1, 1] = vx * link_length, vy * link_length
     return out
 
 

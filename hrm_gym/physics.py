@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pymunk
 import pymunk.batch
+from numba import njit
 
 from hrm_gym import checks
 from hrm_gym.collide import certified_gaps, motion_may_touch, peak_point_speed
@@ -383,26 +384,14 @@ class ArmSim:
         touching, self.contacts = self.contacts > 0, 0
         cfg = self.config
         q = self.joint_angles()
+        lim, period = self.spec.joint_limit, cfg.control_period
         if self.mode == "position":
-            # A synchronised servo: the speed commands are scaled together, so that the arm
-            # heads straight (in joint space) for its targets and stays on a planned path
-            # however the joints' errors differ.
-            error = self.targets - q
-            rates = cfg.servo_gain * error
-            ki = cfg.integral_gain()
-            if ki > 0.0:
-                # Integral action where a joint is near its target: a long chain under load
-                # settles short of its targets otherwise (a 30-link arm's tip 5 cm low).
-                near = np.abs(error) < _INTEGRAL_BAND
-                self._integral = np.where(near, self._integral + error * cfg.control_period, 0.0)
-                rates = rates + ki * self._integral
-            peak = float(np.abs(rates).max())
-            if peak > cfg.max_speed:
-                rates *= cfg.max_speed / peak
+            rates, self._integral = _servo_rates(
+                self.targets, q, self._integral, cfg.servo_gain, cfg.integral_gain(), cfg.max_speed, period
+            )
         else:
             rates = self.speeds
-        lim, period = self.spec.joint_limit, cfg.control_period
-        rates = np.minimum(np.maximum(rates, (-lim - q) / period), (lim - q) / period)
+        rates = _within_limits(rates, q, lim, period)
         rates, free = self._capped(q, rates, touching)
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
@@ -433,15 +422,14 @@ class ArmSim:
         state = self._body_state()
         q = _relative(state[:, 0])
         lim, l0 = self.spec.joint_limit, self.spec.link_length
-        # Link origins and ends as complex numbers: the cheapest test of a step that needs nothing.
-        origin = state[:, 1] + 1j * state[:, 2]
-        ends = origin + l0 * np.exp(1j * state[:, 0])
-        starts = np.concatenate(([0j], ends[:-1]))  # where each link's pivot is on its parent
-        gap = float(np.abs(origin - starts).max())
+        gap = _pivot_gap(state, l0)
         self.correction = (max(0.0, float(np.abs(q).max()) - lim), gap)
         if not self.correction[0] and gap <= _FIT_GAP:
             self._state = state  # within the limits and closed to within the fit's tolerance already
             return
+        origin = state[:, 1] + 1j * state[:, 2]
+        ends = origin + l0 * np.exp(1j * state[:, 0])
+        starts = np.concatenate(([0j], ends[:-1]))  # where each link's pivot is on its parent
         rates = _relative(state[:, 5])
         over = np.abs(q) > lim
         if over.any() or gap > _FIT_GAP:
@@ -542,6 +530,60 @@ def _relative(absolute: FloatArray) -> FloatArray:
     """Each link's angle (or turn rate) relative to the link before it; link 0's to the base."""
     out = absolute.copy()
     out[1:] -= absolute[:-1]
+    return out
+
+
+@njit(cache=True)
+def _pivot_gap(state: FloatArray, l0: float) -> float:
+    """Largest distance [m] between a link's origin and the end of the link before it (the base for link 0).
+
+    ``state`` holds the link rows ``[angle, x, y, ...]`` of :meth:`ArmSim._body_state`.
+    """
+    gap, end_x, end_y = 0.0, 0.0, 0.0
+    for i in range(state.shape[0]):
+        gap = max(gap, math.hypot(state[i, 1] - end_x, state[i, 2] - end_y))
+        end_x = state[i, 1] + l0 * math.cos(state[i, 0])
+        end_y = state[i, 2] + l0 * math.sin(state[i, 0])
+    return gap
+
+
+@njit(cache=True)
+def _servo_rates(
+    targets: Joints, q: Joints, integral: FloatArray, gain: float, ki: float, max_speed: float, period: float
+) -> tuple[FloatArray, FloatArray]:
+    """The position servo's joint speed commands ``(n,)`` and its new integral state.
+
+    A synchronised servo: the commands are scaled together, so that the arm heads
+    straight (in joint space) for its targets and stays on a planned path however the
+    joints' errors differ. Integral action (gain ``ki``) where a joint is within
+    :data:`_INTEGRAL_BAND` of its target: a long chain under load settles short of its
+    targets otherwise (a 30-link arm's tip 5 cm low).
+    """
+    n = q.shape[0]
+    rates = np.empty(n)
+    held = integral.copy()
+    peak = 0.0
+    for i in range(n):
+        error = targets[i] - q[i]
+        rate = gain * error
+        if ki > 0.0:
+            held[i] = integral[i] + error * period if abs(error) < _INTEGRAL_BAND else 0.0
+            rate = rate + ki * held[i]
+        rates[i] = rate
+        peak = max(peak, abs(rate))
+    if peak > max_speed:
+        scale = max_speed / peak
+        for i in range(n):
+            rates[i] *= scale
+    return rates, held
+
+
+@njit(cache=True)
+def _within_limits(rates: FloatArray, q: Joints, lim: float, period: float) -> FloatArray:
+    """``rates`` clipped so that no joint passes ``+-lim`` within one control step of ``period``."""
+    out = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        out[i] = min(max(rates[i], (-lim - q[i]) / period), (lim - q[i]) / period)
     return out
 
 

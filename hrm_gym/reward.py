@@ -102,6 +102,9 @@ def reward_terms(
     Returns:
         One ``float64`` array (or scalar array) per name of :data:`REWARD_TERMS`.
     """
+    d0, d1, c = distance_prev, distance, control
+    if type(d0) is float and type(d1) is float and type(c) is float and type(collision_cost) is float:
+        return _scalar_terms(config, reach, d0, d1, c, collision_cost)  # one env step, without arrays
     d0 = np.asarray(distance_prev, dtype=np.float64)
     d1 = np.asarray(distance, dtype=np.float64)
     threshold = config.success_threshold
@@ -114,6 +117,23 @@ def reward_terms(
         "control": -config.w_control * np.asarray(control, dtype=np.float64),
         "collision": -np.asarray(collision_cost, dtype=np.float64),
     }
+
+
+def _scalar_terms(
+    config: RewardConfig, reach: float, d0: float, d1: float, control: float, cost: float
+) -> dict[str, np.ndarray]:
+    """:func:`reward_terms` of one transition given as floats, operation for operation."""
+    threshold = config.success_threshold
+    reached, reached_prev = d1 <= threshold, d0 <= threshold
+    progress = config.w_progress * (d0 - d1) / reach if config.reward_type == "dense" else 0.0
+    terms = {
+        "progress": progress,
+        "success": config.w_success * (float(reached) - reached_prev),
+        "time": 0.0 if reached else -config.w_time,
+        "control": -config.w_control * control,
+        "collision": -cost,
+    }
+    return {k: np.asarray(v) for k, v in terms.items()}
 
 
 def collision_cost(config: RewardConfig, contact: bool, terminal: bool, steps_left: int) -> float:

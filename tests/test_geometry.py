@@ -11,10 +11,11 @@ from hrm_gym.geometry import (
     clearance,
     in_collision,
     link_clearances,
+    points_clearance,
     segment_segment_distance,
     self_clearance,
 )
-from hrm_gym.kinematics import forward
+from hrm_gym.kinematics import chain_points, forward
 
 
 def _dense_link_points(q: np.ndarray, spec: ArmSpec, per_link: int = 400) -> np.ndarray:
@@ -41,9 +42,22 @@ def test_clearance_batch_shape_and_empty(spec: ArmSpec, rng: np.random.Generator
     c = clearance(q, spec, obs)
     assert c.shape == (3, 5)
     assert link_clearances(q, spec, obs).shape == (3, 5, 6, 2)
-    np.testing.assert_array_equal(c[1, 2], clearance(q[1, 2], spec, obs))
+    np.testing.assert_allclose(c[1, 2], clearance(q[1, 2], spec, obs), rtol=0, atol=1e-15)
     assert np.all(np.isinf(clearance(q, spec, None)))
     assert np.all(np.isinf(clearance(q, spec, np.zeros((0, 3)))))
+
+
+@pytest.mark.parametrize("n", [2, 6, 30])
+def test_one_posture_clearance_matches_batch(n: int, rng: np.random.Generator) -> None:
+    # One posture takes a compiled loop; it must agree with the batched path everywhere.
+    arm = ArmSpec(n_links=n, link_length=0.6 / n, link_width=0.12 / n)
+    q = rng.uniform(-1.5, 1.5, (300, n))
+    obs = np.column_stack([rng.uniform(-0.6, 0.6, (2, 2)), rng.uniform(0.02, 0.06, 2)])
+    pts = chain_points(q, arm.link_length)
+    batch = points_clearance(pts, arm, obs)
+    one = np.array([points_clearance(p, arm, obs) for p in pts])
+    np.testing.assert_allclose(one, batch, rtol=0, atol=1e-15)
+    assert (one < 0).any() and (one > 0).any()  # both sides of contact are exercised
 
 
 def test_clearance_negative_inside(spec: ArmSpec) -> None:

@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 
 from hrm_gym import ArmSpec
-from hrm_gym.kinematics import forward, jacobian, joint_jacobians, joint_velocities, within_limits, wrap_angle
+from hrm_gym.kinematics import (
+    chain_points,
+    forward,
+    jacobian,
+    joint_jacobians,
+    joint_velocities,
+    within_limits,
+    wrap_angle,
+)
 
 
 def test_straight_arm_lies_on_x_axis(spec: ArmSpec) -> None:
@@ -42,6 +50,19 @@ def test_batch_shape_and_equality(spec: ArmSpec, rng: np.random.Generator, shape
     flat = q.reshape(-1, 6)
     for i, row in enumerate(flat):
         np.testing.assert_array_equal(pts.reshape(-1, 7, 2)[i], forward(row, spec))
+
+
+@pytest.mark.parametrize("n", [2, 6, 30, 64])
+def test_one_posture_is_the_batch_bit_for_bit(n: int, rng: np.random.Generator) -> None:
+    # One posture takes a compiled loop; a simulation replays identically only if it gives the same floats.
+    q, rates = rng.uniform(-1.5, 1.5, (200, n)), rng.uniform(-3.0, 3.0, (200, n))
+    points, speeds = chain_points(q, 0.1), joint_velocities(q, rates, 0.1)
+    for i in range(q.shape[0]):
+        np.testing.assert_array_equal(chain_points(q[i], 0.1), points[i])
+        np.testing.assert_array_equal(joint_velocities(q[i], rates[i], 0.1), speeds[i])
+    np.testing.assert_array_equal(
+        chain_points(q[0].astype(np.float32), 0.1), chain_points(q[:1].astype(np.float32), 0.1)[0]
+    )
 
 
 def test_jacobian_matches_finite_differences(spec: ArmSpec, rng: np.random.Generator) -> None:
