@@ -1,22 +1,27 @@
 """What the environment costs inside training: SB3 throughput on HRMAvoid-v0 against a trivial env.
 
-    python benchmarks/bench_train.py [--ppo-steps 40000] [--sac-steps 3000]
+    python benchmarks/bench_train.py [--ppo-steps 40000] [--sac-steps 3000] [--default-nets]
 
 The trivial env has the same observation and action spaces and does no work (a constant
 observation, zero reward, episodes of the same length), so the ratio of the two rates is
-the share of training time that is not the environment. PPO with 8 DummyVecEnv envs, SAC
-with one; ``torch.set_num_threads(1)``; the hyperparameters of ``agents/hyperparams``.
+the share of training time that is not the environment. Both run as the shipped training
+does: the ``HRMAvoid-v0`` entries of ``agents/hyperparams/ppo.yml`` and ``sac.yml`` (PPO
+with 8 ``DummyVecEnv`` envs and ``VecNormalize``, SAC with one, ``Monitor`` on each, the
+same networks), ``torch.set_num_threads(1)``. ``--default-nets`` uses SB3's default
+networks instead (64 x 64 for PPO), as earlier versions of this benchmark did.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
+import yaml
 
 import hrm_gym  # noqa: F401  (registers the environments)
 from hrm_gym import MAX_EPISODE_STEPS
@@ -39,22 +44,45 @@ class Trivial(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         """One step of nothing."""
         self._t += 1
-        return self._obs.copy(), 0.0, False, self._t >= MAX_EPISODE_STEPS, {"is_success": False}
+        return self._obs.copy(), 0.0, False, self._t >= MAX_EPISODE_STEPS, {"is_success": False, "contacts": 0}
 
 
-def rate(algo: str, make: Any, steps: int) -> float:
-    """Env steps per second of ``algo`` learning for ``steps`` steps on envs from ``make``."""
+#: Keys of a zoo entry that are not arguments of the algorithm.
+_ZOO_ONLY = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "monitor_kwargs", "callback")
+_HYPERPARAMS = Path(__file__).resolve().parents[1] / "agents" / "hyperparams"
+
+
+def shipped(algo: str, default_nets: bool = False) -> dict[str, Any]:
+    """The ``HRMAvoid-v0`` entry of the shipped ``agents/hyperparams/<algo>.yml``, as plain values.
+
+    String values the zoo evaluates (``policy_kwargs``, ``monitor_kwargs``) are evaluated
+    here the same way, with ``dict`` as the only name.
+    """
+    entry = dict(yaml.safe_load((_HYPERPARAMS / f"{algo}.yml").read_text())["HRMAvoid-v0"])
+    for key in ("policy_kwargs", "monitor_kwargs"):
+        if isinstance(entry.get(key), str):
+            entry[key] = eval(entry[key], {"__builtins__": {}, "dict": dict})  # our own shipped file
+    if default_nets:
+        entry.pop("policy_kwargs", None)
+    return entry
+
+
+def rate(algo: str, make: Any, steps: int, default_nets: bool = False) -> float:
+    """Env steps per second of ``algo`` learning for ``steps`` steps on envs from ``make``, as shipped."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
 
-    if algo == "ppo":
-        venv = make_vec_env(make, n_envs=8, seed=0)
-        model: Any = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, seed=0, device="cpu")
-    else:
-        venv = make_vec_env(make, n_envs=1, seed=0)
-        model = SAC("MlpPolicy", venv, batch_size=256, learning_starts=500, train_freq=8, gradient_steps=8)
+    from agents.callbacks import ContactRateCallback
+
+    entry = shipped(algo, default_nets)
+    venv: Any = make_vec_env(make, n_envs=int(entry.get("n_envs", 1)), seed=0, monitor_kwargs=entry["monitor_kwargs"])
+    if entry.get("normalize"):
+        venv = VecNormalize(venv)
+    kwargs = {k: v for k, v in entry.items() if k not in _ZOO_ONLY}
+    model = {"ppo": PPO, "sac": SAC}[algo](entry["policy"], venv, seed=0, device="cpu", **kwargs)
     t0 = time.perf_counter()
-    model.learn(steps)
+    model.learn(steps, callback=ContactRateCallback())
     return steps / (time.perf_counter() - t0)
 
 
@@ -63,14 +91,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ppo-steps", type=int, default=40_000)
     parser.add_argument("--sac-steps", type=int, default=3_000)
+    parser.add_argument("--default-nets", action="store_true", help="SB3's default networks, not the shipped ones")
     args = parser.parse_args()
     torch.set_num_threads(1)
     like = gym.make("HRMAvoid-v0")
     print("| algorithm | HRMAvoid-v0 [steps/s] | trivial env, same spaces [steps/s] | ratio |")
     print("|---|---|---|---|")
     for algo, steps in (("ppo", args.ppo_steps), ("sac", args.sac_steps)):
-        real = rate(algo, lambda: gym.make("HRMAvoid-v0"), steps)
-        trivial = rate(algo, lambda: Trivial(like), steps)
+        real = rate(algo, lambda: gym.make("HRMAvoid-v0"), steps, args.default_nets)
+        trivial = rate(algo, lambda: Trivial(like), steps, args.default_nets)
         print(f"| {algo} | {real:,.0f} | {trivial:,.0f} | {real / trivial:.2f} |", flush=True)
 
 
