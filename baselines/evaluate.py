@@ -79,6 +79,8 @@ POLICY_NAMES = ("elm", "dls-avoid", "fabrik", "ompl", "random")
 OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT", "prm": "PRM", "kpiece1": "KPIECE1"}
 #: What the label of a shielded policy ends with.
 SHIELD_SUFFIX = "+shield"
+#: Env flags that add optional observation blocks; a model is scored with the ones it was trained on.
+OBSERVATION_FLAGS = ("observe_links", "observe_approach")
 SB3_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "sac", "td3", "tqc", "trpo", "crossq")
 
 
@@ -240,8 +242,8 @@ class PolicySpec:
         goal: Whether it acts in ``HRMAvoidGoal-v0``.
         shield: Whether its actions pass through :class:`~baselines.shield.ShieldedPolicy`
             (its label then ends in ``+shield``).
-        observe_links: Whether it observes the link geometry blocks (a model trained
-            with ``observe_links=True``).
+        observe: The optional observation blocks it was trained on, as the env flags
+            that add them (for example ``("observe_links",)``); empty for the default.
     """
 
     label: str
@@ -249,7 +251,7 @@ class PolicySpec:
     path: str = ""
     goal: bool = False
     shield: bool = False
-    observe_links: bool = False
+    observe: tuple[str, ...] = ()
 
     def build(self, env: gym.Env) -> Any:
         """The policy, for ``env``."""
@@ -359,20 +361,20 @@ def run_episodes(
     factory: Callable[[gym.Env], Any],
     goal: bool,
     episodes: list[Episode],
-    observe_links: bool = False,
+    observe: tuple[str, ...] = (),
 ) -> list[EpisodeResult]:
     """One arm's episodes with one env and one policy object, fresh policy memory per episode.
 
     A policy that raises fails that episode (its ``error`` says why) and the rest go on.
-    ``observe_links`` makes the env with the link geometry blocks in its observation.
+    ``observe`` names env flags of :data:`OBSERVATION_FLAGS` to turn on (the optional
+    blocks a model was trained on).
     """
     if not episodes:
         return []
     if len({e.n_links for e in episodes}) != 1:
         raise ValueError("episodes must all be of one arm")
     kwargs = env_kwargs_for(e.scenario for e in episodes)
-    if observe_links:
-        kwargs["observe_links"] = True
+    kwargs.update(dict.fromkeys(observe, True))
     env = make_env(episodes[0].n_links, goal=goal, **kwargs)
     policy = factory(env)
     results = []
@@ -391,7 +393,7 @@ def run_episodes(
 
 def run_chunk(spec: PolicySpec, episodes: list[Episode]) -> list[EpisodeResult]:
     """:func:`run_episodes` for a :class:`PolicySpec` (what a Ray task runs)."""
-    return run_episodes(spec.label, spec.build, spec.goal, episodes, spec.observe_links)
+    return run_episodes(spec.label, spec.build, spec.goal, episodes, spec.observe)
 
 
 def evaluate_policy_on(
@@ -500,18 +502,25 @@ def _check_model(text: str, arms: list[int], env_kwargs: dict[str, Any]) -> tupl
         model = SB3Policy(path, algo)
     except Exception as exc:  # noqa: BLE001 - whatever loading raised, the user needs one line
         raise UsageError(f"--model {text}: cannot load it as {algo.upper()}: {type(exc).__name__}: {exc}") from exc
-    for links in (False, True):
-        kwargs = {**env_kwargs, "observe_links": links}
+    for observe in _observation_choices(model.goal):
+        kwargs = {**env_kwargs, **dict.fromkeys(observe, True)}
         fits = [n for n in arms if model.fits(make_env(n, goal=model.goal, **kwargs))]
         if fits:
             break
     else:
         raise UsageError(
-            f"--model {text}: its observation space fits none of the arms {arms}, with or without observe_links"
+            f"--model {text}: its observation space fits none of the arms {arms}, with any of the optional "
+            f"observation blocks {list(OBSERVATION_FLAGS)}"
         )
     p = Path(path)
     label = f"{algo}:{p.name}" if p.is_dir() else f"{algo}:{p.parent.name}/{p.stem}"
-    return PolicySpec(label, algo.lower(), str(p), model.goal, observe_links=links), fits
+    return PolicySpec(label, algo.lower(), str(p), model.goal, observe=observe), fits
+
+
+def _observation_choices(goal: bool) -> list[tuple[str, ...]]:
+    """Every set of :data:`OBSERVATION_FLAGS` an env can have, the default (none) first."""
+    flags = [f for f in OBSERVATION_FLAGS if not (goal and f == "observe_approach")]
+    return [tuple(f for i, f in enumerate(flags) if mask >> i & 1) for mask in range(2 ** len(flags))]
 
 
 def _check_out(out: Path) -> None:

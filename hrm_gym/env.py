@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 from hrm_gym import checks
 from hrm_gym.geometry import as_obstacles, in_collision, nearest_obstacles, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, closest_reach
-from hrm_gym.layout import SPEED_BOUND, ObservationLayout
+from hrm_gym.layout import APPROACH_SCALE, SPEED_BOUND, ObservationLayout
 from hrm_gym.physics import ArmSim, PhysicsConfig
 from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms
 from hrm_gym.scenarios import HARD_FAMILIES, SCENARIOS, Scene, make_scene
@@ -78,6 +78,13 @@ class HRMAvoidEnv(gym.Env):
     with no circle) and ``link_direction`` (``2 n``: the unit vector from each link's
     nearest point towards that circle's centre, zeros with no circle).
 
+    With ``observe_approach=True`` (not in ``HRMAvoidGoal-v0``) two blocks come last,
+    also functions of the blocks above: ``approach`` (``2``: ``g / (|g| + s)`` for ``g``
+    = target - end effector [m], ``s`` = 5 success thresholds, 10 cm by default, so that
+    the last centimetres are resolved) and, in position control, ``command`` (``2``: the
+    same from the end effector of the servo targets' posture, where the servos are
+    taking it).
+
     ## Rewards
     The sum of the named terms of :mod:`hrm_gym.reward`, each weighted by its argument
     and reported in ``info`` as ``reward_<name>``:
@@ -138,9 +145,10 @@ class HRMAvoidEnv(gym.Env):
     control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
     w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
     success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
-    observe_links=False, dt=None, substeps=None, max_torque=None, servo_gain=5.0, servo_integral=None,
-    max_speed=1.0, link_mass=None, gravity=0.0, render_mode=None)``. Lengths in metres, angles in
-    radians, times in seconds; ``gravity`` acts along -y (a vertical plane);
+    observe_links=False, observe_approach=False, dt=None, substeps=None, max_torque=None,
+    servo_gain=5.0, servo_integral=None, max_speed=1.0, link_mass=None, gravity=0.0,
+    render_mode=None)``. Lengths in metres, angles in radians, times in seconds;
+    ``gravity`` acts along -y (a vertical plane);
     ``max_torque``, ``link_mass``, ``dt`` and ``substeps`` of ``None`` scale with the arm
     (:meth:`~hrm_gym.physics.PhysicsConfig.for_arm`: 10 substeps of 5 ms for the default
     arm, more and shorter ones for long thin arms, always a 50 ms control step);
@@ -175,6 +183,7 @@ class HRMAvoidEnv(gym.Env):
         terminate_on_collision: bool = True,
         terminate_on_success: bool = True,
         observe_links: bool = False,
+        observe_approach: bool = False,
         dt: float | None = None,
         substeps: int | None = None,
         max_torque: float | None = None,
@@ -200,6 +209,7 @@ class HRMAvoidEnv(gym.Env):
             terminate_on_success,
             reward,
             observe_links,
+            observe_approach,
         )
         self.physics = PhysicsConfig.for_arm(
             self.spec_arm,
@@ -216,8 +226,14 @@ class HRMAvoidEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.physics.control_period}
         self.layout = ObservationLayout(
-            self.spec_arm.n_links, self.max_obstacles, servo=self.control == "position", links=observe_links
+            self.spec_arm.n_links,
+            self.max_obstacles,
+            servo=self.control == "position",
+            links=observe_links,
+            approach=self.task.observe_approach,
         )
+        #: The approach blocks' scale [m], fixed at construction (a threshold curriculum leaves it).
+        self.approach_scale = APPROACH_SCALE * self.task.reward.success_threshold
         self.action_space = spaces.Box(-1.0, 1.0, (self.spec_arm.n_links,), dtype=np.float32)
         self.observation_space: spaces.Space = self.layout.space()
         self._reward = self.task.reward  # the task's, or another threshold (set_success_threshold)
@@ -478,6 +494,8 @@ class HRMAvoidEnv(gym.Env):
         buf[sl["obstacles"]] = self._obstacle_block
         if "joints" in sl:
             self._link_blocks(buf)
+        if "approach" in sl:
+            self._approach_blocks(buf)
         return buf
 
     def _link_blocks(self, buf: np.ndarray) -> None:
@@ -487,6 +505,16 @@ class HRMAvoidEnv(gym.Env):
         distance, direction = nearest_obstacles(self._points, self.spec_arm, self.obstacles)
         buf[sl["link_clearance"]] = np.minimum(np.maximum(distance / r, -1.0), 1.0)
         buf[sl["link_direction"]] = direction.ravel()
+
+    def _approach_blocks(self, buf: np.ndarray) -> None:
+        """Write the approach blocks of :attr:`layout` into ``buf``."""
+        sl, s = self.layout.slices, self.approach_scale
+        gap = self.target - self._points[-1]
+        buf[sl["approach"]] = gap / (math.hypot(gap[0], gap[1]) + s)
+        if "command" in sl:
+            assert self._sim is not None
+            heading = self.target - chain_points(self._sim.targets, self.spec_arm.link_length)[-1]
+            buf[sl["command"]] = heading / (math.hypot(heading[0], heading[1]) + s)
 
     def _observation(self) -> Any:
         return self._flat_observation()
@@ -557,6 +585,8 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
     """
 
     def __init__(self, terminate_on_success: bool = False, **kwargs: Any) -> None:
+        if checks.flag("observe_approach", kwargs.get("observe_approach", False)):
+            raise ValueError("observe_approach must be False in HRMAvoidGoal-v0: its blocks hold the goal")
         super().__init__(terminate_on_success=terminate_on_success, **kwargs)
         self.layout = ObservationLayout(
             self.spec_arm.n_links,

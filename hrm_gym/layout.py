@@ -13,10 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["Field", "ObservationLayout", "SPEED_BOUND"]
+__all__ = ["Field", "ObservationLayout", "SPEED_BOUND", "APPROACH_SCALE"]
 
 #: Joint speeds are reported as a fraction of ``max_speed``, clipped to this bound.
 SPEED_BOUND = 2.0
+#: Distance [success thresholds] at which an approach block has half its full length.
+APPROACH_SCALE = 5.0
 
 
 @dataclass(frozen=True)
@@ -71,7 +73,12 @@ class ObservationLayout:
     joint point is ``ee``); ``link_clearance`` ``(n,)``, each link's surface distance to
     its nearest circle / R, clipped to ``[-1, 1]`` (1 with no circle); ``link_direction``
     ``(2 n,)``, the unit vector from each link's nearest point towards that circle's
-    centre (zeros with no circle).
+    centre (zeros with no circle). With ``approach`` (not in the goal env), two last
+    blocks: ``approach`` ``(2,)``, ``g / (|g| + s)`` for ``g`` = target - end effector
+    [m] and the scale ``s`` = :data:`APPROACH_SCALE` success thresholds, so that its
+    length grows fastest near the target (0.17 at 2 cm, 0.5 at 10 cm for the default
+    2 cm threshold); ``command`` ``(2,)`` (position control only), the same of target -
+    the end effector of the servo targets' posture, where the servos are taking it.
 
     Args:
         n_links: Number of joints.
@@ -80,13 +87,23 @@ class ObservationLayout:
         goal: The ``observation`` part of the goal env's Dict: without ``target`` and
             ``delta``, which live in ``desired_goal``.
         links: Whether the link geometry blocks are part of it.
+        approach: Whether the approach blocks are part of it.
     """
 
     def __init__(
-        self, n_links: int, max_obstacles: int, servo: bool = True, goal: bool = False, links: bool = False
+        self,
+        n_links: int,
+        max_obstacles: int,
+        servo: bool = True,
+        goal: bool = False,
+        links: bool = False,
+        approach: bool = False,
     ) -> None:
+        if goal and approach:
+            raise ValueError("approach blocks hold the target, so the goal env's observation cannot have them")
         n, k = n_links, max_obstacles
         self.n_links, self.max_obstacles, self.servo, self.goal, self.links = n, k, servo, goal, links
+        self.approach = approach
         fields = [
             _field("sin_q", "sin of joint angle i", n, -1.0, 1.0, -1.0),
             _field("cos_q", "cos of joint angle i", n, -1.0, 1.0, 1.0),
@@ -114,6 +131,11 @@ class ObservationLayout:
             fields.append(
                 _field("link_direction", "link i towards its nearest circle: unit x, y", 2 * n, -1.0, 1.0, _POINT)
             )
+        if approach:
+            doc = "(target - {}) / (its length + APPROACH_SCALE success thresholds), x, y"
+            fields.append(_field("approach", doc.format("end effector"), 2, -1.0, 1.0, _POINT))
+            if servo:
+                fields.append(_field("command", doc.format("end effector of the servo targets"), 2, -1.0, 1.0, _POINT))
         self.fields: tuple[Field, ...] = tuple(fields)
         self.slices: dict[str, slice] = {}
         start = 0

@@ -35,6 +35,9 @@ class TaskConfig:
         reward: Weights of the reward terms and the success threshold.
         observe_links: Whether the observation also holds the link geometry blocks
             (joint points, each link's clearance and direction to its nearest circle).
+        observe_approach: Whether the observation also holds the approach blocks (the
+            way to the target, and the way from where the servos are taking the end
+            effector, both at a resolution that grows near the target).
     """
 
     scenario: str = "random"
@@ -46,6 +49,7 @@ class TaskConfig:
     terminate_on_success: bool = True
     reward: RewardConfig = field(default_factory=RewardConfig)
     observe_links: bool = False
+    observe_approach: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenario", checks.choice("scenario", self.scenario, SCENARIOS))
@@ -56,7 +60,7 @@ class TaskConfig:
         object.__setattr__(self, "control", checks.choice("control", self.control, CONTROL_MODES))
         # Beyond 0.5 rad a step the servo's sampled error outruns what one step can follow.
         object.__setattr__(self, "max_delta", checks.number("max_delta", self.max_delta, 0.0, 0.5, low_open=True))
-        for name in ("terminate_on_collision", "terminate_on_success", "observe_links"):
+        for name in ("terminate_on_collision", "terminate_on_success", "observe_links", "observe_approach"):
             object.__setattr__(self, name, checks.flag(name, getattr(self, name)))
         if not isinstance(self.reward, RewardConfig):
             raise ValueError(f"reward must be a RewardConfig, got {type(self.reward).__name__}")

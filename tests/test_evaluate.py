@@ -212,7 +212,7 @@ def test_ray_gives_the_sequential_answer(tmp_path) -> None:
 class _DiesOnce:
     """A policy spec whose first worker dies (a killed process); the retry builds a random policy."""
 
-    label, goal, observe_links = "dies-once", False, False
+    label, goal, observe = "dies-once", False, ()
 
     def __init__(self, marker: str) -> None:
         self.marker = marker
@@ -265,14 +265,15 @@ def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
     assert "| fabrik | 6 | 4 |" in table and "| random | 6 | 4 |" in table
 
 
-def test_the_suite_scores_a_model_that_observes_the_links(tmp_path) -> None:
-    """A model trained with observe_links=True is scored in an env that writes those blocks."""
+@pytest.mark.parametrize("flags", [("observe_links",), ("observe_approach",), ("observe_links", "observe_approach")])
+def test_the_suite_scores_a_model_that_observes_optional_blocks(tmp_path, flags: tuple[str, ...]) -> None:
+    """A model trained with optional observation blocks is scored in an env that writes them."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
-    env = gym.make("HRMAvoid-v0", observe_links=True)
+    env = gym.make("HRMAvoid-v0", **dict.fromkeys(flags, True))
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
     path = tmp_path / "links.zip"
     model.save(path)

@@ -9,6 +9,7 @@ import pytest
 import hrm_gym  # noqa: F401
 from baselines.expert import ELMExpert
 from baselines.policy import EnvConstants, decode
+from hrm_gym.kinematics import forward
 from hrm_gym.layout import ObservationLayout
 
 
@@ -136,7 +137,36 @@ def test_observe_links_must_be_a_flag() -> None:
         gym.make("HRMAvoid-v0", observe_links="yes")
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"control": "velocity"}, {"observe_links": True}])
+def test_approach_blocks_resolve_the_last_centimetres() -> None:
+    """observe_approach: the way to the target and from the servos' posture, squashed by g / (|g| + s)."""
+    env = gym.make("HRMAvoid-v0", observe_approach=True, n_obstacles=2)
+    base = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    s = base.approach_scale
+    assert s == pytest.approx(5 * base.success_threshold)
+    for _ in range(10):
+        obs, *_ = env.step(env.action_space.sample())
+        blocks = base.layout.decode(obs)
+        gap = base.target - base.joint_points[-1]
+        np.testing.assert_allclose(blocks["approach"], gap / (np.linalg.norm(gap) + s), atol=1e-6)
+        heading = base.target - forward(base._sim.targets, base.spec_arm)[-1]
+        np.testing.assert_allclose(blocks["command"], heading / (np.linalg.norm(heading) + s), atol=1e-6)
+        assert np.linalg.norm(blocks["approach"]) < 1.0
+    # Between 4 and 2 cm from the target the block changes over three times as much as delta.
+    at = lambda d: np.linalg.norm(np.array([d, 0.0]) / (d + s))  # noqa: E731
+    assert at(0.04) - at(0.02) > 3 * (0.04 - 0.02) / base.spec_arm.reach
+    velocity = gym.make("HRMAvoid-v0", observe_approach=True, control="velocity").unwrapped.layout
+    assert "approach" in velocity.names and "command" not in velocity.names
+
+
+def test_approach_blocks_are_refused_where_the_goal_is_relabelled() -> None:
+    with pytest.raises(ValueError, match="observe_approach"):
+        gym.make("HRMAvoidGoal-v0", observe_approach=True)
+    with pytest.raises(ValueError, match="observe_approach"):
+        gym.make("HRMAvoid-v0", observe_approach=1)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"control": "velocity"}, {"observe_links": True}, {"observe_approach": True}])
 def test_the_mirrored_scene_under_negated_actions_is_the_mirror_image(kwargs) -> None:
     """layout.mirror: the env is symmetric about the x-axis, step for step."""
     env = gym.make("HRMAvoid-v0", n_obstacles=3, **kwargs)
