@@ -33,10 +33,22 @@ def _expert_success(results: Path) -> float | None:
 
 
 def _arm_of(run: Path) -> str:
-    """Number of links a zoo run trained on, from its ``config.yml`` (``?`` where it does not say)."""
+    """Number of links a zoo run trained on, from its ``config.yml`` (``?`` where it does not say).
+
+    ``env_kwargs`` without ``n_links`` (only other env flags given) mean the env's default, 6.
+    """
     config = next(iter(run.glob("*/config.yml")), None)
-    found = re.search(r"n_links:\s*(\d+)", config.read_text()) if config is not None else None
-    return found.group(1) if found else "?"
+    text = config.read_text() if config is not None else ""
+    found = re.search(r"n_links:\s*(\d+)", text)
+    return found.group(1) if found else ("6" if "env_kwargs" in text else "?")
+
+
+def _observes(run: Path) -> str:
+    """``", observe_<blocks>"`` for each optional observation flag a zoo run turned on, else ``""``."""
+    config = next(iter(run.glob("*/config.yml")), None)
+    text = config.read_text() if config is not None else ""
+    flags = re.findall(r"(observe_\w+):\s*true", text)
+    return "".join(f", {flag}" for flag in flags)
 
 
 def _shielded(run: Path) -> str:
@@ -81,7 +93,8 @@ def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/resu
         data = np.load(npz)
         if "successes" not in data.files or data["successes"].size == 0:
             continue
-        label = f"{npz.parent.parent.name} ({_arm_of(npz.parent)} links, {npz.parent.name}{_shielded(npz.parent)})"
+        run = npz.parent
+        label = f"{run.parent.name} ({_arm_of(run)} links, {run.name}{_observes(run)}{_shielded(run)})"
         ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=label)
     for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by RL
         data = np.load(npz)

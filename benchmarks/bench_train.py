@@ -1,6 +1,6 @@
 """What the environment costs inside training: SB3 throughput on HRMAvoid-v0 against a trivial env.
 
-    python benchmarks/bench_train.py [--ppo-steps 40000] [--sac-steps 3000] [--default-nets]
+    python benchmarks/bench_train.py [--ppo-steps 20000] [--sac-steps 2000] [--repeats 3] [--default-nets]
 
 The trivial env has the same observation and action spaces and does no work (a constant
 observation, zero reward, episodes of the same length), so the ratio of the two rates is
@@ -8,12 +8,15 @@ the share of training time that is not the environment. Both run as the shipped 
 does: the ``HRMAvoid-v0`` entries of ``agents/hyperparams/ppo.yml`` and ``sac.yml`` (PPO
 with 8 ``DummyVecEnv`` envs and ``VecNormalize``, SAC with one, ``Monitor`` on each, the
 same networks), ``torch.set_num_threads(1)``. ``--default-nets`` uses SB3's default
-networks instead (64 x 64 for PPO), as earlier versions of this benchmark did.
+networks instead (64 x 64 for PPO), as earlier versions of this benchmark did. The two
+envs take turns, ``--repeats`` times, and the medians are printed: on a shared machine one
+run of each is not enough.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -87,20 +90,26 @@ def rate(algo: str, make: Any, steps: int, default_nets: bool = False) -> float:
 
 
 def main() -> None:
-    """Print both rates and their ratio for PPO and SAC."""
+    """Print both median rates and their ratio for PPO and SAC."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--ppo-steps", type=int, default=40_000)
-    parser.add_argument("--sac-steps", type=int, default=3_000)
+    parser.add_argument("--ppo-steps", type=int, default=20_000)
+    parser.add_argument("--sac-steps", type=int, default=2_000)
+    parser.add_argument("--repeats", type=int, default=3, help="turns of each env; medians are printed")
     parser.add_argument("--default-nets", action="store_true", help="SB3's default networks, not the shipped ones")
     args = parser.parse_args()
+    if args.repeats < 1 or args.ppo_steps < 1 or args.sac_steps < 1:
+        parser.error("--repeats, --ppo-steps and --sac-steps must be >= 1")
     torch.set_num_threads(1)
     like = gym.make("HRMAvoid-v0")
     print("| algorithm | HRMAvoid-v0 [steps/s] | trivial env, same spaces [steps/s] | ratio |")
     print("|---|---|---|---|")
     for algo, steps in (("ppo", args.ppo_steps), ("sac", args.sac_steps)):
-        real = rate(algo, lambda: gym.make("HRMAvoid-v0"), steps, args.default_nets)
-        trivial = rate(algo, lambda: Trivial(like), steps, args.default_nets)
-        print(f"| {algo} | {real:,.0f} | {trivial:,.0f} | {real / trivial:.2f} |", flush=True)
+        real, trivial = [], []
+        for _ in range(args.repeats):
+            real.append(rate(algo, lambda: gym.make("HRMAvoid-v0"), steps, args.default_nets))
+            trivial.append(rate(algo, lambda: Trivial(like), steps, args.default_nets))
+        r, t = statistics.median(real), statistics.median(trivial)
+        print(f"| {algo} | {r:,.0f} | {t:,.0f} | {r / t:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -153,13 +153,22 @@ def test_the_zoo_trains_behind_the_shield_from_its_hyperparameters(tmp_path) -> 
 def test_learning_curves_draw_every_run_and_name_the_shielded_ones(tmp_path) -> None:
     from agents import curves
 
-    for name, config in (("HRMAvoid-v0_1", "n_links: 6\n"), ("HRMAvoid-v0_2", "n_links: 6\nShieldWrapper\n")):
+    runs = (
+        ("HRMAvoid-v0_1", "n_links: 6\n"),
+        ("HRMAvoid-v0_2", "n_links: 6\nShieldWrapper\n"),
+        ("HRMAvoid-v0_3", "  - - env_kwargs\n    - observe_approach: true\n"),
+    )
+    for name, config in runs:
         run = tmp_path / "tqc" / name
         (run / "HRMAvoid-v0").mkdir(parents=True)
         (run / "HRMAvoid-v0" / "config.yml").write_text(config)
         np.savez(run / "evaluations.npz", timesteps=[10, 20], successes=[[0, 1], [1, 1]], results=[[0, 0], [0, 0]])
     assert curves._shielded(tmp_path / "tqc" / "HRMAvoid-v0_1") == ""
     assert curves._shielded(tmp_path / "tqc" / "HRMAvoid-v0_2") == ", behind the shield"
+    # Only an env flag on the command line: the zoo's env_kwargs then hold no arm, so the default one.
+    assert curves._arm_of(tmp_path / "tqc" / "HRMAvoid-v0_3") == "6"
+    assert curves._observes(tmp_path / "tqc" / "HRMAvoid-v0_3") == ", observe_approach"
+    assert curves._observes(tmp_path / "tqc" / "HRMAvoid-v0_1") == ""
     out = curves.plot_curves(tmp_path / "curves.png", root=tmp_path, results=tmp_path / "none.json")
     assert out.stat().st_size > 1000
 
