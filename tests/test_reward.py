@@ -12,7 +12,7 @@ import pytest
 import hrm_gym  # noqa: F401
 from baselines.expert import ELMExpert
 from hrm_gym.kinematics import joint_jacobians
-from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_bound
+from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_bound, reward_terms
 
 IDS = ["HRMAvoid-v0", "HRMAvoidGoal-v0"]
 REWARDS = ["dense", "sparse"]
@@ -113,6 +113,19 @@ def test_reward_is_the_sum_of_its_terms(env_id: str, reward_type: str, control: 
             contacts += info["collision"]
             done = terminated or truncated
     assert steps >= 300 and contacts > 0
+
+
+@pytest.mark.parametrize("reward_type", ["dense", "sparse"])
+def test_one_step_of_floats_gives_the_terms_of_the_batched_formula(reward_type: str) -> None:
+    # step() passes floats and takes a shortcut without arrays; it must be the same formula.
+    config = RewardConfig(reward_type=reward_type)
+    rng = np.random.default_rng(0)
+    d0, d1 = rng.uniform(0.0, 0.06, 200), rng.uniform(0.0, 0.06, 200)  # both sides of the 2 cm threshold
+    control, cost = rng.uniform(0.0, 1.0, 200), rng.choice([0.0, 25.0], 200)
+    batch = reward_terms(config, 0.6, d0, d1, control, cost)
+    for i in range(200):
+        one = reward_terms(config, 0.6, float(d0[i]), float(d1[i]), float(control[i]), float(cost[i]))
+        assert {k: float(v) for k, v in one.items()} == {k: float(batch[k][i]) for k in REWARD_TERMS}
 
 
 def test_relabelled_goal_gives_the_reward_of_an_episode_with_that_goal() -> None:
