@@ -7,6 +7,7 @@
     python -m baselines.evaluate --suite default --resume         # skip what episodes.csv holds
     python -m baselines.evaluate --suite hard --policies elm ompl fabrik random   # 6, 12, 30, 64 links
     python -m baselines.evaluate --suite small --policies fabrik --model ppo:RUN --shield   # each also shielded
+    python -m baselines.evaluate --suite small --policies fabrik --shield --shield-margin 0.008   # as fabrik+shield@8mm
 
 Writes ``episodes.csv`` (one row per episode, appended as episodes finish) and
 ``evaluation.md``, ``evaluation.csv``, ``evaluation.json`` (one row per policy, arm and
@@ -241,7 +242,8 @@ class PolicySpec:
         path: The model zip or run folder.
         goal: Whether it acts in ``HRMAvoidGoal-v0``.
         shield: Whether its actions pass through :class:`~baselines.shield.ShieldedPolicy`
-            (its label then ends in ``+shield``).
+            (its label then ends in ``+shield``, or ``+shield@<margin>mm`` with ``shield_margin``).
+        shield_margin: The shield's clearance to the circles [m]; ``None`` for its default.
         observe: The optional observation blocks it was trained on, as the env flags
             that add them (for example ``("observe_links",)``); empty for the default.
     """
@@ -252,18 +254,20 @@ class PolicySpec:
     goal: bool = False
     shield: bool = False
     observe: tuple[str, ...] = ()
+    shield_margin: float | None = None
 
     def build(self, env: gym.Env) -> Any:
         """The policy, for ``env``."""
         from baselines.shield import ShieldedPolicy
 
-        base = self.label.removesuffix(SHIELD_SUFFIX) if self.shield else self.label
+        base = self.label.partition(SHIELD_SUFFIX)[0] if self.shield else self.label
         policy = SB3Policy(self.path, self.algo) if self.algo else make_policy(base, env)
-        return ShieldedPolicy(policy, env) if self.shield else policy
+        return ShieldedPolicy(policy, env, margin=self.shield_margin) if self.shield else policy
 
-    def shielded(self) -> PolicySpec:
-        """The same policy behind the safety shield."""
-        return replace(self, label=self.label + SHIELD_SUFFIX, shield=True)
+    def shielded(self, margin: float | None = None) -> PolicySpec:
+        """The same policy behind the safety shield, with its default margin or ``margin`` [m]."""
+        suffix = SHIELD_SUFFIX if margin is None else f"{SHIELD_SUFFIX}@{1e3 * margin:g}mm"
+        return replace(self, label=self.label + suffix, shield=True, shield_margin=margin)
 
 
 # ------------------------------------------------------------------ episodes
@@ -469,6 +473,10 @@ def _parser() -> argparse.ArgumentParser:
         "--shield", action="store_true",
         help="score every policy and model also behind the safety shield (baselines.shield), as NAME+shield",
     )  # fmt: skip
+    parser.add_argument(
+        "--shield-margin", type=float, default=None, metavar="M",
+        help="the shield's clearance to the circles [m] (default: 1%% of the reach), as NAME+shield@<M>mm",
+    )  # fmt: skip
     return parser
 
 
@@ -552,6 +560,11 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     if args.ray_cpus is not None and args.ray_cpus < 1:
         raise UsageError(f"--ray-cpus must be >= 1, got {args.ray_cpus}")
+    if args.shield_margin is not None:
+        if not args.shield:
+            raise UsageError("--shield-margin needs --shield")
+        if not (math.isfinite(args.shield_margin) and args.shield_margin > 0.0):
+            raise UsageError(f"--shield-margin must be a clearance > 0 [m], got {args.shield_margin}")
     _check_out(args.out)
     episodes = [e for e in suite(args.suite) if e.n_links in args.n_links]
     plan = [(spec, e) for spec in _check_policies(args.policies) for e in episodes]
@@ -566,7 +579,8 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
         by_spec: dict[PolicySpec, list[Episode]] = {}
         for spec, e in plan:
             by_spec.setdefault(spec, []).append(e)
-        plan = [(s, e) for spec, eps in by_spec.items() for s in (spec, spec.shielded()) for e in eps]
+        shielded = [(spec, spec.shielded(args.shield_margin)) for spec in by_spec]
+        plan = [(s, e) for pair in shielded for s in pair for e in by_spec[pair[0]]]
     return plan
 
 

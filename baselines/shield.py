@@ -19,9 +19,12 @@ closer than the margin), the candidate furthest inside the free set is sent.
 The filter is a function of the observation, so a shielded policy stays Markov, and it
 needs no expert: it knows the arm and the circles, not the way to the target. A policy
 that pushes into an obstacle is held at the margin, so its episode times out instead of
-touching. In position control (the default) this removes contact for the suite's 6- and
-12-link arms; for longer arms, and in velocity control, the links lag their commands by
-more than one step's check can bound, and the shield lowers contact without removing it
+touching. In position control (the default) this removes contact for the suite's 6-link
+arm, and for its 12-link arm at ``margin=0.008``: the default margin there is half the link
+width, the clearance at which the simulation stops starting the links at their commanded
+velocities, and an arm held at it swings a few millimetres about its commands (one contact on
+the suite). For longer arms, and in velocity control, the links lag their commands by more
+than one step's check can bound, and the shield lowers contact without removing it
 (``benchmarks/bench_shield.py``).
 """
 

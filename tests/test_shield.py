@@ -169,3 +169,21 @@ def test_a_shielded_planner_keeps_its_records() -> None:
     shielded.slots = []  # what the suite does between episodes
     assert shielded.policy.slots == []
     assert not hasattr(ShieldedPolicy(Constant(np.zeros(6)), env), "slots")
+
+
+def test_the_suite_passes_its_shield_margin_on() -> None:
+    spec = evaluate.PolicySpec("fabrik").shielded(0.008)
+    assert spec.label == "fabrik+shield@8mm"
+    policy = spec.build(gym.make("HRMAvoid-v0"))
+    assert policy.shield.margin == 0.008
+    assert evaluate.PolicySpec("fabrik").shielded().build(gym.make("HRMAvoid-v0")).shield.margin == pytest.approx(0.006)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [(["--shield-margin", "0.008"], "needs --shield"), (["--shield", "--shield-margin", "-1"], "must be a clearance")],
+)
+def test_the_suite_refuses_a_bad_shield_margin(tmp_path, capsys, extra: list[str], message: str) -> None:
+    with pytest.raises(SystemExit):
+        evaluate.main(["--suite", "tiny", "--policies", "fabrik", "--out", str(tmp_path), *extra])
+    assert message in capsys.readouterr().err
