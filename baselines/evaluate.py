@@ -59,6 +59,7 @@ __all__ = [
     "markdown_table",
     "main",
     "make_policy",
+    "model_spec",
 ]
 
 #: Environment keyword arguments of the two arms of the suite, both of reach 0.6 m.
@@ -523,6 +524,20 @@ def _check_model(text: str, arms: list[int], env_kwargs: dict[str, Any]) -> tupl
     p = Path(path)
     label = f"{algo}:{p.name}" if p.is_dir() else f"{algo}:{p.parent.name}/{p.stem}"
     return PolicySpec(label, algo.lower(), str(p), model.goal, observe=observe), fits
+
+
+def model_spec(text: str, n_links: int) -> PolicySpec:
+    """The suite's policy for an SB3 model given as ``ALGO:PATH``, checked to fit the arm of ``n_links``.
+
+    Loading unpickles the model, which can run code: load only files you trust.
+
+    Raises:
+        ValueError: The text, the path or the model does not fit (the message says which).
+    """
+    if n_links not in ARMS:
+        raise ValueError(f"n_links must be one of {sorted(ARMS)}, got {n_links!r}")
+    spec, _ = _check_model(text, [n_links], {})
+    return spec
 
 
 def _observation_choices(goal: bool) -> list[tuple[str, ...]]:

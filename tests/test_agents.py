@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ import hrm_gym  # noqa: F401
 pytest.importorskip("rl_zoo3")
 
 from agents import train  # noqa: E402
+from baselines import evaluate  # noqa: E402
 
 CASES = [
     ("ppo", "HRMAvoid-v0"),
@@ -187,3 +189,28 @@ def test_a_chain_of_continued_students_lines_up_end_to_end(tmp_path) -> None:
     student("second", "agents/trained/first/first.zip", 300)
     student("third", "agents/trained/second/second.zip", 200)
     assert [curves._init_steps(tmp_path / n) for n in ("first", "second", "third")] == [0, 300, 500]
+
+
+def test_model_spec_names_what_does_not_fit() -> None:
+    run = Path(__file__).resolve().parents[1] / "agents" / "trained" / "tqc" / "HRMAvoid-v0_2"
+    with pytest.raises(ValueError, match="n_links must be one of"):
+        evaluate.model_spec(f"tqc:{run}", 7)
+    with pytest.raises(ValueError, match="ALGO:PATH"):
+        evaluate.model_spec(str(run), 6)
+    spec = evaluate.model_spec(f"tqc:{run}", 6)
+    assert spec.observe == ("observe_approach",) and spec.algo == "tqc"
+
+
+def test_the_time_out_table_counts_every_episode() -> None:
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "time_outs.py"
+    module_spec = importlib.util.spec_from_file_location("time_outs", path)
+    assert module_spec is not None and module_spec.loader is not None
+    time_outs = importlib.util.module_from_spec(module_spec)
+    sys.modules["time_outs"] = time_outs  # its dataclass looks its module up there
+    module_spec.loader.exec_module(time_outs)
+    episodes = [evaluate.Episode("random", seed, 6) for seed in range(3)]
+    outcomes = time_outs.run(evaluate.PolicySpec("fabrik"), episodes)
+    assert [o.kind in time_outs.OUTCOMES for o in outcomes] == [True] * 3
+    rows = time_outs.table(outcomes)
+    assert sum(r["episodes"] for r in rows) == 3
+    assert all(0 <= r["end at a joint limit"] <= r["episodes"] for r in rows)
