@@ -476,7 +476,8 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument(
         "--shield-margin", type=float, default=None, metavar="M",
-        help="the shield's clearance to the circles [m] (default: 1%% of the reach), as NAME+shield@<M>mm",
+        help="the shield's clearance to the circles [m] (default: 1%% of the reach; never below a quarter "
+        "link width), as NAME+shield@<M>mm",
     )  # fmt: skip
     return parser
 
