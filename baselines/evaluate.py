@@ -595,8 +595,8 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
         by_spec: dict[PolicySpec, list[Episode]] = {}
         for spec, e in plan:
             by_spec.setdefault(spec, []).append(e)
-        shielded = [(spec, spec.shielded(args.shield_margin)) for spec in by_spec]
-        plan = [(s, e) for pair in shielded for s in pair for e in by_spec[pair[0]]]
+        twins = ((spec, spec.shielded(args.shield_margin), eps) for spec, eps in by_spec.items())
+        plan = [(s, e) for spec, shielded, eps in twins for s in (spec, shielded) for e in eps]
     return plan
 
 
