@@ -46,6 +46,8 @@ _COLLISION_BIAS = 1e-8
 #: hold its contacts (at 6 links the deepest a link sat in a circle over 16,000 soak steps
 #: went from 13.6 to 6.0 mm).
 _CONTACT_ITERATIONS = 3
+#: Fewest solver iterations of a physics step, however finely a control step is cut.
+_MIN_ITERATIONS = 10
 #: Pivot gap [m] beyond which the end-of-step projection fits the joint angles to the pivots
 #: rather than taking the links' own angles; a step that leaves every pivot closer than this
 #: and every joint within its limits is not projected at all.
@@ -63,8 +65,10 @@ _STATE_FIELDS = (
 CONTROL_PERIOD = 0.05
 #: Largest physics time step [s]; beyond it the joint limits and pivots loosen.
 MAX_DT = 0.01
-#: Largest substeps per control step.
+#: Largest fixed substeps per control step.
 MAX_SUBSTEPS = 100
+#: Largest substeps a control step may be cut into where its motion is fast (``max_substeps``).
+MAX_ADAPTIVE_SUBSTEPS = 1000
 #: Largest joint speed command [rad/s].
 MAX_JOINT_SPEED = 10.0
 #: Largest |gravity| [m/s^2] (two Earth g).
@@ -117,9 +121,15 @@ class PhysicsConfig:
             the arm off its targets and integral action only slows settling.
         max_speed: Largest commanded joint speed [rad/s], in ``(0, MAX_JOINT_SPEED]``.
         max_point_speed: Largest speed of any link point the joint commands may add up
-            to [m/s]; ``None`` for ``link_width / (2 dt)``, the most at which a link
-            moves at most half its width in a physics step, so that pymunk's contact
-            test, done once per physics step, cannot miss any circle (it may not exceed it).
+            to [m/s], a safety limit of the drive; ``None`` for none. It does not keep
+            contacts from being missed: the substeps do (see ``max_substeps``).
+        max_substeps: Most physics steps a control step may be cut into, in
+            ``[substeps, MAX_ADAPTIVE_SUBSTEPS]``; ``None`` for ``8 * substeps`` (at most
+            :data:`MAX_ADAPTIVE_SUBSTEPS`). A step runs as many substeps of
+            ``control_period / count`` as keep every link point within half the link
+            width of where the last contact test saw it (pymunk tests contacts once per
+            physics step, so no circle or link is skipped); only commands faster than
+            ``max_substeps`` can make safe are scaled down.
         gravity: Acceleration along -y [m/s^2]; 0 for a horizontal plane.
         damping: Fraction of velocity kept per second (pymunk's space damping).
         iterations: Constraint solver iterations per physics step where no link can touch
@@ -134,6 +144,7 @@ class PhysicsConfig:
     servo_integral: float | None = None
     max_speed: float = 1.0
     max_point_speed: float | None = None
+    max_substeps: int | None = None
     gravity: float = 0.0
     damping: float = 0.5
     iterations: int = 20
@@ -152,6 +163,11 @@ class PhysicsConfig:
             set_("servo_integral", checks.number("servo_integral", self.servo_integral, 0.0, gain_max**2))
         if self.max_point_speed is not None:
             set_("max_point_speed", checks.number("max_point_speed", self.max_point_speed, 0.0, low_open=True))
+        if self.max_substeps is None:
+            set_("max_substeps", min(MAX_ADAPTIVE_SUBSTEPS, 8 * self.substeps))
+        else:
+            most = checks.integer("max_substeps", self.max_substeps, self.substeps, MAX_ADAPTIVE_SUBSTEPS)
+            set_("max_substeps", most)
         set_("gravity", checks.number("gravity", self.gravity, -MAX_GRAVITY, MAX_GRAVITY))
         set_("damping", checks.number("damping", self.damping, 0.0, 1.0, low_open=True))
         set_("iterations", checks.integer("iterations", self.iterations, 1, 1000))
@@ -203,17 +219,9 @@ class PhysicsConfig:
             return np.full(spec.n_links, self.max_torque)
         return joint_torques(spec, self.link_mass, self.gravity)
 
-    def point_speed(self, spec: ArmSpec) -> float:
-        """Largest link-point speed the commands may add up to [m/s] (see ``max_point_speed``)."""
-        bound = 0.5 * spec.link_width / self.dt if spec.link_width > 0 else math.inf
-        if self.max_point_speed is None:
-            return bound
-        if self.max_point_speed > bound:
-            raise ValueError(
-                f"max_point_speed must be <= link_width / (2 dt) = {bound:g} m/s for this arm, "
-                f"got {self.max_point_speed!r}"
-            )
-        return self.max_point_speed
+    def step_travel(self, spec: ArmSpec) -> float:
+        """Farthest a link point may move in one physics step [m]: half the link width."""
+        return 0.5 * spec.link_width if spec.link_width > 0 else math.inf
 
 
 class ArmSim:
@@ -244,6 +252,12 @@ class ArmSim:
         #: What the last step's projection corrected: the largest joint excess past its
         #: limit [rad] and the largest pivot gap [m] the substeps left (see :meth:`_project`).
         self.correction = (0.0, 0.0)
+        #: Physics steps the last control step was cut into (see :meth:`_substeps`).
+        self.last_substeps = config.substeps
+        #: Set to keep the joint angles after each physics step of a control step in
+        #: ``substep_angles`` (for the soak's contact audit; costs a state read per substep).
+        self.record_substeps = False
+        self.substep_angles: list[Joints] | None = None
         self._buffer = pymunk.batch.Buffer()
         #: The links' state as the last step left it (what joint_state reads), None once stale.
         self._state: FloatArray | None = None
@@ -276,8 +290,7 @@ class ArmSim:
         prev = self.space.static_body
         phi, pos = 0.0, (0.0, 0.0)
         torques = cfg.torques(spec)
-        self._lever = spec.link_length * np.arange(spec.n_links, 0, -1, dtype=np.float64)
-        self._point_speed = cfg.point_speed(spec)
+        self._step_travel = cfg.step_travel(spec)
         for i in range(spec.n_links):
             phi += float(q0[i])
             body = pymunk.Body(cfg.link_mass, moment)
@@ -392,15 +405,20 @@ class ArmSim:
         else:
             rates = self.speeds
         rates = _within_limits(rates, q, lim, period)
-        rates, free = self._capped(q, rates, touching)
+        rates, free, count = self._substeps(q, rates, touching)
         # pymunk's motor drives b.w - a.w towards -rate.
         for motor, rate in zip(self.motors, rates.tolist()):
             motor.rate = -rate
-        self.space.iterations = cfg.iterations if free else _CONTACT_ITERATIONS * cfg.iterations
-        if free:
+        self.space.iterations = _iterations(cfg.iterations * (1 if free else _CONTACT_ITERATIONS), cfg.substeps, count)
+        if not touching:
             self._start_links(q, rates)
-        for _ in range(cfg.substeps):
-            self.space.step(cfg.dt)
+        self.last_substeps = count
+        dt = period / count
+        self.substep_angles = [] if self.record_substeps else None
+        for _ in range(count):
+            self.space.step(dt)
+            if self.substep_angles is not None:
+                self.substep_angles.append(_relative(self._body_state()[:, 0]))
         self._project()
         return self.contacts
 
@@ -465,26 +483,42 @@ class ArmSim:
         out.set_float_buf(rows)
         pymunk.batch.set_space_bodies(self.space, _STATE_FIELDS, out)
 
-    def _capped(self, q: Joints, rates: FloatArray, touching: bool) -> tuple[FloatArray, bool]:
-        """``rates`` scaled as a whole so that no link point outruns the contact test, and whether the step is free.
+    def _substeps(self, q: Joints, rates: FloatArray, touching: bool) -> tuple[FloatArray, bool, int]:
+        """The step's rates, whether it is free, and the substeps that keep every contact test.
 
-        Free of circles and of other links within the step's reach, the cap is on the exact
-        link-point speed (and the links may start at the commanded velocities, see
-        :meth:`_start_links`). Near a circle or another link, or after a contact, the cap is on
-        the sum of each joint's rate times the arm length beyond it: that bound grows with the
-        joints moving at once, and is what keeps a long arm that meets a circle or curls onto
-        itself within its joint limits (at the exact-speed cap a 30-link arm curled under
-        gravity passed them by 48 deg, ``benchmarks/soak.py``).
+        The count is the least (at least ``substeps``) at which no link point moves more than
+        half the link width between two of pymunk's contact tests, from the exact link-point
+        speeds of the commanded motion (at the step's start, middle and end). Free of circles
+        and of other links within the step's reach, those speeds are what the links get (see
+        :meth:`_start_links`). Near them, or after a contact, the motors and contacts decide:
+        the bound is the larger of the commanded and the measured speeds, with
+        :data:`_TRAVEL_MARGIN` for what they may reach in between. Only where even
+        ``max_substeps`` would not do (or ``max_point_speed`` is passed) are the rates scaled
+        down, as a whole.
         """
-        period = self.config.control_period
+        cfg = self.config
+        period = cfg.control_period
         speed = self._peak_point_speed(q, rates)
-        if speed > self._point_speed:
-            rates = rates * (self._point_speed / speed)
-            speed = self._point_speed
-        lever = float(np.abs(rates) @ self._lever)
-        if not touching and not self._may_touch(q, rates, min(lever, _TRAVEL_MARGIN * speed) * period):
-            return rates, True
-        return (rates * (self._point_speed / lever) if lever > self._point_speed else rates), False
+        if cfg.max_point_speed is not None and speed > cfg.max_point_speed:
+            rates, speed = rates * (cfg.max_point_speed / speed), cfg.max_point_speed
+        measured = self._measured_point_speed()
+        bound = _TRAVEL_MARGIN * max(speed, measured)
+        free = not touching and not self._may_touch(q, rates, bound * period)
+        if free:
+            bound = speed
+        most = cfg.substeps if cfg.max_substeps is None else cfg.max_substeps  # set by __post_init__
+        fastest = most * self._step_travel / period
+        if bound > fastest:
+            rates = rates * (fastest / bound) if speed > 0.0 else rates
+            return rates, free, most
+        count = max(cfg.substeps, math.ceil(bound * period / self._step_travel - 1e-9))
+        return rates, free, count
+
+    def _measured_point_speed(self) -> float:
+        """Largest speed of any link point now [m/s]: a link's origin speed plus its turn rate times length and rim."""
+        state = self._state if self._state is not None else self._body_state()
+        reach = self.spec.link_length + 0.5 * self.spec.link_width
+        return float((np.hypot(state[:, 3], state[:, 4]) + np.abs(state[:, 5]) * reach).max())
 
     def _may_touch(self, q: Joints, rates: FloatArray, travel: float) -> bool:
         """Whether a link could reach a circle, or a link it is not certified apart from, within ``travel``.
@@ -524,6 +558,16 @@ class ArmSim:
         """
         spec = self.spec
         return peak_point_speed(q, rates, spec.link_length, self.config.control_period, 0.5 * spec.link_width)
+
+
+def _iterations(per_step: int, substeps: int, count: int) -> int:
+    """Solver iterations per physics step when a control step of ``substeps`` is cut into ``count``.
+
+    The solver's work per control step stays what ``per_step`` iterations over ``substeps``
+    give: small steps with few iterations hold joints and contacts at least as well as
+    large ones with many (Macklin et al., "Small Steps in Physics Simulation", 2019).
+    """
+    return max(_MIN_ITERATIONS, math.ceil(per_step * substeps / count))
 
 
 def _relative(absolute: FloatArray) -> FloatArray:

@@ -31,8 +31,9 @@ class SoakResult:
     Attributes:
         limit_excess: Largest joint angle beyond its limit [rad] (negative: never reached).
         pivot_drift: Largest gap between the two anchors of any pivot [m].
-        missed_contacts: Steps on which a link swept into a circle by more than a quarter
-            link width with no contact reported.
+        missed_contacts: Steps on which a link went into a circle by more than a quarter
+            link width with no contact reported, at any of the step's physics steps or on
+            the straight joint motion between two of them.
         steps: Control steps run.
         corrected_excess: Largest joint excess past its limit the substeps left and the end
             of a step's projection removed [rad] (see ``ArmSim.correction``).
@@ -98,6 +99,7 @@ def soak(
     while done < steps:
         scene = make_scene("random", spec, rng, n_obstacles=n_obstacles)
         sim = ArmSim(spec, scene.obstacles, scene.q0, cfg)
+        sim.record_substeps = bool(scene.obstacles.size)
         sim.command(scene.q0, "position")
         q = sim.joint_angles()
         for a in commands(pattern, spec.n_links, min(episode, steps - done), rng):
@@ -113,9 +115,10 @@ def soak(
             if scene.obstacles.size:
                 pts = chain_points(q_new[None], spec.link_length)
                 depth = max(depth, -float(points_clearance(pts, spec, scene.obstacles).min()))
-            if contacts == 0 and scene.obstacles.size:
-                if _swept_clearance(q, q_new, spec, scene.obstacles) < -0.25 * spec.link_width:
-                    missed += 1
+            if contacts == 0 and scene.obstacles.size and sim.substep_angles:
+                path = [q, *sim.substep_angles, q_new]
+                swept = min(_swept_clearance(a, b, spec, scene.obstacles) for a, b in zip(path[:-1], path[1:]))
+                missed += swept < -0.25 * spec.link_width
             q = q_new
             done += 1
     return SoakResult(excess, drift, missed, done, fixed_excess, fixed_gap, depth)

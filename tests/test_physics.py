@@ -75,7 +75,7 @@ def test_a_joint_whipped_past_its_limit_by_a_contact_is_put_back_at_the_step_end
     the limit joint, which acts only once crossed, can stop it; the projection at the end of
     the step removes what the substeps left."""
     r = soak(arm_for(6), "saturated", 1000, n_obstacles=5)
-    assert r.corrected_excess > math.radians(0.5)  # the substeps did leave a joint past its limit
+    assert r.corrected_excess > math.radians(0.2)  # the substeps did leave a joint past its limit
     assert r.limit_excess < 1e-9
     assert r.pivot_drift <= 1e-4  # pivots closer than that are left as they are
 
@@ -210,10 +210,25 @@ def test_nonsense_physics_is_refused(kwargs: dict, name: str) -> None:
         PhysicsConfig(**kwargs)
 
 
-def test_max_point_speed_above_what_the_contact_test_catches_is_refused() -> None:
+def test_max_point_speed_caps_the_link_points() -> None:
+    """A drive's speed limit scales the commands as a whole: no link point outruns it."""
     spec = ArmSpec()
-    with pytest.raises(ValueError, match="max_point_speed"):
-        ArmSim(spec, np.zeros((0, 3)), np.zeros(6), PhysicsConfig(max_point_speed=100.0))
+    cfg = PhysicsConfig(max_point_speed=0.3)
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(6), cfg)
+    sim.command(np.full(6, cfg.max_speed), "velocity")
+    for _ in range(4):
+        before = chain_points(sim.joint_angles(), spec.link_length)
+        sim.step()
+        moved = chain_points(sim.joint_angles(), spec.link_length) - before
+        assert float(np.sqrt((moved**2).sum(-1)).max()) <= 1.05 * 0.3 * cfg.control_period
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"), [({"max_substeps": 5}, "max_substeps"), ({"max_point_speed": 0}, "max_point_speed")]
+)
+def test_substep_bounds_out_of_range_are_refused(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        PhysicsConfig(**kwargs)
 
 
 def test_default_torques_hold_the_arm_against_gravity() -> None:
@@ -254,20 +269,42 @@ def test_a_long_arm_in_free_space_moves_all_its_joints_at_full_speed(n_links: in
     assert np.abs(sim.joint_angles() - target).max() < 0.05
 
 
-def test_link_points_stay_under_the_contact_tests_speed_cap() -> None:
-    """The straight arm swung by every joint at once: no joint point moves faster than the cap allows."""
-    spec = arm_for(30)
+@pytest.mark.parametrize("n_links", [6, 30, 64])
+def test_fast_motions_are_cut_into_substeps_not_slowed(n_links: int) -> None:
+    """The straight arm swung by every joint at once moves as commanded, no link point over half its width a substep."""
+    spec = arm_for(n_links)
     cfg = PhysicsConfig.for_arm(spec)
-    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(30), cfg)
-    sim.command(np.full(30, cfg.max_speed), "velocity")
-    worst = 0.0
-    for _ in range(5):
-        before = chain_points(sim.joint_angles(), spec.link_length)
+    sim = ArmSim(spec, np.zeros((0, 3)), np.zeros(n_links), cfg)
+    rates = np.full(n_links, cfg.max_speed * 6 / n_links)
+    finer = False
+    for _ in range(4):
+        q, before = sim.joint_angles(), chain_points(sim.joint_angles(), spec.link_length)
+        sim.command(rates, "velocity")
         sim.step()
         moved = chain_points(sim.joint_angles(), spec.link_length) - before
-        worst = max(worst, float(np.sqrt((moved**2).sum(-1)).max()) / cfg.control_period)
-    assert worst <= 1.05 * cfg.point_speed(spec)
-    assert worst > 0.5 * cfg.point_speed(spec)
+        assert float(np.sqrt((moved**2).sum(-1)).max()) / sim.last_substeps <= 1.05 * 0.5 * spec.link_width
+        np.testing.assert_allclose(sim.joint_angles() - q, rates * cfg.control_period, rtol=0.1, atol=2e-3)
+        finer |= sim.last_substeps > cfg.substeps
+    assert finer
+
+
+def test_a_curled_64_link_arm_beside_itself_follows_its_plan_at_the_commanded_speed() -> None:
+    """Links within a step's reach of each other no longer slow the arm: it moves at its servo's speed."""
+    spec = arm_for(64)
+    cfg = PhysicsConfig.for_arm(spec)
+    q0 = np.r_[0.0, np.full(63, 0.085)]  # a coil whose tip is a few millimetres from its base links
+    # A wave along the coil: 32 joints at full servo speed, in turn each way (a sum of the
+    # joints' levers would have cut the commands to a twentieth).
+    plan = q0 + np.linspace(0.0, 1.0, 7)[:, None] * np.r_[0.3 * (-1.0) ** np.arange(32), np.zeros(32)]
+    sim = ArmSim(spec, np.zeros((0, 3)), q0, cfg)
+    for row in plan[1:]:
+        sim.command(row, "position")
+        sim.step()
+    for _ in range(10):  # the servo's lag at full speed, gain 5 /s: 0.2 rad, four steps
+        sim.command(plan[-1], "position")
+        sim.step()
+    gap = chain_points(sim.joint_angles(), spec.link_length) - chain_points(plan[-1], spec.link_length)
+    assert np.sqrt((gap**2).sum(-1)).max() < 5e-3
 
 
 @pytest.mark.parametrize(("integral", "tip_error"), [(None, 0.01), (0.0, 0.03)])
