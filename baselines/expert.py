@@ -48,9 +48,8 @@ class ELMExpert(PlanFollowingPolicy):
         super().__init__(env, lag=lag, replan_deviation=replan_deviation)
         self.margin, self.horizon = margin, horizon
         self._planners: dict[bytes, ELMPlanner] = {}
-        #: The planner's reason for the last plan ("" when it reached the target), and every failure's.
+        #: The planner's reason for the last plan ("" when it reached the target).
         self.last_reason = ""
-        self.failures: list[str] = []
 
     def planner_for(self, obstacles: Obstacles, margin: float | None = None) -> ELMPlanner:
         """The planner for a set of obstacles, built once per scene."""

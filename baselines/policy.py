@@ -20,6 +20,7 @@ from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
 from hrm_gym.layout import ObservationLayout
 from hrm_gym.spec import ArmSpec
+from hrm_gym.task import MAX_EPISODE_STEPS
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
 __all__ = ["EnvConstants", "Observation", "JointTargetPolicy", "RandomPolicy", "EnvSlot"]
@@ -38,6 +39,7 @@ class EnvConstants:
     servo_gain: float
     goal_env: bool
     layout: ObservationLayout
+    episode_steps: int = MAX_EPISODE_STEPS
 
     @classmethod
     def from_env(cls, env: Any) -> EnvConstants:
@@ -60,6 +62,7 @@ class EnvConstants:
                 return getattr(base, name)
 
         physics = get("physics")
+        limit = _episode_limit(env)
         return cls(
             spec=get("spec_arm"),
             max_obstacles=get("max_obstacles"),
@@ -70,7 +73,21 @@ class EnvConstants:
             servo_gain=physics.servo_gain,
             goal_env=type(get("observation_space")).__name__ == "Dict",
             layout=get("layout"),
+            episode_steps=MAX_EPISODE_STEPS if limit is None else limit,
         )
+
+
+def _episode_limit(env: Any) -> int | None:
+    """The steps at which the env (its registration's ``TimeLimit``, or the first of a vector env's) truncates."""
+    first = env.envs[0] if hasattr(env, "envs") else env
+    spec = getattr(first, "spec", None)
+    if spec is None and hasattr(env, "get_attr") and not hasattr(env, "envs"):
+        try:
+            spec = env.get_attr("spec", indices=[0])[0]
+        except (TypeError, AttributeError):
+            spec = None
+    limit = getattr(spec, "max_episode_steps", None)
+    return int(limit) if limit else None
 
 
 @dataclass
@@ -202,6 +219,10 @@ def _within_unit(a: np.ndarray) -> np.ndarray:
     return a / peak if peak > 1.0 else a
 
 
+#: Steps without progress along a plan after which a follower notes that the arm has stalled.
+_STALL_STEPS = 15
+
+
 class PlanFollowingPolicy(JointTargetPolicy):
     """A policy that plans a joint trajectory and follows it closely.
 
@@ -234,6 +255,9 @@ class PlanFollowingPolicy(JointTargetPolicy):
         self.replan_deviation = replan_deviation
         self.max_deviation = 0.01 * self.c.spec.reach / 0.6 if max_deviation is None else max_deviation
         self.deviations: list[float] = []
+        #: Why plans did not bring the arm to the target: the planner's reasons, plans that
+        #: stop short, plans that cannot be finished in the steps left, and stalls.
+        self.failures: list[str] = []
 
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
         moving = slot.target is not None and float(np.linalg.norm(ob.target - slot.target)) > 1e-6
@@ -243,6 +267,7 @@ class PlanFollowingPolicy(JointTargetPolicy):
             slot.target = ob.target.copy()
             return self.track(slot, ob, ob.target + step)
         slot.target = ob.target.copy()
+        slot.extra["t"] = slot.extra.get("t", 0) + 1
         if (
             slot.plan is not None
             and np.abs(ob.q - self._at(slot.plan, slot.extra.get("s", 0.0))).max() > self.replan_deviation
@@ -254,9 +279,12 @@ class PlanFollowingPolicy(JointTargetPolicy):
             t0 = time.perf_counter()
             # The measured arm may sit a fraction of a degree past a limit; plans start within them.
             lim = self.c.spec.joint_limit
+            known = len(self.failures)
             slot.plan, complete = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
             self.planning_times.append(time.perf_counter() - t0)
-            slot.extra["s"] = 0.0
+            if not complete and len(self.failures) == known:
+                self.failures.append(f"the {self.name} plan stops short of the target")
+            slot.extra.update(s=0.0, late=False, progress=(slot.extra["t"], 0.0))
             slot.extra["complete"] = complete or slot.plan.shape[0] <= 1
             if slot.plan.shape[0] == 0:
                 slot.plan = ob.q[None].copy()
@@ -264,10 +292,47 @@ class PlanFollowingPolicy(JointTargetPolicy):
         s, deviation = self._nearest_on_path(slot.plan, ob.q, slot.extra.get("s", 0.0))
         self.deviations.append(deviation)
         slot.extra["s"] = s
+        self._check_schedule(slot, deviation)
         slot.index = int(s)
         bound = slot.extra.get("max_deviation", self.max_deviation)
         ahead = self.lag * max(0.0, 1.0 - deviation / bound)
         return self._at(slot.plan, self._advance(slot.plan, s, ahead))
+
+    def steps_to_finish(self, plan: Joints, s: float) -> int:
+        """Control steps the arm needs to follow ``plan`` from path position ``s`` to its end and settle.
+
+        The servo targets move at most ``max_delta`` (in velocity control ``max_speed`` times
+        the period) in the largest joint per step, and the simulation moves the arm as commanded
+        (it cuts fast motions into finer physics steps instead of slowing them); the arm then
+        trails by the servo's lag, ``lag`` of joint motion.
+        """
+        per_step = self.c.max_delta if self.c.control == "position" else self.c.max_speed * self.c.period
+        k = min(int(s), plan.shape[0] - 1)
+        rows = np.abs(np.diff(plan[k:], axis=0)).max(axis=1) if plan.shape[0] - k > 1 else np.zeros(0)
+        left = float(rows.sum()) - (s - k) * (float(rows[0]) if rows.size else 0.0)
+        return math.ceil(max(0.0, left) / per_step) + math.ceil(self.lag / per_step) + 2
+
+    def _check_schedule(self, slot: EnvSlot, deviation: float) -> None:
+        """Note, once per plan, a plan that cannot be finished in the steps left, or an arm that stalls on it."""
+        if slot.plan is None or slot.extra.get("late", False):
+            return
+        t, s, rows = slot.extra["t"], slot.extra["s"], slot.plan.shape[0]
+        left = self.c.episode_steps - t + 1
+        needed = self.steps_to_finish(slot.plan, s)
+        if slot.extra.get("complete", True) and needed > left:
+            self.failures.append(f"the plan of {rows} rows needs {needed} more steps at step {t}, {left} left")
+            slot.extra["late"] = True
+            return
+        since, at = slot.extra.get("progress", (t, s))
+        if s > at + 0.25:
+            slot.extra["progress"] = (t, s)
+        elif t - since >= _STALL_STEPS:
+            where = "at the end" if s >= rows - 1.01 else f"at row {s:.1f}"
+            self.failures.append(
+                f"the arm stalled {where} of its plan of {rows} rows for {t - since} steps, "
+                f"{1e3 * deviation:.1f} mm off it"
+            )
+            slot.extra["late"] = True
 
     def _deviation_bound(self, plan: Joints, obstacles: Obstacles) -> float:
         """``max_deviation``, or half the plan's smallest clearance from the circles where that is less."""

@@ -18,6 +18,7 @@ from baselines.planner import ELMPlanner
 from hrm_gym import ArmSpec, paths
 from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import forward
+from hrm_gym.soak import arm_for
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -232,12 +233,6 @@ def test_a_failed_plan_still_moves_towards_the_target_and_says_why() -> None:
     assert info["is_success"] and not expert.failures
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="near circles the links are not started at their commanded velocities and this 20-link chain "
-    "strays 7 mm from a plan that keeps 2-5 mm (the fallback margin's); starting them there too fixes this "
-    "episode but costs 2 % of the hard suite",
-)
 def test_the_expert_stays_clear_where_no_posture_of_the_family_reaches_the_target() -> None:
     """A 20-link arm (not a suite size) in a wrap scene whose target no posture of the family reaches
     with the margin: the expert reaches it along refined postures without touching a circle."""
@@ -256,3 +251,21 @@ def test_the_follower_strays_at_most_half_a_tight_plans_clearance() -> None:
     clr = float(clearance(plan, spec, circle).min())
     assert expert._deviation_bound(plan, circle) == pytest.approx(0.5 * clr)
     assert expert._deviation_bound(plan, np.zeros((0, 3))) == expert.max_deviation
+
+
+@pytest.mark.parametrize("target", [(0.2, 0.0), (0.12, 0.05)])
+def test_a_64_link_arm_curling_in_free_space_finishes_its_plan_at_the_commanded_speed(target: tuple) -> None:
+    """A target near the base: the arm curls beside itself and still takes about a step per plan row."""
+    spec = arm_for(64)
+    env = gym.make("HRMAvoid-v0", n_links=64, link_length=spec.link_length, link_width=spec.link_width)
+    expert = ELMExpert(env)
+    q0 = np.random.default_rng(3).uniform(-0.15, 0.15, 64)
+    obs, _ = env.reset(options={"obstacles": np.zeros((0, 3)), "target": np.array(target), "q0": q0})
+    steps, done, info = 0, False, {}
+    while not done:
+        action, _ = expert.predict(obs, episode_start=np.array([steps == 0]))
+        obs, _, terminated, truncated, info = env.step(action)
+        steps, done = steps + 1, terminated or truncated
+    rows = expert.slots[0].plan.shape[0]
+    assert info["is_success"] and not expert.failures
+    assert steps <= rows + 10  # the servo's lag at full speed is four steps
