@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.distributed import check_ray_address
+
 __all__ = ["parse_grid", "trial_arguments", "run_trial", "main"]
 
 #: Trial settings that are not hyperparameters.
@@ -108,6 +110,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser.add_argument("--search", choices=["grid", "optuna"], default="grid")
     parser.add_argument("--trials", type=int, default=8, help="Optuna trials")
     parser.add_argument("--address", default=None, help="Ray cluster address ('auto' for the running one)")
+    parser.add_argument(
+        "--allow-public-ray",
+        action="store_true",
+        help="join an --address that is not loopback, private or link-local (see SECURITY.md)",
+    )
     parser.add_argument("--cpus-per-trial", type=float, default=1.0)
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of each evaluation")
     parser.add_argument("--out", type=Path, default=Path("logs/sweep"))
@@ -118,6 +125,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         parser.error(str(exc))
     if args.n_timesteps < 1 or args.trials < 1 or args.eval_episodes < 1:
         parser.error("-n, --trials and --eval-episodes must be >= 1")
+    if args.address is not None:
+        try:
+            check_ray_address(args.address, args.allow_public_ray)
+        except ValueError as exc:
+            parser.error(f"--address: {exc}")
     from ray import tune
 
     from baselines.distributed import init_ray

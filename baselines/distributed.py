@@ -6,15 +6,71 @@ machine of a cluster needs the project installed, as the tasks import it.
 
 from __future__ import annotations
 
+import ipaddress
+import socket
 from collections.abc import Callable
 from typing import Any
+from urllib.parse import urlsplit
 
 from baselines.results import EpisodeResult
 
-__all__ = ["run_on_ray", "init_ray"]
+__all__ = ["run_on_ray", "init_ray", "check_ray_address"]
+
+#: Loopback, private (RFC 1918, IPv6 unique local) and link-local networks: where a cluster may be.
+#: Spelled out, as ``ipaddress``'s ``is_private`` also admits reserved ranges such as documentation nets.
+_TRUSTED_NETWORKS = tuple(
+    ipaddress.ip_network(net)
+    for net in (
+        "127.0.0.0/8", "10.0.0.0/8", "172.16.0.0/12", "192.168.0.0/16", "169.254.0.0/16",
+        "::1/128", "fc00::/7", "fe80::/10",
+    )
+)  # fmt: skip
 
 #: Times Ray reruns a task whose worker died (a killed process, a lost node).
 TASK_RETRIES = 3
+
+
+def check_ray_address(address: str, allow_public: bool = False) -> None:
+    """Refuse a Ray address outside a private network unless ``allow_public``.
+
+    Ray does not authenticate its clients: whoever reaches a cluster's ports runs code as
+    its user, so a cluster belongs on a private network (see ``SECURITY.md``). ``address``
+    is ``auto`` (the cluster this machine has joined), ``HOST``, ``HOST:PORT`` or
+    ``ray://HOST:PORT``; a host name is resolved and every address it resolves to must be
+    loopback, private or link-local.
+
+    Raises:
+        ValueError: An address that is empty, malformed, does not resolve, or is public.
+    """
+    if address == "auto":
+        return
+    host = _ray_host(address)
+    try:
+        ips = {ipaddress.ip_address(host)}
+    except ValueError:
+        try:
+            ips = {ipaddress.ip_address(info[4][0]) for info in socket.getaddrinfo(host, None)}
+        except (OSError, UnicodeError) as exc:
+            raise ValueError(f"Ray address {address!r}: the host {host!r} does not resolve ({exc})") from exc
+    public = sorted(str(ip) for ip in ips if not any(ip in net for net in _TRUSTED_NETWORKS))
+    if public and not allow_public:
+        raise ValueError(
+            f"Ray address {address!r} is public ({', '.join(public)}): Ray runs whatever reaches its ports, "
+            "so use a loopback, private or link-local address (see SECURITY.md), or pass --allow-public-ray"
+        )
+
+
+def _ray_host(address: str) -> str:
+    """The host of a Ray address ``HOST``, ``HOST:PORT``, ``[IPV6]:PORT`` or ``SCHEME://HOST:PORT``."""
+    text = address.strip()
+    parts = urlsplit(text if "://" in text else f"ray://{text}")
+    try:
+        host, _ = parts.hostname, parts.port  # .port raises on a port that is not a number
+    except ValueError as exc:
+        raise ValueError(f"Ray address {address!r}: the port must be a number") from exc
+    if not host:
+        raise ValueError(f"Ray address {address!r}: give 'auto', HOST, HOST:PORT or ray://HOST:PORT")
+    return host
 
 
 def init_ray(address: str | None = None, num_cpus: int | None = None) -> tuple[Any, bool]:

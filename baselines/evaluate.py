@@ -32,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from baselines.distributed import check_ray_address
 from baselines.results import (
     EpisodeLog,
     EpisodeResult,
@@ -468,6 +469,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run on Ray: no address for a local Ray on every core, 'auto' for the running cluster",
     )
+    parser.add_argument(
+        "--allow-public-ray",
+        action="store_true",
+        help="join a --ray address that is not loopback, private or link-local (see SECURITY.md)",
+    )
     parser.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
     parser.add_argument("--chunk-size", type=int, default=10, help="episodes per Ray task")
     parser.add_argument(
@@ -559,6 +565,24 @@ def _check_out(out: Path) -> None:
         raise UsageError(f"--out {out}: cannot write there ({exc.strerror or exc})") from exc
 
 
+def _check_run_flags(args: argparse.Namespace) -> None:
+    """The flags of how the run is done: chunks, Ray and the shield's margin."""
+    if args.chunk_size < 1:
+        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.ray_cpus is not None and args.ray_cpus < 1:
+        raise UsageError(f"--ray-cpus must be >= 1, got {args.ray_cpus}")
+    if args.ray not in (None, "local"):
+        try:
+            check_ray_address(args.ray, args.allow_public_ray)
+        except ValueError as exc:
+            raise UsageError(f"--ray: {exc}") from exc
+    if args.shield_margin is not None:
+        if not args.shield:
+            raise UsageError("--shield-margin needs --shield")
+        if not (math.isfinite(args.shield_margin) and args.shield_margin > 0.0):
+            raise UsageError(f"--shield-margin must be a clearance > 0 [m], got {args.shield_margin}")
+
+
 def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
     """Check everything the run needs and list its (policy, episode) pairs in the tables' order."""
     if not args.policies and not args.model:
@@ -572,15 +596,7 @@ def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:
         raise UsageError(f"--n-links names an arm twice: {args.n_links}")
     if not set(args.n_links) <= set(arms):
         raise UsageError(f"--n-links: suite {args.suite!r} has the arms {arms}, got {args.n_links}")
-    if args.chunk_size < 1:
-        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
-    if args.ray_cpus is not None and args.ray_cpus < 1:
-        raise UsageError(f"--ray-cpus must be >= 1, got {args.ray_cpus}")
-    if args.shield_margin is not None:
-        if not args.shield:
-            raise UsageError("--shield-margin needs --shield")
-        if not (math.isfinite(args.shield_margin) and args.shield_margin > 0.0):
-            raise UsageError(f"--shield-margin must be a clearance > 0 [m], got {args.shield_margin}")
+    _check_run_flags(args)
     _check_out(args.out)
     episodes = [e for e in suite(args.suite) if e.n_links in args.n_links]
     plan = [(spec, e) for spec in _check_policies(args.policies) for e in episodes]

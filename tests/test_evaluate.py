@@ -128,6 +128,8 @@ def _bad_command_lines(tmp_path: Path) -> list[tuple[list[str], str]]:
         (["--policies", "--model", "ppo:" + str(truncated)], "cannot load"),
         (["--policies", "--model", "sac:" + str(model)], "cannot load it as SAC"),
         (["--policies", "--model", f"ppo:{model}", "--model", f"ppo:{model}"], "second policy"),
+        (["--ray", "203.0.113.7:6379"], "--allow-public-ray"),
+        (["--ray", "10.0.0.1:port"], "port must be a number"),
     ]
 
 
