@@ -254,10 +254,11 @@ class ArmSim:
         self.correction = (0.0, 0.0)
         #: Physics steps the last control step was cut into (see :meth:`_substeps`).
         self.last_substeps = config.substeps
-        #: Set to keep the joint angles after each physics step of a control step in
-        #: ``substep_angles`` (for the soak's contact audit; costs a state read per substep).
+        #: Set to keep where the links are after each physics step of a control step in
+        #: ``substep_links``, ``(n, 3)`` rows ``[angle, x, y]`` of each link's origin (for the
+        #: soak's contact audit; costs a state read per physics step).
         self.record_substeps = False
-        self.substep_angles: list[Joints] | None = None
+        self.substep_links: list[FloatArray] | None = None
         self._buffer = pymunk.batch.Buffer()
         #: The links' state as the last step left it (what joint_state reads), None once stale.
         self._state: FloatArray | None = None
@@ -414,11 +415,11 @@ class ArmSim:
             self._start_links(q, rates)
         self.last_substeps = count
         dt = period / count
-        self.substep_angles = [] if self.record_substeps else None
+        self.substep_links = [] if self.record_substeps else None
         for _ in range(count):
             self.space.step(dt)
-            if self.substep_angles is not None:
-                self.substep_angles.append(_relative(self._body_state()[:, 0]))
+            if self.substep_links is not None:
+                self.substep_links.append(self._body_state()[:, :3])
         self._project()
         return self.contacts
 

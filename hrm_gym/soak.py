@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrm_gym.geometry import points_clearance
-from hrm_gym.kinematics import chain_points, max_point_travel
+from hrm_gym.geometry import points_clearance, segment_circle_distance
+from hrm_gym.kinematics import chain_points
 from hrm_gym.physics import ArmSim, PhysicsConfig
 from hrm_gym.scenarios import make_scene
 from hrm_gym.spec import ArmSpec
@@ -32,8 +32,7 @@ class SoakResult:
         limit_excess: Largest joint angle beyond its limit [rad] (negative: never reached).
         pivot_drift: Largest gap between the two anchors of any pivot [m].
         missed_contacts: Steps on which a link went into a circle by more than a quarter
-            link width with no contact reported, at any of the step's physics steps or on
-            the straight joint motion between two of them.
+            link width at any of the step's physics steps with no contact reported.
         steps: Control steps run.
         corrected_excess: Largest joint excess past its limit the substeps left and the end
             of a step's projection removed [rad] (see ``ArmSim.correction``).
@@ -71,12 +70,16 @@ def commands(pattern: str, n: int, steps: int, rng: np.random.Generator) -> np.n
     raise ValueError(f"pattern must be one of {list(PATTERNS)}, got {pattern!r}")
 
 
-def _swept_clearance(q0: np.ndarray, q1: np.ndarray, spec: ArmSpec, obstacles: np.ndarray) -> float:
-    """Smallest clearance along the straight joint motion ``q0 -> q1``, sampled every quarter link width."""
-    count = max(2, int(math.ceil(float(max_point_travel(q1 - q0, spec)) / (0.25 * spec.link_width))) + 1)
-    t = np.linspace(0.0, 1.0, count)[:, None]
-    pts = chain_points(q0 + t * (q1 - q0), spec.link_length)
-    return float(points_clearance(pts, spec, obstacles).min())
+def _deepest(links: list[np.ndarray], spec: ArmSpec, obstacles: np.ndarray) -> float:
+    """Deepest a link went into a circle [m] at any of a step's physics steps, where the bodies were.
+
+    ``links`` holds each physics step's ``[angle, x, y]`` rows of the link origins; the links
+    are measured where pymunk had them (pivots open mid-step are not closed first).
+    """
+    rows = np.concatenate(links)
+    ends = rows[:, 1:3] + spec.link_length * np.stack([np.cos(rows[:, 0]), np.sin(rows[:, 0])], axis=1)
+    gaps = segment_circle_distance(rows[:, 1:3], ends, obstacles) - 0.5 * spec.link_width
+    return -float(gaps.min())
 
 
 def soak(
@@ -101,7 +104,6 @@ def soak(
         sim = ArmSim(spec, scene.obstacles, scene.q0, cfg)
         sim.record_substeps = bool(scene.obstacles.size)
         sim.command(scene.q0, "position")
-        q = sim.joint_angles()
         for a in commands(pattern, spec.n_links, min(episode, steps - done), rng):
             if mode == "position":
                 sim.command(sim.targets + max_delta * a, "position")
@@ -115,10 +117,7 @@ def soak(
             if scene.obstacles.size:
                 pts = chain_points(q_new[None], spec.link_length)
                 depth = max(depth, -float(points_clearance(pts, spec, scene.obstacles).min()))
-            if contacts == 0 and scene.obstacles.size and sim.substep_angles:
-                path = [q, *sim.substep_angles, q_new]
-                swept = min(_swept_clearance(a, b, spec, scene.obstacles) for a, b in zip(path[:-1], path[1:]))
-                missed += swept < -0.25 * spec.link_width
-            q = q_new
+            if contacts == 0 and scene.obstacles.size and sim.substep_links:
+                missed += _deepest(sim.substep_links, spec, scene.obstacles) > 0.25 * spec.link_width
             done += 1
     return SoakResult(excess, drift, missed, done, fixed_excess, fixed_gap, depth)

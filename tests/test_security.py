@@ -37,7 +37,9 @@ def test_a_public_address_is_refused_unless_allowed(address: str) -> None:
     check_ray_address(address, allow_public=True)
 
 
-@pytest.mark.parametrize(("address", "message"), [("", "give 'auto'"), (":6379", "give 'auto'"), ("10.0.0.1:x", "port")])
+@pytest.mark.parametrize(
+    ("address", "message"), [("", "give 'auto'"), (":6379", "give 'auto'"), ("10.0.0.1:x", "port")]
+)
 def test_a_malformed_address_is_refused(address: str, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         check_ray_address(address, allow_public=True)
