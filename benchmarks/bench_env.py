@@ -1,12 +1,12 @@
 """Environment benchmark: prints medians and ratios, all measured in one run.
 
-    python benchmarks/bench_env.py [--quick]
+    python benchmarks/bench_env.py [--quick] [--n-links 6 12 30 64]
 
-Env steps/s for n = 6, 12, 30 in one process (``step()`` calls; resets timed apart), with
-the default observation and with ``observe_links=True``, and the
-share of that time in the simulation's step (``ArmSim.step``: servo, speed cap, pymunk,
-projection), the rest being the env's own work (action check, kinematics, clearance,
-reward, observation, wrappers); then ``gym.make_vec`` with two workers, sync and async
+Env steps/s for each arm (reach 0.6 m) in one process (``step()`` calls; resets timed apart), with
+the default observation and with ``observe_links=True``, the share of that time in the
+simulation's step (``ArmSim.step``: servo, substep choice, pymunk, projection; the rest is
+the env's own work: action check, kinematics, clearance, reward, observation, wrappers) and
+the physics steps per control step; then ``gym.make_vec`` with two workers, sync and async
 (resets included there, as the vector env resets itself).
 """
 
@@ -24,20 +24,21 @@ import hrm_gym  # noqa: F401  (registers the environments)
 from hrm_gym.physics import ArmSim
 
 
-def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float]:
-    """Env ``step()`` calls per second, the share of that time in ``ArmSim.step``, and ``reset()`` [ms].
+def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float, float]:
+    """Env ``step()`` calls per second, the share of that time in ``ArmSim.step``, ``reset()`` [ms], mean substeps.
 
     ``gym.make("HRMAvoid-v0")`` under random actions. The median ``reset()`` time is timed
     apart: random actions end episodes early. ``observe_links`` adds the link geometry
     blocks to the observation.
     """
-    simulating = [0.0]
+    simulating, substeps = [0.0], [0]
     original = ArmSim.step
 
     def timed(sim: ArmSim) -> int:
         t0 = time.perf_counter()
         contacts = original(sim)
         simulating[0] += time.perf_counter() - t0
+        substeps[0] += getattr(sim, "last_substeps", sim.config.substeps)
         return contacts
 
     arm: dict[str, Any] = {"n_links": n, "link_length": 0.6 / n, "link_width": min(0.02, 0.3 / n)}
@@ -58,7 +59,7 @@ def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, fl
     finally:
         ArmSim.step = original  # type: ignore[method-assign]
     reset_ms = 1e3 * statistics.median(resets) if resets else float("nan")
-    return steps / stepping, simulating[0] / stepping, reset_ms
+    return steps / stepping, simulating[0] / stepping, reset_ms, substeps[0] / steps
 
 
 def vec_rate(steps: int, mode: str) -> float:
@@ -78,17 +79,20 @@ def main() -> None:
     """Print one line per arm size, then the vector-env lines."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer steps, for a smoke run")
+    parser.add_argument("--n-links", type=int, nargs="+", default=[6, 12, 30, 64])
     args = parser.parse_args()
     steps, reps = (1000, 1) if args.quick else (4000, 3)
-    for n in (6, 12, 30):
+    for n in args.n_links:
         for links in (False, True):
             runs = [env_rate(n, steps, links) for _ in range(reps)]
             env, share = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
             reset_ms = statistics.median(r[2] for r in runs)
+            sub = statistics.median(r[3] for r in runs)
             label = "observe_links" if links else "default      "
             print(
                 f"n={n:2d} {label}  env {env:8.0f} steps/s   of it in ArmSim.step {share:4.0%}   "
-                f"reset {reset_ms:5.1f} ms"
+                f"reset {reset_ms:5.1f} ms   substeps {sub:5.1f}",
+                flush=True,
             )
     for mode in ("sync", "async"):
         print(f"make_vec {mode:5s}, 2 envs, n=6: {vec_rate(steps, mode):8.0f} steps/s")
