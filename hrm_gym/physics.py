@@ -292,6 +292,7 @@ class ArmSim:
         phi, pos = 0.0, (0.0, 0.0)
         torques = cfg.torques(spec)
         self._step_travel = cfg.step_travel(spec)
+        self._lever = spec.link_length * np.arange(spec.n_links, 0, -1, dtype=np.float64)
         for i in range(spec.n_links):
             phi += float(q0[i])
             body = pymunk.Body(cfg.link_mass, moment)
@@ -491,7 +492,8 @@ class ArmSim:
         half the link width between two of pymunk's contact tests, from the exact link-point
         speeds of the commanded motion (at the step's start, middle and end). Free of circles
         and of other links within the step's reach, those speeds are what the links get (see
-        :meth:`_start_links`). Near them, or after a contact, the motors and contacts decide:
+        :meth:`_start_links`); after a contact the rates are first slowed (:meth:`_jammed_rates`).
+        Near circles and links, or after a contact, the motors and contacts decide:
         the bound is the larger of the commanded and the measured speeds, with
         :data:`_TRAVEL_MARGIN` for what they may reach in between. Only where even
         ``max_substeps`` would not do (or ``max_point_speed`` is passed) are the rates scaled
@@ -499,6 +501,8 @@ class ArmSim:
         """
         cfg = self.config
         period = cfg.control_period
+        if touching:
+            rates = self._jammed_rates(rates)
         speed = self._peak_point_speed(q, rates)
         if cfg.max_point_speed is not None and speed > cfg.max_point_speed:
             rates, speed = rates * (cfg.max_point_speed / speed), cfg.max_point_speed
@@ -514,6 +518,19 @@ class ArmSim:
             return rates, free, most
         count = max(cfg.substeps, math.ceil(bound * period / self._step_travel - 1e-9))
         return rates, free, count
+
+    def _jammed_rates(self, rates: FloatArray) -> FloatArray:
+        """``rates`` after a contact, scaled as a whole to a lever bound of half a link width per base physics step.
+
+        The bound is the sum of each joint's rate times the arm length beyond it.
+        A long arm pressed against a circle or curled onto itself by full-scale commands
+        otherwise whips a light link far past its limit within the step (a 30-link arm 39 deg
+        under gravity, ``benchmarks/soak.py``); slowing an arm in contact costs nothing a
+        task needs, as contact ends an episode by default.
+        """
+        lever = float(np.abs(rates) @ self._lever)
+        cap = self._step_travel / self.config.dt
+        return rates * (cap / lever) if lever > cap else rates
 
     def _measured_point_speed(self) -> float:
         """Largest speed of any link point now [m/s]: a link's origin speed plus its turn rate times length and rim."""
