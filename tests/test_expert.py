@@ -269,3 +269,33 @@ def test_a_64_link_arm_curling_in_free_space_finishes_its_plan_at_the_commanded_
     rows = expert.slots[0].plan.shape[0]
     assert info["is_success"] and not expert.failures
     assert steps <= rows + 10  # the servo's lag at full speed is four steps
+
+
+def _ring(centre: np.ndarray, reach: float, count: int = 8) -> np.ndarray:
+    """``count`` circles around ``centre`` that overlap one another: no link reaches inside."""
+    radius = 0.12 * reach / 0.6
+    angles = np.arange(count) * 2 * np.pi / count
+    size = np.full(count, 1.15 * radius * np.sin(np.pi / count))
+    return np.c_[centre[0] + radius * np.cos(angles), centre[1] + radius * np.sin(angles), size]
+
+
+@pytest.mark.parametrize("n_links", [6, 12, 30, 64])
+@pytest.mark.parametrize("target", [(0.1, 0.4), (-0.2, -0.3)])
+def test_the_expert_never_touches_where_no_plan_reaches_the_target(n_links: int, target: tuple) -> None:
+    """A target inside a closed ring of circles: the expert fails, says why, and keeps clear."""
+    spec = arm_for(n_links)
+    env = gym.make(
+        "HRMAvoid-v0", n_links=n_links, link_length=spec.link_length, link_width=spec.link_width,
+        max_obstacles=8, max_episode_steps=60,
+    )  # fmt: skip
+    expert = ELMExpert(env)
+    goal = np.array(target) * spec.reach / 0.6
+    q0 = np.random.default_rng(n_links).uniform(-0.1, 0.1, n_links)
+    obs, _ = env.reset(options={"obstacles": _ring(goal, spec.reach), "target": goal, "q0": q0})
+    done, start = False, True
+    while not done:
+        action, _ = expert.predict(obs, episode_start=np.array([start]))
+        obs, _, terminated, truncated, info = env.step(action)
+        start, done = False, terminated or truncated
+        assert not info["collision"] and info["clearance"] > 0.0
+    assert not info["is_success"] and expert.failures
