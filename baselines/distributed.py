@@ -14,7 +14,7 @@ from urllib.parse import urlsplit
 
 from baselines.results import EpisodeResult
 
-__all__ = ["run_on_ray", "init_ray", "check_ray_address"]
+__all__ = ["run_on_ray", "init_ray", "check_ray_address", "probe_ray_address"]
 
 #: Loopback, private (RFC 1918, IPv6 unique local) and link-local networks: where a cluster may be.
 #: Spelled out, as ``ipaddress``'s ``is_private`` also admits reserved ranges such as documentation nets.
@@ -58,6 +58,27 @@ def check_ray_address(address: str, allow_public: bool = False) -> None:
             f"Ray address {address!r} is public ({', '.join(public)}): Ray runs whatever reaches its ports, "
             "so use a loopback, private or link-local address (see SECURITY.md), or pass --allow-public-ray"
         )
+
+
+def probe_ray_address(address: str, timeout: float = 3.0) -> None:
+    """Raise ``ValueError`` unless something accepts a TCP connection at a Ray address within ``timeout`` [s].
+
+    ``ray.init`` waits minutes on an address where nothing listens; this answers in seconds.
+    ``auto`` is left to Ray (it names the cluster this machine has joined). The port defaults
+    to Ray's: 10001 for a ``ray://`` client address, 6379 otherwise.
+    """
+    if address == "auto":
+        return
+    host = _ray_host(address)
+    port = urlsplit(address if "://" in address else f"ray://{address}").port
+    port = port or (10001 if address.startswith("ray://") else 6379)
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(
+            f"Ray address {address!r}: nothing answers at {host}:{port} within {timeout:g} s ({exc}); "
+            "is the cluster up (ray start --head)?"
+        ) from exc
 
 
 def _ray_host(address: str) -> str:

@@ -554,15 +554,16 @@ def _observation_choices(goal: bool) -> list[tuple[str, ...]]:
 
 
 def _check_out(out: Path) -> None:
+    """``--out`` is a folder, or can be made one, that this user can write; nothing is created here."""
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise UsageError(f"--out {out}: cannot write there ({exc.strerror or exc})") from exc
+    base = out.absolute()
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise UsageError(f"--out {out}: cannot write there ({base} is a file)")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out}: cannot write there ({base} is not writable)")
 
 
 def _check_run_flags(args: argparse.Namespace) -> None:
@@ -630,6 +631,43 @@ def _canonical(results: list[EpisodeResult], plan: list[tuple[PolicySpec, Episod
     return sorted(results, key=lambda r: rank.get(r.key, len(rank)))
 
 
+def _resumed(log_path: Path, plan: list[tuple[PolicySpec, Episode]]) -> set[tuple[str, str, int, int]]:
+    """The keys of the episodes ``--resume`` finds done; refused if the file holds another run's rows."""
+    keys = {(s.label, e.scenario, e.seed, e.n_links) for s, e in plan}
+    done = {r.key for r in read_episodes(log_path)}
+    foreign = sorted(done - keys)
+    if foreign:
+        policy, scenario, seed, n_links = foreign[0]
+        raise UsageError(
+            f"--resume: {log_path} holds {len(foreign)} episodes that are not in this run "
+            f"(e.g. {policy} on {scenario} seed {seed}, {n_links} links): another suite, policy set or arm; "
+            "give another --out or start afresh without --resume"
+        )
+    return done
+
+
+def _join_ray(args: argparse.Namespace) -> Any:
+    """Start or join Ray before any file is written, so that an unreachable cluster costs nothing.
+
+    Returns the ``ray`` module when this call started it (the caller shuts it down), else ``None``.
+    """
+    if args.ray is None:
+        return None
+    from baselines.distributed import init_ray, probe_ray_address
+
+    address = None if args.ray == "local" else args.ray
+    if address is not None:
+        try:
+            probe_ray_address(address)
+        except ValueError as exc:
+            raise UsageError(f"--ray: {exc}") from exc
+    try:
+        ray, started = init_ray(address, args.ray_cpus)
+    except (ConnectionError, RuntimeError) as exc:
+        raise UsageError(f"--ray {args.ray}: Ray could not start or join the cluster: {exc}") from exc
+    return ray if started else None
+
+
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     """Command line: check the run, score the policies (here or on Ray), write the outputs."""
     parser = _parser()
@@ -637,11 +675,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     log_path = args.out / "episodes.csv"
     try:
         plan = plan_run(args)
-        done = {r.key for r in read_episodes(log_path)} if args.resume else set()
+        done = _resumed(log_path, plan) if args.resume else set()
+        ray = _join_ray(args)
     except (UsageError, ValueError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from exc
     todo = [(s, e) for s, e in plan if (s.label, e.scenario, e.seed, e.n_links) not in done]
+    args.out.mkdir(parents=True, exist_ok=True)
     log = EpisodeLog(log_path, resume=args.resume)
     bar = _progress_bar(len(todo))
 
@@ -662,6 +702,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     finally:
         if bar:
             bar.close()
+        if ray is not None:
+            ray.shutdown()
     results = _canonical(read_episodes(log_path), plan)
     log.rewrite(results)
     rows = summarise(results)

@@ -104,7 +104,15 @@ def read_episodes(path: Path) -> list[EpisodeResult]:
     reader = csv.DictReader(io.StringIO(text))
     if reader.fieldnames != _COLUMNS:
         raise ValueError(f"{path} was written with other columns; --resume needs {_COLUMNS} (start afresh without it)")
-    return [EpisodeResult(**{k: _parse(k, v) for k, v in row.items()}) for row in reader]
+    rows = []
+    for line, row in enumerate(reader, start=2):
+        try:
+            rows.append(EpisodeResult(**{k: _parse(k, v) for k, v in row.items()}))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(
+                f"{path}, line {line}: {exc} (fix or delete the row, or start afresh without --resume)"
+            ) from exc
+    return rows
 
 
 class EpisodeLog:

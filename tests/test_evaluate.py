@@ -130,6 +130,7 @@ def _bad_command_lines(tmp_path: Path) -> list[tuple[list[str], str]]:
         (["--policies", "--model", f"ppo:{model}", "--model", f"ppo:{model}"], "second policy"),
         (["--ray", "203.0.113.7:6379"], "--allow-public-ray"),
         (["--ray", "10.0.0.1:port"], "port must be a number"),
+        (["--ray", "127.0.0.1:1"], "nothing answers at 127.0.0.1:1"),
     ]
 
 
@@ -143,6 +144,7 @@ def test_bad_command_lines_stop_before_any_episode(tmp_path, capsys) -> None:
         assert info.value.code == 2, argv
         assert len(err) == 1 and message in err[0], (argv, err)
         assert not (out / "episodes.csv").exists(), argv
+        assert "--out" in argv or not out.exists(), argv
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -283,3 +285,30 @@ def test_the_suite_scores_a_model_that_observes_optional_blocks(tmp_path, flags:
     rows = evaluate.main(argv)
     assert sum(r["episodes"] for r in rows) == 3 + 4
     assert all(r["errors"] == 0 for r in rows)
+
+
+def test_resume_refuses_another_runs_rows_and_names_a_corrupt_row(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    evaluate.main(["--suite", "tiny", "--policies", "random", "--n-links", "6", "--out", str(out)])
+    capsys.readouterr()
+    log = out / "episodes.csv"
+    before = log.read_text()
+    cases = [
+        (["--suite", "tiny", "--policies", "elm", "--n-links", "6"], "not in this run"),
+        (["--suite", "tiny", "--policies", "random", "--n-links", "12"], "not in this run"),
+    ]
+    for argv, message in cases:
+        with pytest.raises(SystemExit) as info:
+            evaluate.main([*argv, "--out", str(out), "--resume"])
+        assert info.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0] and str(log) in err[0], err
+        assert log.read_text() == before
+    lines = before.splitlines(keepends=True)
+    fields = lines[1].split(",")
+    fields[2] = "zz"  # the seed
+    log.write_text(lines[0] + ",".join(fields) + "".join(lines[2:]))
+    with pytest.raises(SystemExit) as info:
+        evaluate.main(["--suite", "tiny", "--policies", "random", "--n-links", "6", "--out", str(out), "--resume"])
+    err = capsys.readouterr().err.strip()
+    assert info.value.code == 2 and f"{log}, line 2" in err and "zz" in err
