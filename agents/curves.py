@@ -133,5 +133,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"wrote {plot_curves(args.out, results=args.results)}")
 
 
-if __name__ == "__main__":
+def cli() -> int:
+    """Console-script entry point: :func:`main` on ``sys.argv``, exit status 0 once it has finished."""
     main()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -562,5 +562,11 @@ def _stage(
     return Stage(name, *counts, res["success"], res["contact"], error, time.perf_counter() - t0)
 
 
-if __name__ == "__main__":
+def cli() -> int:
+    """Console-script entry point: :func:`main` on ``sys.argv``, exit status 0 once it has finished."""
     main()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

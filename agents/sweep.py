@@ -5,7 +5,8 @@
     python -m agents.sweep ... --address auto        # on the running Ray cluster
 
 Every trial runs :mod:`agents.train` (so rl-zoo3, with the shipped hyperparameters) into a
-folder of its own, ``OUT/<trial>/<algo>/<env>_1/`` in the zoo layout, and reports the
+folder of its own, ``OUT/<trial>/<algo>/<env>_<N>/`` in the zoo layout (a rerun into
+the same ``OUT`` makes ``<env>_2`` and reports that), and reports the
 success rate of its last evaluation (``evaluations.npz``). ``seed`` and ``n_links`` (6 or 12:
 the suite's arms) are trial settings; any other name is a hyperparameter passed as
 ``-params name:value``. The best trial's run folder is copied to ``OUT/best/`` and every
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import ast
 import csv
+import math
 import shutil
 from pathlib import Path
 from typing import Any
@@ -44,6 +46,38 @@ def parse_grid(items: list[str]) -> dict[str, list[Any]]:
     if "n_links" in grid and not set(grid["n_links"]) <= {6, 12}:
         raise ValueError(f"--grid n_links takes the suite's arms 6 and 12, got {grid['n_links']}")
     return grid
+
+
+#: Hyperparameters that must be numbers (a typo there fails every trial, inside Ray, after minutes).
+NUMERIC = (
+    "learning_rate", "gamma", "gae_lambda", "ent_coef", "vf_coef", "clip_range", "max_grad_norm",
+    "batch_size", "n_steps", "n_epochs", "buffer_size", "learning_starts", "tau", "train_freq",
+    "gradient_steps", "target_update_interval", "n_envs", "n_timesteps", "top_quantiles_to_drop_per_net",
+)  # fmt: skip
+
+
+def check_trials(algo: str, env_id: str, grid: dict[str, list[Any]], cpus_per_trial: float) -> None:
+    """Refuse, before Ray starts, a sweep whose every trial would fail.
+
+    Raises:
+        ValueError: An algorithm without shipped hyperparameters, an env id not registered,
+            a non-number for a numeric hyperparameter, or CPUs per trial not finite and > 0.
+    """
+    import gymnasium as gym
+
+    import hrm_gym  # noqa: F401  (registers the environments)
+    from agents.train import ALGOS
+
+    if algo not in ALGOS:
+        raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
+    if env_id not in gym.registry:
+        raise ValueError(f"--env must be a registered env such as 'HRMAvoid-v0', got {env_id!r}")
+    for name in set(grid) & set(NUMERIC):
+        bad = [v for v in grid[name] if isinstance(v, bool) or not isinstance(v, int | float)]
+        if bad:
+            raise ValueError(f"--grid {name} takes numbers, got {bad[0]!r}")
+    if not (math.isfinite(cpus_per_trial) and cpus_per_trial > 0):
+        raise ValueError(f"--cpus-per-trial must be a number > 0, got {cpus_per_trial}")
 
 
 def _literal(text: str) -> Any:
@@ -86,9 +120,21 @@ def run_trial(
 
     name = "_".join(f"{k}={v}" for k, v in sorted(config.items())) or "default"
     folder = out / name
+    before = set(_runs(folder / algo, env_id))
     train.main(trial_arguments(config, algo, env_id, steps, folder, eval_episodes))
-    run = folder / algo / f"{env_id}_1"
+    made = [r for r in _runs(folder / algo, env_id) if r not in before]
+    if not made:
+        raise RuntimeError(f"the training of trial {name} made no run folder in {folder / algo}")
+    run = made[-1]
     return {"trial": name, "run": str(run), "success_rate": last_success(run), **config}
+
+
+def _runs(folder: Path, env_id: str) -> list[Path]:
+    """The zoo's run folders ``<env>_<N>`` in ``folder``, in the order of ``N``."""
+    found = [
+        (int(p.name.rsplit("_", 1)[1]), p) for p in folder.glob(f"{env_id}_*") if p.name.rsplit("_", 1)[1].isdigit()
+    ]
+    return [p for _, p in sorted(found)]
 
 
 def _trainable(config: dict[str, Any]) -> None:
@@ -125,6 +171,10 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         parser.error(str(exc))
     if args.n_timesteps < 1 or args.trials < 1 or args.eval_episodes < 1:
         parser.error("-n, --trials and --eval-episodes must be >= 1")
+    try:
+        check_trials(args.algo, args.env, grid, args.cpus_per_trial)
+    except ValueError as exc:
+        parser.error(str(exc))
     if args.address is not None:
         try:
             check_ray_address(args.address, args.allow_public_ray)
@@ -165,6 +215,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     trials = [results[i] for i in range(len(results))]
     rows = [dict(r.metrics) for r in trials if r.metrics and "trial" in r.metrics]
     keys = ["trial", "success_rate", "run", *grid]
+    if not rows:
+        raise SystemExit(f"hrm-sweep: error: no trial finished; Ray Tune's log is in {out / 'tune'}")
     with open(out / "sweep.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         writer.writeheader()
@@ -172,11 +224,18 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     scored = [r for r in rows if r["success_rate"] == r["success_rate"]]
     if scored:
         best = max(scored, key=lambda r: r["success_rate"])
-        shutil.copytree(best["run"], out / "best", dirs_exist_ok=True)
+        shutil.rmtree(out / "best", ignore_errors=True)  # an earlier sweep's best must not linger
+        shutil.copytree(best["run"], out / "best")
         print(f"best trial {best['trial']}: success rate {best['success_rate']:.2f}, exported to {out / 'best'}")
     print(f"wrote {out / 'sweep.csv'}")
     return rows
 
 
-if __name__ == "__main__":
+def cli() -> int:
+    """Console-script entry point: :func:`main` on ``sys.argv``, exit status 0 once it has finished."""
     main()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import subprocess
 import sys
@@ -101,16 +102,21 @@ def test_a_two_trial_sweep_on_a_local_ray_writes_both_run_folders(tmp_path) -> N
 
     from agents import sweep
 
+    argv = ["--algo", "ppo", "--grid", "seed=0,1", "n_steps=32", "-n", "256", "--out", str(tmp_path)]
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        rows = sweep.main(["--algo", "ppo", "--grid", "seed=0,1", "n_steps=32", "-n", "256", "--out", str(tmp_path)])
+        first = sweep.main(argv)
+        again = sweep.main(argv)  # into the same folder: the zoo makes HRMAvoid-v0_2 in each trial's
     finally:
         ray.shutdown()
-    assert sorted(r["seed"] for r in rows) == [0, 1]
-    for row in rows:
+    assert sorted(r["seed"] for r in first) == [0, 1]
+    for row in first:
         run = Path(row["run"])
         assert (run / "HRMAvoid-v0.zip").is_file() and (run / "evaluations.npz").is_file()
-    assert (tmp_path / "best" / "HRMAvoid-v0.zip").is_file() and (tmp_path / "sweep.csv").is_file()
+    assert all(Path(r["run"]).name == "HRMAvoid-v0_2" for r in again)
+    with open(tmp_path / "sweep.csv", newline="") as f:
+        assert sorted(r["run"] for r in csv.DictReader(f)) == sorted(r["run"] for r in again)
+    assert (tmp_path / "best" / "HRMAvoid-v0.zip").is_file()
 
 
 def test_grid_arguments_are_checked() -> None:

@@ -1,0 +1,68 @@
+"""Command lines: exit status 0 on success, 2 and one ``error:`` line on a bad line, before any work."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray")
+
+from agents import sweep  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--algo", "foo"], "--algo"),
+        (["--env", "Nope-v0"], "--env"),
+        (["--grid", "learning_rate=abc"], "--grid learning_rate"),
+        (["--cpus-per-trial", "-1"], "--cpus-per-trial"),
+        (["--cpus-per-trial", "nan"], "--cpus-per-trial"),
+        (["-n", "0"], "-n"),
+    ],
+)
+def test_a_bad_sweep_stops_before_ray_with_one_error_line(argv: list[str], flag: str, tmp_path, capsys) -> None:
+    out = tmp_path / "sweep"
+    with pytest.raises(SystemExit) as info:
+        sweep.main([*argv, "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2
+    assert "error:" in err[-1] and flag in err[-1]
+    assert not out.exists()
+
+
+def _script(name: str) -> str:
+    found = shutil.which(name, path=str(Path(sys.executable).parent))
+    if found is None:
+        pytest.skip(f"the console script {name} is not installed")
+    return found
+
+
+def test_the_console_scripts_exit_0_after_a_successful_run(tmp_path) -> None:
+    done = subprocess.run(
+        [_script("hrm-evaluate"), "--suite", "tiny", "--policies", "random", "--n-links", "6", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "[{" not in done.stderr  # no return value printed
+    assert (tmp_path / "evaluation.md").is_file()
+
+
+@pytest.mark.parametrize(
+    ("script", "argv"),
+    [
+        ("hrm-evaluate", ["--suite", "tiny", "--policies", "nope"]),
+        ("hrm-evaluate", ["--suite", "tiny", "--ray", "203.0.113.7:6379"]),
+        ("hrm-sweep", ["--algo", "foo"]),
+    ],
+)
+def test_the_console_scripts_exit_2_on_a_bad_command_line(script: str, argv: list[str], tmp_path) -> None:
+    out = tmp_path / "out"
+    done = subprocess.run([_script(script), *argv, "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "error:" in done.stderr.strip().splitlines()[-1]
+    assert not out.exists()
