@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from agents import TRAINED
+from agents.cli import check_out
 
 __all__ = ["plot_curves", "main"]
 
@@ -130,7 +131,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/learning_curves.png"))
     parser.add_argument("--results", type=Path, default=Path("docs/results/evaluation.json"))
     args = parser.parse_args(argv)
+    try:
+        check_out(args.out.parent, "--out")
+        if args.out.is_dir():
+            raise ValueError(f"--out {args.out} is a folder; give the image's file name")
+        _check_results(args.results)
+    except ValueError as exc:
+        parser.error(str(exc))
     print(f"wrote {plot_curves(args.out, results=args.results)}")
+
+
+def _check_results(path: Path) -> None:
+    """``--results`` is missing (no expert line) or the suite's ``evaluation.json``."""
+    if not path.exists():
+        return
+    try:
+        json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"--results {path} is not the suite's evaluation.json ({exc})") from exc
 
 
 def cli() -> int:

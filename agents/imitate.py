@@ -45,9 +45,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from rl_zoo3.utils import StoreDict
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from agents.cli import LiteralDict, check_out, positive
 from baselines.evaluate import ARMS
 from hrm_gym.layout import ObservationLayout
 
@@ -436,13 +436,14 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         help="with --shield: fine-tuning reward taken off per unit of mean squared change the shield makes",
     )  # fmt: skip
     parser.add_argument(
-        "--env-kwargs", nargs="+", action=StoreDict, default={},
+        "--env-kwargs", nargs="+", action=LiteralDict, default={},
         help="env parameters of every env of the run as key:value (rl_zoo3's syntax), e.g. observe_links:True",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/bc-dagger"))
     args = parser.parse_args(argv)
     _check_args(parser, args)
+    initial = _check_run(parser, args)
     args.out.mkdir(parents=True, exist_ok=True)
     env = make_env(args.n_links, args.shield, args.env_kwargs)
     rng = np.random.default_rng(args.seed)
@@ -452,8 +453,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     if args.mirror:
         data = data.with_mirror(layout)
     init_steps = 0
-    if args.init is not None:
-        model = load_student(args.init)
+    if initial is not None:
+        model = initial
         init_steps = int(model.num_timesteps)
         stages = [_stage("init", (0, 0, 0), model, env, data, args, t0)]
     else:
@@ -521,14 +522,42 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error("--dagger-minutes must be > 0")
     if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
         parser.error("--rounds must be >= 0 and --beta in [0, 1]")
-    if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1 or args.max_minutes <= 0:
-        parser.error("--finetune and --warmup must be >= 0, --eval-freq >= 1 and --max-minutes > 0")
+    if args.finetune < 0 or args.warmup < 0 or args.eval_freq < 1:
+        parser.error("--finetune and --warmup must be >= 0 and --eval-freq >= 1")
+    if args.finetune and args.warmup >= args.finetune:
+        parser.error(f"--warmup {args.warmup} must be below --finetune {args.finetune}: the actor would never train")
+
+
+def _check_run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
+    """The checks that read the env, the output folder and ``--init``; returns the ``--init`` model (or ``None``).
+
+    ``--init`` is loaded here, before any demonstration is collected, and must be a PPO
+    student of this run's arm and observation.
+    """
     try:
+        positive("--max-minutes", args.max_minutes)
+        positive("--finetune-lr", args.finetune_lr)
+        check_out(args.out)
         check_env_kwargs(args.env_kwargs)
-    except ValueError as err:
+        make_env(args.n_links, args.shield, args.env_kwargs).close()
+    except (TypeError, ValueError) as err:
         parser.error(str(err))
-    if args.init is not None and not args.init.is_file():
-        parser.error(f"--init must be an existing PPO zip, got {str(args.init)!r}")
+    if args.init is None:
+        return None
+    try:
+        model = load_student(args.init)
+    except Exception as err:  # a zip of another algorithm, a truncated file or no zip at all
+        parser.error(f"--init {args.init}: cannot load it as a PPO student ({type(err).__name__}: {err})")
+    env = make_env(args.n_links, False, args.env_kwargs)
+    fits = model.observation_space == env.observation_space and model.action_space == env.action_space
+    env.close()
+    if not fits:
+        parser.error(
+            f"--init {args.init}: the model's spaces {model.observation_space.shape} -> {model.action_space.shape} "
+            f"do not fit this run's env ({env.observation_space.shape} -> {env.action_space.shape}): "
+            "another arm (--n-links) or observation blocks (--env-kwargs)"
+        )
+    return model
 
 
 @dataclass

@@ -30,6 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.cli import check_out, positive
 from agents.imitate import EVAL_SEED, TRAIN_SEED, VALIDATION_SEED, evaluate, expert_steps, make_env
 from baselines.evaluate import ARMS
 
@@ -90,8 +91,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("agents/trained/tqc-demos"))
     args = parser.parse_args(argv)
-    if args.episodes < 0 or args.steps < 1 or args.eval_freq < 1 or args.eval_episodes < 1 or args.max_minutes <= 0:
-        parser.error("--episodes must be >= 0, --steps, --eval-freq and --eval-episodes >= 1, --max-minutes > 0")
+    if args.episodes < 0 or args.steps < 1 or args.eval_freq < 1 or args.eval_episodes < 1:
+        parser.error("--episodes must be >= 0, --steps, --eval-freq and --eval-episodes >= 1")
+    try:
+        positive("--max-minutes", args.max_minutes)
+        check_out(args.out)
+    except ValueError as exc:
+        parser.error(str(exc))
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     kwargs = {**ARMS[args.n_links]}

@@ -14,10 +14,14 @@ TensorBoard is installed. Run folders are the zoo's (``logs/<algo>/<env>_<N>/``)
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import sys
 from pathlib import Path
+from typing import Any
 
-__all__ = ["HYPERPARAMS", "ALGOS", "zoo_arguments", "main"]
+from agents.cli import check_env, parse_kwargs
+
+__all__ = ["HYPERPARAMS", "ALGOS", "zoo_arguments", "check_command_line", "main"]
 
 #: Folder of the shipped hyperparameters, one rl-zoo3 YAML per algorithm.
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
@@ -46,12 +50,51 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
+def _items(argv: list[str], flag: str) -> list[str]:
+    """The values after ``flag`` up to the next flag (``--env-kwargs a:1 b:2 --seed 0`` gives ``a:1``, ``b:2``)."""
+    if flag not in argv:
+        return []
+    rest = argv[argv.index(flag) + 1 :]
+    return list(itertools.takewhile(lambda a: not (a.startswith("-") and a[1:2].isalpha()), rest))
+
+
+def check_command_line(argv: list[str]) -> None:
+    """Check what the zoo would find wrong only after minutes, or not at all, before anything runs.
+
+    The algorithm, ``-n`` (the zoo reads ``<= 0`` as "the YAML's", 2e6 steps), the env id,
+    and the env's keyword arguments (the YAML's for that env with ``--env-kwargs`` over them)
+    through the env's own checks.
+
+    Raises:
+        ValueError: Naming the flag.
+    """
+    algo = _value(argv, "--algo", "ppo")
+    custom = _given(argv, "-conf", "--conf-file")
+    if algo not in ALGOS and not custom:
+        raise ValueError(f"--algo: no shipped hyperparameters for {algo!r}; shipped: {list(ALGOS)}")
+    for flag in ("-n", "--n-timesteps"):
+        if _given(argv, flag):
+            text = _value(argv, flag, "")
+            if not text.lstrip("-").isdigit() or int(text) < 1:
+                raise ValueError(f"{flag} must be a number of steps >= 1, got {text!r}")
+    env_id = _value(argv, "--env", "HRMAvoid-v0")
+    kwargs = {} if custom else _yaml_env_kwargs(algo, env_id)
+    kwargs.update(parse_kwargs(_items(argv, "--env-kwargs")))
+    check_env(env_id, kwargs)
+
+
+def _yaml_env_kwargs(algo: str, env_id: str) -> dict[str, Any]:
+    """The ``env_kwargs`` of ``env_id`` in the shipped YAML of ``algo`` (none for an env it does not list)."""
+    import yaml
+
+    entry = yaml.safe_load((HYPERPARAMS / f"{algo}.yml").read_text()).get(env_id) or {}
+    return dict(entry.get("env_kwargs") or {})
+
+
 def zoo_arguments(argv: list[str]) -> list[str]:
     """``argv`` with the project's defaults added where it does not set them."""
     args = list(argv)
     algo = _value(args, "--algo", "ppo")
-    if algo not in ALGOS and not _given(args, "-conf", "--conf-file"):
-        raise SystemExit(f"hrm-train: error: no shipped hyperparameters for --algo {algo!r}; shipped: {list(ALGOS)}")
     defaults: list[tuple[tuple[str, ...], list[str]]] = [
         (("--algo",), ["--algo", algo]),
         (("--env",), ["--env", "HRMAvoid-v0"]),
@@ -71,8 +114,15 @@ def zoo_arguments(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Run ``rl_zoo3.train`` with the project's defaults."""
-    args = zoo_arguments(list(sys.argv[1:] if argv is None else argv))
+    """Run ``rl_zoo3.train`` with the project's defaults, once the command line is checked."""
+    given = list(sys.argv[1:] if argv is None else argv)
+    if not {"-h", "--help"} & set(given):
+        try:
+            check_command_line(given)
+        except ValueError as exc:
+            print(f"hrm-train: error: {exc}", file=sys.stderr)
+            raise SystemExit(2) from exc
+    args = zoo_arguments(given)
     try:
         from rl_zoo3.train import train
     except ImportError as exc:

@@ -66,3 +66,52 @@ def test_the_console_scripts_exit_2_on_a_bad_command_line(script: str, argv: lis
     assert done.returncode == 2, done.stderr
     assert "error:" in done.stderr.strip().splitlines()[-1]
     assert not out.exists()
+
+
+def _ppo_for(n_links: int, path: Path) -> Path:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    from baselines.evaluate import ARMS
+
+    torch.set_num_threads(1)
+    PPO("MlpPolicy", gym.make("HRMAvoid-v0", **ARMS[n_links]), n_steps=64, batch_size=32, device="cpu").save(path)
+    return path
+
+
+def _agents_bad_lines(tmp_path: Path) -> list[tuple[str, list[str], str]]:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    twelve = _ppo_for(12, tmp_path / "twelve.zip")
+    return [
+        ("imitate", ["--max-minutes", "nan", "--finetune", "4096", "--warmup", "0"], "--max-minutes"),
+        ("imitate", ["--finetune-lr", "-1"], "--finetune-lr"),
+        ("imitate", ["--warmup", "1000", "--finetune", "512"], "--warmup"),
+        ("imitate", ["--env-kwargs", "n_links:abc"], "--env-kwargs"),
+        ("imitate", ["--env-kwargs", "w_collision:-5"], "w_collision"),
+        ("imitate", ["--env-kwargs", "control:'foo'"], "control"),
+        ("imitate", ["--init", str(a_file)], "--init"),
+        ("imitate", ["--init", str(twelve)], "do not fit"),
+        ("imitate", ["--out", str(a_file)], "is a file"),
+        ("offpolicy", ["--out", str(a_file)], "is a file"),
+        ("offpolicy", ["--max-minutes", "nan"], "--max-minutes"),
+        ("curves", ["--out", str(a_file / "x.png")], "is a file"),
+        ("curves", ["--results", str(a_file)], "--results"),
+    ]
+
+
+def test_bad_agents_command_lines_stop_before_any_work(tmp_path, capsys) -> None:
+    import importlib
+
+    for module, argv, message in _agents_bad_lines(tmp_path):
+        main = importlib.import_module(f"agents.{module}").main
+        out = ["--out", str(tmp_path / "out" / module)] if "--out" not in argv else []
+        if module == "curves" and "--out" not in argv:
+            out = ["--out", str(tmp_path / "out" / "curves.png")]
+        with pytest.raises(SystemExit) as info:
+            main([*argv, *out])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert info.value.code == 2, (module, argv)
+        assert err and "error:" in err[-1] and message in err[-1], (module, argv, err)
+        assert not (tmp_path / "out").exists(), (module, argv)
