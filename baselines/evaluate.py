@@ -18,11 +18,13 @@ Loading an SB3 model (``--model``) unpickles it, which can run code: load only f
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import statistics
 import sys
 import time
+import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -153,6 +155,33 @@ def _sb3_classes() -> dict[str, Any]:
     except ImportError:
         pass
     return classes
+
+
+#: Algorithms whose zips the saved data cannot tell apart.
+_SAME_ALGORITHM = {"td3": ("td3", "ddpg")}
+
+
+def saved_algorithm(zip_path: Path) -> str | None:
+    """The algorithm that saved an SB3 zip, read from its ``data`` (no unpickling); ``None`` if unknown.
+
+    The policy's module names the off-policy ones (``sac``, ``td3`` or ``ddpg``, ``tqc``,
+    ``dqn``, ``crossq``); the on-policy ones share a policy and are told by their settings:
+    TRPO's conjugate-gradient steps, PPO's clip range and epochs, else A2C.
+    """
+    try:
+        with zipfile.ZipFile(zip_path) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None  # not ours to judge here: loading it says what is wrong
+    module = str((data.get("policy_class") or {}).get("__module__", ""))
+    for algo in ("tqc", "crossq", "sac", "td3", "dqn"):
+        if f".{algo}." in module:
+            return algo
+    if module.endswith("common.policies"):
+        if "cg_max_steps" in data:
+            return "trpo"
+        return "ppo" if "clip_range" in data and "n_epochs" in data else "a2c"
+    return None
 
 
 def find_model(path: Path) -> tuple[Path, Path | None]:
@@ -514,6 +543,12 @@ def _check_model(text: str, arms: list[int], env_kwargs: dict[str, Any]) -> tupl
         raise UsageError(f"--model {text}: algorithm must be one of {list(SB3_ALGOS)}, got {algo!r}")
     if not Path(path).exists():
         raise UsageError(f"--model {text}: {path} does not exist")
+    try:
+        saved = saved_algorithm(find_model(Path(path))[0])
+    except ValueError as exc:
+        raise UsageError(f"--model {text}: {exc}") from exc
+    if saved is not None and algo.lower() not in _SAME_ALGORITHM.get(saved, (saved,)):
+        raise UsageError(f"--model {text}: the model was saved by {saved.upper()}, not {algo.upper()}")
     try:
         model = SB3Policy(path, algo)
     except Exception as exc:  # noqa: BLE001 - whatever loading raised, the user needs one line

@@ -21,7 +21,8 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
-from hrm_gym.physics import ArmSim
+from hrm_gym.physics import ArmSim, PhysicsConfig
+from hrm_gym.soak import arm_for
 
 
 def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float, float]:
@@ -62,6 +63,28 @@ def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, fl
     return steps / stepping, simulating[0] / stepping, reset_ms, substeps[0] / steps
 
 
+def fast_motion(n: int, steps: int = 40) -> tuple[float, float, float]:
+    """Milliseconds per control step, mean substeps, and the share of the commanded turn the joints made.
+
+    The arm of :func:`hrm_gym.soak.arm_for` coiled (every joint but the base at 5.1 rad / n),
+    every joint of its first half at 12 / n rad/s (at most 1), half a second each way, in velocity
+    control: a fast motion beside itself, whose link-point speeds ask for finer physics steps.
+    """
+    spec = arm_for(n)
+    q0 = np.r_[0.0, np.full(n - 1, 5.1 / n)]
+    sim = ArmSim(spec, np.zeros((0, 3)), q0, PhysicsConfig.for_arm(spec))
+    rates = np.r_[np.full(n // 2, min(1.0, 12.0 / n)), np.zeros(n - n // 2)]  # 1 rad/s: the default max_speed
+    t0, count, made = time.perf_counter(), 0, 0.0
+    for k in range(steps):
+        command = rates if k % 10 < 5 else -rates
+        q = sim.joint_angles()
+        sim.command(command, "velocity")
+        sim.step()
+        count += getattr(sim, "last_substeps", sim.config.substeps)
+        made += float((sim.joint_angles() - q)[: n // 2] @ command[: n // 2]) / float(command @ command)
+    return 1e3 * (time.perf_counter() - t0) / steps, count / steps, made / (steps * sim.config.control_period)
+
+
 def vec_rate(steps: int, mode: str) -> float:
     """Env steps per second (summed over 2 workers) of ``gym.make_vec``."""
     envs = gym.make_vec("HRMAvoid-v0", num_envs=2, vectorization_mode=mode)
@@ -94,6 +117,13 @@ def main() -> None:
                 f"reset {reset_ms:5.1f} ms   substeps {sub:5.1f}",
                 flush=True,
             )
+    for n in args.n_links:
+        motions = [fast_motion(n) for _ in range(reps)]
+        ms, sub, made = (statistics.median(m[i] for m in motions) for i in range(3))
+        print(
+            f"n={n:2d} coiled, its first half turning fast: {ms:6.2f} ms a control step   substeps {sub:5.1f}   "
+            f"turned {made:4.0%} of the command"
+        )
     for mode in ("sync", "async"):
         print(f"make_vec {mode:5s}, 2 envs, n=6: {vec_rate(steps, mode):8.0f} steps/s")
 
