@@ -9,6 +9,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
@@ -151,7 +152,10 @@ class HRMAvoidEnv(gym.Env):
     ``gravity`` acts along -y (a vertical plane);
     ``max_torque``, ``link_mass``, ``dt`` and ``substeps`` of ``None`` scale with the arm
     (:meth:`~hrm_gym.physics.PhysicsConfig.for_arm`: 10 substeps of 5 ms for the default
-    arm, more and shorter ones for long thin arms, always a 50 ms control step);
+    arm, more and shorter ones for long thin arms, always a 50 ms control step; a fast
+    motion is cut into more physics steps still); ``success_threshold`` is at most a
+    quarter of the reach; a contact that ends the episode is charged the time cost of the
+    steps ``gym.make``'s ``max_episode_steps`` had left;
     ``servo_integral=None`` gives the position servo integral action under gravity only
     (see :class:`~hrm_gym.physics.PhysicsConfig`; its integral is state the observation does
     not show). :attr:`task` and :attr:`physics` hold them as frozen dataclasses.
@@ -198,6 +202,7 @@ class HRMAvoidEnv(gym.Env):
         self.spec_arm = ArmSpec(checks.integer("n_links", n_links, lo, hi), link_length, joint_limit, link_width)
         if render_mode is not None:
             checks.choice("render_mode", render_mode, self.metadata["render_modes"])
+        success_threshold = self._check_threshold(success_threshold)
         reward = RewardConfig(reward_type, w_progress, w_success, w_time, w_control, w_collision, success_threshold)
         self.task = TaskConfig(
             scenario,
@@ -244,12 +249,26 @@ class HRMAvoidEnv(gym.Env):
         self._scene: Scene | None = None
         self._t = 0
         self._contacts = 0
+        self._episode_limit = MAX_EPISODE_STEPS
         self.obstacles = np.zeros((0, 3))
         self.target = np.zeros(2)
         self._set_state(np.zeros(n), np.zeros(n))
         self._obstacle_block = np.zeros(4 * self.max_obstacles, dtype=np.float32)
 
     # ------------------------------------------------------------ read-only
+    @property
+    def episode_limit(self) -> int:
+        """Steps at which the episode is truncated: ``gym.make``'s ``max_episode_steps``, told by :class:`EpisodeLimit`.
+
+        A contact that ends the episode is charged the time cost of the steps left before it;
+        without a time limit, those of :data:`~hrm_gym.task.MAX_EPISODE_STEPS`.
+        """
+        return self._episode_limit
+
+    def set_episode_limit(self, steps: int) -> None:
+        """Set the time limit the crash charge counts the steps left against (:class:`EpisodeLimit` calls it)."""
+        self._episode_limit = checks.integer("max_episode_steps", steps, 1, None)
+
     @property
     def scenario(self) -> str:
         """The default scenario."""
@@ -301,7 +320,11 @@ class HRMAvoidEnv(gym.Env):
         Evaluate at the default: the suite and the shipped evaluation envs build fresh
         environments with the threshold of ``gym.make``.
         """
-        self._reward = replace(self.task.reward, success_threshold=value)
+        self._reward = replace(self.task.reward, success_threshold=self._check_threshold(value))
+
+    def _check_threshold(self, value: float) -> float:
+        """A success threshold in ``(0, reach / 4]`` [m]: beyond it most postures would succeed at once."""
+        return checks.number("success_threshold", value, 0.0, 0.25 * self.spec_arm.reach, low_open=True)
 
     # ----------------------------------------------------------------- checks
     def _check_scene_sampler(self) -> None:
@@ -429,7 +452,7 @@ class HRMAvoidEnv(gym.Env):
         tracking = self._scene is not None and self._scene.path is not None
         end_on_contact = collision and self.task.terminate_on_collision
         terminated = bool((success and self.task.terminate_on_success and not tracking) or end_on_contact)
-        steps_left = MAX_EPISODE_STEPS - self._t
+        steps_left = self.episode_limit - self._t
         cost = collision_cost(self.task.reward, collision, end_on_contact, steps_left)
         terms = self._terms(ee_prev, float(a @ a) / a.size, cost)
         info = self._info(collision, terms)
@@ -693,3 +716,21 @@ def unwrap(env: gym.Env) -> HRMAvoidEnv:
     if not isinstance(base, HRMAvoidEnv):
         raise ValueError(f"env must be an HRMAvoid environment, got {type(base).__name__}")
     return base
+
+
+class EpisodeLimit(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Tells the env the time limit of the ``TimeLimit`` below it, which the env cannot see.
+
+    Registered as an additional wrapper of both ids, so that ``gym.make(id, max_episode_steps=N)``
+    charges a crash the steps its episode really had left. It changes nothing else.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+        inner: Any = env
+        while isinstance(inner, gym.Wrapper):
+            if isinstance(inner, TimeLimit):
+                unwrap(env).set_episode_limit(inner._max_episode_steps)
+                break
+            inner = inner.env

@@ -186,13 +186,14 @@ class PhysicsConfig:
         ``link_mass=None`` gives ``LINK_DENSITY * link_length``. With neither ``dt`` nor
         ``substeps`` given, the control period stays :data:`CONTROL_PERIOD` and the physics
         step is at most 5 ms and short enough that the straight arm turning at
-        ``max_speed`` about its base stays under the contact test's speed cap
-        (``link_width / (2 dt)``): long thin arms get more substeps. With one of them
-        given, the other keeps the control period.
+        ``max_speed`` about its base moves no link point more than half the link width
+        in it: long thin arms get more substeps (and faster motions more still, see
+        ``max_substeps``). With one of them given, the other keeps the control period.
         """
         mass = LINK_DENSITY * spec.link_length if link_mass is None else link_mass
         if dt is None and substeps is None:
-            speed = spec.reach * float(kwargs.get("max_speed", cls.max_speed))
+            max_speed = kwargs.get("max_speed", cls.max_speed)
+            speed = spec.reach * checks.number("max_speed", max_speed, 0.0, MAX_JOINT_SPEED, low_open=True)
             dt_max = 0.5 * spec.link_width / speed if spec.link_width > 0 else MAX_DT
             substeps = max(cls.substeps, math.ceil(CONTROL_PERIOD / min(cls.dt, dt_max) - 1e-9))
             substeps = min(substeps, MAX_SUBSTEPS)

@@ -161,3 +161,13 @@ def test_bad_elm_arguments_are_refused(args: tuple, kwargs: dict, name: str) -> 
 
     with pytest.raises(ValueError, match=name):
         elm.solve(*args, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [({"max_speed": 0}, "max_speed"), ({"max_speed": None}, "max_speed"), ({"max_speed": "a"}, "max_speed"),
+     ({"success_threshold": 10}, "success_threshold"), ({"success_threshold": 0}, "success_threshold")],
+)  # fmt: skip
+def test_physics_and_task_settings_out_of_range_name_their_parameter(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        gym.make("HRMAvoid-v0", **kwargs)

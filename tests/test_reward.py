@@ -188,3 +188,20 @@ def test_success_threshold_can_follow_a_curriculum() -> None:
         assert info["is_success"] == reached and info["reward_success"] == 5.0 * reached
     with pytest.raises(ValueError, match="success_threshold"):
         env.unwrapped.set_success_threshold(-1.0)
+
+
+@pytest.mark.parametrize("limit", [60, 150, 400])
+def test_a_crash_is_charged_the_steps_its_episode_really_had_left(limit: int) -> None:
+    """With any time limit, ending the episode by contact saves no step costs."""
+    env = gym.make("HRMAvoid-v0", n_obstacles=3, max_episode_steps=limit)
+    config = RewardConfig()
+    for seed in SEEDS:
+        obs, _ = env.reset(seed=seed)
+        for t in range(1, limit + 1):
+            obs, _, terminated, truncated, info = env.step(_ram(env, obs))
+            if info["collision"]:
+                assert info["reward_collision"] == pytest.approx(-(config.w_collision + config.w_time * (limit - t)))
+                return
+            if terminated or truncated:
+                break
+    pytest.fail("no scene was rammed")
