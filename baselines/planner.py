@@ -254,6 +254,15 @@ class ELMPlanner:
         t = np.arange(1, count + 1)[:, None] / count
         return q_from + t * (q_to - q_from)
 
+    def _start_reason(self, clearance: float) -> str:
+        """Why a start posture was refused: in collision, or only closer to a circle than the margin."""
+        if clearance < 0.0:
+            return f"q_start is in collision (clearance {clearance:.4g} m)"
+        return (
+            f"q_start is inside the margin: {clearance:.4g} m from a circle or itself, the planner keeps "
+            f"{self.margin:.4g} m (plan with a smaller margin)"
+        )
+
     def plan_path(
         self,
         points: ArrayLike,
@@ -289,7 +298,7 @@ class ELMPlanner:
         if q0 is not None:
             free0, clr0 = self._config_free(q0[None])
             if not free0[0]:
-                return self._plan([q0], False, f"q_start is in collision (clearance {clr0[0]:.4g} m)")
+                return self._plan([q0], False, self._start_reason(float(clr0[0])))
         found = self.graph.search(pts, q0, max_skip)
         return self._from_keyframes(found.keyframes, len(pts), found.ok, found.reason)
 
@@ -364,7 +373,7 @@ class ELMPlanner:
         goal = paths.as_points(target, "target")[0]
         free, clr = self._config_free(q0[None])
         if not free[0]:
-            return self._plan([q0], False, f"q_start is in collision (clearance {clr[0]:.4g} m)")
+            return self._plan([q0], False, self._start_reason(float(clr[0])))
         start = chain_points(q0, self.spec.link_length)[-1]
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         if not self._reachable(goal):

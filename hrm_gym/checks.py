@@ -25,7 +25,7 @@ def _range_text(low: float | None, high: float | None, low_open: bool, high_open
         return f"{'>' if low_open else '>='} {low:g}"
     if high is not None:
         return f"{'<' if high_open else '<='} {high:g}"
-    return "any value"
+    return ""
 
 
 def _outside(value: float, low: float | None, high: float | None, low_open: bool, high_open: bool) -> bool:
@@ -37,10 +37,10 @@ def _outside(value: float, low: float | None, high: float | None, low_open: bool
 def integer(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
     """``value`` as an ``int`` within ``[low, high]`` (either bound optional)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be an int {_range_text(low, high, False, False)}, got {value!r}")
+        raise ValueError(f"{name} must be an int {_range_text(low, high, False, False)}".rstrip() + f", got {value!r}")
     out = int(value)
     if _outside(out, low, high, False, False):
-        raise ValueError(f"{name} must be an int {_range_text(low, high, False, False)}, got {value!r}")
+        raise ValueError(f"{name} must be an int {_range_text(low, high, False, False)}".rstrip() + f", got {value!r}")
     return out
 
 
@@ -54,7 +54,7 @@ def number(
     high_open: bool = False,
 ) -> float:
     """``value`` as a finite ``float`` within the bounds (open or closed, either optional)."""
-    allowed = f"a finite number {_range_text(low, high, low_open, high_open)}"
+    allowed = f"a finite number {_range_text(low, high, low_open, high_open)}".rstrip()
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
     out = float(value)

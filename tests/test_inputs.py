@@ -171,3 +171,15 @@ def test_bad_elm_arguments_are_refused(args: tuple, kwargs: dict, name: str) -> 
 def test_physics_and_task_settings_out_of_range_name_their_parameter(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         gym.make("HRMAvoid-v0", **kwargs)
+
+
+def test_an_unbounded_number_says_only_that_it_must_be_finite() -> None:
+    with pytest.raises(ValueError, match=r"^beta must be a finite number, got nan$"):
+        checks.number("beta", math.nan)
+
+
+def test_a_start_inside_the_margin_is_not_called_a_collision() -> None:
+    from baselines.planner import ELMPlanner
+
+    plan = ELMPlanner(ArmSpec(), np.array([[0.3, 0.1, 0.05]]), margin=0.5).plan_to(np.zeros(6), np.array([0.0, 0.4]))
+    assert not plan.ok and "inside the margin" in plan.reason and "collision" not in plan.reason
