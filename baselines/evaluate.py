@@ -47,6 +47,7 @@ from baselines.results import (
 )
 from hrm_gym.env import unwrap
 from hrm_gym.scenarios import HARD_FAMILIES
+from hrm_gym.spec import ArmSpec
 
 __all__ = [
     "Episode",
@@ -615,8 +616,14 @@ def _check_run_flags(args: argparse.Namespace) -> None:
     if args.shield_margin is not None:
         if not args.shield:
             raise UsageError("--shield-margin needs --shield")
-        if not (math.isfinite(args.shield_margin) and args.shield_margin > 0.0):
-            raise UsageError(f"--shield-margin must be a clearance > 0 [m], got {args.shield_margin}")
+        for n in args.n_links:
+            spec = ArmSpec(**ARMS[n])
+            low, high = 0.25 * spec.link_width, 0.1 * spec.reach
+            if not (math.isfinite(args.shield_margin) and low <= args.shield_margin <= high):
+                raise UsageError(
+                    f"--shield-margin must be a clearance in [{low:g}, {high:g}] m for the {n}-link arm "
+                    f"(a quarter link width to a tenth of the reach), got {args.shield_margin:g}"
+                )
 
 
 def plan_run(args: argparse.Namespace) -> list[tuple[PolicySpec, Episode]]:

@@ -55,10 +55,11 @@ class SafetyShield:
     Args:
         env: The environment (or vector env) the actions are for; its arm and control
             constants are read once.
-        margin: Clearance every commanded posture keeps to every circle [m]; ``None`` for
-            1 % of the reach (6 mm for the suite's arms), as the links follow their commands
-            within a few millimetres; never below a quarter link width, the smallest the
-            checker allows. An arm closer than the margin is kept from coming closer.
+        margin: Clearance every commanded posture keeps to every circle [m], in
+            ``[link_width / 4, reach / 10]`` (a quarter link width is the least the checker
+            allows); ``None`` for 1 % of the reach (6 mm for the suite's arms) or that floor,
+            whichever is larger, as the links follow their commands within a few
+            millimetres. An arm closer than the margin is kept from coming closer.
         self_margin: Clearance between non-adjacent links [m]; ``None`` for 1 % of the
             reach or half a link width, whichever is larger.
     """
@@ -68,7 +69,10 @@ class SafetyShield:
         spec = self.c.spec
         floor = 0.25 * spec.link_width
         default = 0.01 * spec.reach
-        self.margin = max(default if margin is None else checks.number("margin", margin, low=0.0), floor)
+        if margin is None:
+            self.margin = max(default, floor)
+        else:
+            self.margin = checks.number("margin", margin, floor, 0.1 * spec.reach)
         if self_margin is None:
             self.self_margin = max(default, 0.5 * spec.link_width)
         else:

@@ -133,6 +133,8 @@ def _bad_command_lines(tmp_path: Path) -> list[tuple[list[str], str]]:
         (["--ray", "203.0.113.7:6379"], "--allow-public-ray"),
         (["--ray", "10.0.0.1:port"], "port must be a number"),
         (["--ray", "127.0.0.1:1"], "nothing answers at 127.0.0.1:1"),
+        (["--shield", "--shield-margin", "1e-9"], "--shield-margin must be a clearance in [0.005, 0.06]"),
+        (["--shield", "--shield-margin", "1e6"], "--shield-margin"),
     ]
 
 
