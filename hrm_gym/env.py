@@ -13,7 +13,7 @@ from gymnasium.wrappers import TimeLimit
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
-from hrm_gym.geometry import as_obstacles, in_collision, nearest_obstacles, points_clearance
+from hrm_gym.geometry import as_obstacles, closest_free_reach, in_collision, nearest_obstacles, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import APPROACH_SCALE, SPEED_BOUND, ObservationLayout
 from hrm_gym.physics import ArmSim, PhysicsConfig
@@ -390,11 +390,18 @@ class HRMAvoidEnv(gym.Env):
         inside = np.hypot(*(obstacles[:, :2] - target).T) < obstacles[:, 2] if obstacles.size else np.zeros(0, bool)
         if np.any(inside):
             raise ValueError(f"options['target'] {target.tolist()} lies inside an obstacle")
+        threshold = self.task.reward.success_threshold
         gap = closest_reach(target, self.spec_arm)
-        if gap > self.task.reward.success_threshold:
+        if gap > threshold:
             raise ValueError(
                 f"options['target'] {target.tolist()} is out of reach within the joint limits: the closest "
                 f"posture ends {gap:.3g} m from it, more than success_threshold"
+            )
+        free = (closest_free_reach(target, self.spec_arm, starts) for starts in (24, 96))
+        if all(gap > threshold for gap in free):  # the second, wider search only if the first finds none
+            raise ValueError(
+                f"options['target'] {target.tolist()} is out of reach: every posture found that reaches it "
+                "within success_threshold lays a link on the arm itself"
             )
         return target
 

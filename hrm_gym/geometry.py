@@ -14,12 +14,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from hrm_gym.kinematics import as_joints, chain_points
+from hrm_gym.kinematics import as_joints, chain_points, reach_postures
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Obstacles, Points
 
 __all__ = [
     "as_obstacles",
+    "closest_free_reach",
     "point_segment_distance",
     "segment_circle_distance",
     "nearest_obstacles",
@@ -293,3 +294,15 @@ def in_collision(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None, margi
     pts = chain_points(q, spec.link_length)
     obs = as_obstacles(obstacles)
     return (points_clearance(pts, spec, obs) < margin) | (points_self_clearance(pts, spec) < 0.0)
+
+
+def closest_free_reach(target: Points, spec: ArmSpec, starts: int = 96) -> float:
+    """How close the end effector of a posture clear of the arm itself comes to ``target`` [m]; ``inf`` if none.
+
+    The postures :func:`~hrm_gym.kinematics.reach_postures` ends in, those with a
+    non-negative :func:`self_clearance` counted: a sufficient test (a target it says is
+    reachable is), which refuses targets that only a posture lying on the arm reaches.
+    """
+    q, dist, _ = reach_postures(target, spec, starts)
+    free = self_clearance(q, spec) >= 0.0
+    return float(dist[free].min()) if free.any() else math.inf

@@ -27,6 +27,7 @@ __all__ = [
     "joint_velocities",
     "within_limits",
     "closest_reach",
+    "reach_postures",
     "wrap_angle",
     "sample_joints",
 ]
@@ -189,6 +190,16 @@ def closest_reach(target: Points, spec: ArmSpec, starts: int = 24, iterations: i
     (straight, curled both ways, and seeded random ones), keeping the best; 0 up to
     the solver's tolerance for a target inside the limited workspace.
     """
+    return reach_postures(target, spec, starts, iterations, stop_early=True)[2]
+
+
+def reach_postures(
+    target: Points, spec: ArmSpec, starts: int = 24, iterations: int = 80, stop_early: bool = False
+) -> tuple[Joints, FloatArray, float]:
+    """The descent of :func:`closest_reach`: its final postures ``(starts, n)``, their distances, and the best seen.
+
+    With ``stop_early`` the descent stops once some posture is within 1 um of the target.
+    """
     n, lim = spec.n_links, spec.joint_limit
     goal = np.asarray(target, dtype=np.float64)
     rng = np.random.default_rng(0)
@@ -206,10 +217,11 @@ def closest_reach(target: Points, spec: ArmSpec, starts: int = 24, iterations: i
         err = goal - chain_points(q, spec.link_length)[:, -1]
         dist = np.hypot(err[:, 0], err[:, 1])
         best = min(best, float(dist.min()))
-        if best < 1e-6:
+        if stop_early and best < 1e-6:
             break
         jac = jacobian(q, spec)
         jjt = jac @ jac.transpose(0, 2, 1) + damping * np.eye(2)
         step = (jac.transpose(0, 2, 1) @ np.linalg.solve(jjt, err[..., None]))[..., 0]
         q = np.clip(q + step, -lim, lim)
-    return best
+    dist = np.hypot(*(goal - chain_points(q, spec.link_length)[:, -1]).T)
+    return q, dist, min(best, float(dist.min()))

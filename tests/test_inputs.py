@@ -183,3 +183,24 @@ def test_a_start_inside_the_margin_is_not_called_a_collision() -> None:
 
     plan = ELMPlanner(ArmSpec(), np.array([[0.3, 0.1, 0.05]]), margin=0.5).plan_to(np.zeros(6), np.array([0.0, 0.4]))
     assert not plan.ok and "inside the margin" in plan.reason and "collision" not in plan.reason
+
+
+@pytest.mark.parametrize("n_links", [6, 30])
+def test_a_target_only_a_posture_lying_on_the_arm_reaches_is_refused(n_links: int) -> None:
+    from hrm_gym.soak import arm_for
+
+    spec = arm_for(n_links)
+    env = gym.make("HRMAvoid-v0", n_links=n_links, link_length=spec.link_length, link_width=spec.link_width)
+    options = {"obstacles": np.zeros((0, 3)), "q0": np.zeros(n_links)}
+    with pytest.raises(ValueError, match="lays a link on the arm itself"):
+        env.reset(options={**options, "target": np.zeros(2)})
+    rng = np.random.default_rng(0)
+    from hrm_gym.geometry import self_clearance
+    from hrm_gym.kinematics import forward
+
+    accepted = 0
+    while accepted < 10:  # the end effectors of free postures anywhere within the limits are reachable
+        q = rng.uniform(-spec.joint_limit, spec.joint_limit, n_links)
+        if self_clearance(q, spec) > 0.0:
+            env.reset(options={**options, "target": forward(q, spec)[-1]})
+            accepted += 1
