@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= all,test,ompl,ray
 
-.PHONY: demo test bench lint install clean
+.PHONY: demo test bench lint install clean report
 
 $(STAMP): setup.cfg pyproject.toml
 	python3 -m venv $(VENV)
@@ -23,12 +23,16 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
+	$(PY) -m baselines.report --check
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
+
+report: $(STAMP)
+	$(PY) -m baselines.report
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_planner.py

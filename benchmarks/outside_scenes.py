@@ -1,6 +1,6 @@
 """Whole episodes on scenes the project's generators never make: what a new user brings.
 
-    python benchmarks/outside_scenes.py [--n-links 6 12 30 64] [--scenes 30] [--circles 1 5] [--ompl]
+    python benchmarks/outside_scenes.py [--n-links 6 12 30 64] [--scenes 30] [--circles 1 5] [--ompl] [--out CSV]
 
 A scene: ``K`` circles (``--circles LO HI``) of radii ``--radii`` [m, scaled by reach / 0.6]
 with centres between 25 % and 90 % of the reach in any direction, none touching the start;
@@ -11,14 +11,18 @@ this file's own (numpy only), not ``hrm_gym.scenarios``.
 
 Prints, per arm: ELM's successes, contacts, time-outs, time-outs with no reason, and (with
 ``--ompl``) the OMPL peer's; "solved by any" counts the scenes that some method solved.
+``--out`` appends the rows to a CSV (``docs/results/outside/outside.csv`` holds the
+README's; ``python -m baselines.report`` turns it into the table).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import math
 import time
 from collections import Counter
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -87,7 +91,11 @@ def main() -> None:
     parser.add_argument("--curled", action="store_true", help="start postures anywhere within the limits")
     parser.add_argument("--seed", type=int, default=12345)
     parser.add_argument("--ompl", action="store_true", help="also run the OMPL peer (needs the ompl extra)")
+    parser.add_argument("--out", type=Path, default=None, help="append the rows to this CSV")
     args = parser.parse_args()
+    family = f"{args.circles[0]}-{args.circles[1]} circles of {100 * args.radii[0]:g}-{100 * args.radii[1]:g} cm" + (
+        ", curled starts" if args.curled else ""
+    )
     from baselines.expert import ELMExpert
 
     print("| arm | ELM solved | ELM contacts | ELM time-outs | no reason | OMPL solved | OMPL contacts | any | s |")
@@ -131,6 +139,27 @@ def main() -> None:
         for why, count in reasons.most_common():
             print(f"    {count} x {why[:160]}", flush=True)
         env.close()
+        if args.out is not None:
+            row = {
+                "family": family, "n_links": n, "scenes": args.scenes, "seed": args.seed,
+                "elm_solved": sum(solved["elm"]), "elm_contacts": contacts["elm"], "elm_timeouts": timeouts,
+                "elm_timeouts_without_reason": silent,
+                "ompl_solved": sum(solved["ompl"]) if args.ompl else "",
+                "ompl_contacts": contacts["ompl"] if args.ompl else "",
+                "solved_by_any": int(anyone),
+            }  # fmt: skip
+            _append(args.out, row)
+
+
+def _append(path: Path, row: dict) -> None:
+    """Append ``row`` to the CSV at ``path``, with a header if the file is new."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
 
 
 if __name__ == "__main__":

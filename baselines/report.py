@@ -1,0 +1,181 @@
+"""The results tables of the README, written from the committed results.
+
+    python -m baselines.report            # rewrite every generated table of README.md
+    python -m baselines.report --check    # exit 1 if a committed table differs from the data
+
+A generated table sits between ``<!-- report:NAME -->`` and ``<!-- /report -->`` in the
+README; :data:`TABLES` says what writes each one and from which files under
+``docs/results/``. Nothing between the markers is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+__all__ = ["TABLES", "render", "main"]
+
+RESULTS = Path("docs/results")
+#: Display names of the suite's policies, in the tables' order.
+PEERS = {"elm": "elm", "ompl": "ompl (RRTConnect)", "fabrik": "fabrik", "dls-avoid": "dls-avoid", "random": "random"}
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _num(text: str, digits: int) -> str:
+    value = float(text)
+    return "-" if math.isnan(value) else f"{value:.{digits}f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def default_suite(root: Path) -> str:
+    """The ``random`` rows of the default suite: every peer at 6 and 12 links."""
+    rows = {(r["policy"], r["n_links"]): r for r in _rows(root / "evaluation.csv") if r["scenario"] == "random"}
+    out = []
+    for n in ("6", "12"):
+        for policy, name in PEERS.items():
+            r = rows[(policy, n)]
+            out.append([
+                name, f"{n} links", r["episodes"], _num(r["success_rate"], 3), _num(r["collision_rate"], 3),
+                _num(r["steps_to_goal"], 1), _num(r["ee_path_length_m"], 3), _num(r["joint_path_length_rad"], 2),
+                _num(r["planning_ms"], 1),
+            ])  # fmt: skip
+    header = ["policy", "arm", "episodes", "success", "collision", "steps to goal", "EE path [m]", "joint path [rad]"]
+    return _table([*header, "planning [ms, median]"], out)
+
+
+def hard_suite(root: Path) -> str:
+    """Success by arm size and the contact rate over all arms, of every peer on the hard suite."""
+    episodes = _rows(root / "hard" / "episodes.csv")
+    arms = sorted({int(e["n_links"]) for e in episodes})
+    out = []
+    for policy in PEERS:
+        mine = [e for e in episodes if e["policy"] == policy]
+        cells = []
+        for n in arms:
+            arm = [e for e in mine if int(e["n_links"]) == n]
+            cells.append(f"{sum(e['success'] == 'True' for e in arm) / len(arm):.2f}")
+        contact = sum(e["collision"] == "True" for e in mine) / len(mine)
+        out.append([policy, *cells, f"{contact:.2f}"])
+    return _table(["policy", *(f"{n} links" for n in arms), "contact (all)"], out)
+
+
+def _agent_rows(folder: Path, cells: Callable[[dict[str, str], dict[str, str]], list[str]]) -> list[list[str]]:
+    """One row per agent of ``folder/agents.json`` (its name and training), the numbers from the suite's results."""
+    rows = {r["policy"]: r for r in _rows(folder / "evaluation.csv") if r["scenario"] == "random"}
+    agents = json.loads((folder / "agents.json").read_text())
+    return [[a["name"], a["training"], *cells(rows[a["label"]], rows[a["label"] + "+shield"])] for a in agents]
+
+
+def agents_6(root: Path) -> str:
+    """The shipped agents on the 300 ``random`` scenes of 6 links, bare and behind the shield."""
+
+    def cells(r: dict[str, str], s: dict[str, str]) -> list[str]:
+        return [
+            _num(r["success_rate"], 3), _num(r["collision_rate"], 3), _num(r["steps_to_goal"], 0),
+            _num(r["decision_mean_ms"], 2), _num(s["success_rate"], 3), _num(s["collision_rate"], 3),
+            _num(s["shield_share"], 3), _num(s["decision_mean_ms"], 2),
+        ]  # fmt: skip
+
+    header = ["policy", "training", "success", "contact", "steps to goal", "decision per step, mean [ms]"]
+    header += ["behind the shield: success", "contact", "steps changed", "decision [ms]"]
+    return _table(header, _agent_rows(root / "agents", cells))
+
+
+def agents_12(root: Path) -> str:
+    """The 12-link agents on the suite's 100 ``random`` scenes of 12 links, bare and behind the shield."""
+
+    def cells(r: dict[str, str], s: dict[str, str]) -> list[str]:
+        return [
+            _num(r["success_rate"], 2), _num(r["collision_rate"], 2), _num(r["decision_mean_ms"], 2),
+            _num(s["success_rate"], 2), _num(s["collision_rate"], 2), _num(s["shield_share"], 3),
+        ]  # fmt: skip
+
+    header = ["policy", "training", "success", "contact", "decision per step, mean [ms]"]
+    header += ["behind the shield: success", "contact", "steps changed"]
+    return _table(header, _agent_rows(root / "agents-12", cells))
+
+
+def outside_scenes(root: Path) -> str:
+    """Whole episodes on the scenes of ``benchmarks/outside_scenes.py``, by family and arm."""
+    out = []
+    for r in _rows(root / "outside" / "outside.csv"):
+        scenes, anyone = int(r["scenes"]), int(r["solved_by_any"])
+        share = f"{int(r['elm_solved']) / anyone:.2f}" if anyone else "-"
+        out.append([
+            r["family"], r["n_links"], f"{r['elm_solved']} / {scenes}", r["elm_contacts"],
+            f"{r['elm_timeouts']} ({r['elm_timeouts_without_reason']})", f"{r['ompl_solved']} / {scenes}",
+            r["ompl_contacts"], str(anyone), share,
+        ])  # fmt: skip
+    header = ["scenes", "links", "ELM solved", "ELM contacts", "ELM time-outs (without a reason)", "OMPL solved"]
+    return _table([*header, "OMPL contacts", "solved by any", "ELM / any"], out)
+
+
+#: What writes each generated table.
+TABLES: dict[str, Callable[[Path], str]] = {
+    "default-suite": default_suite,
+    "hard-suite": hard_suite,
+    "agents-6": agents_6,
+    "agents-12": agents_12,
+    "outside-scenes": outside_scenes,
+}
+
+_BLOCK = re.compile(r"(<!-- report:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(\n<!-- /report -->)", re.S)
+
+
+def render(text: str, root: Path = RESULTS) -> str:
+    """``text`` with every generated table rewritten from the results under ``root``.
+
+    Raises:
+        ValueError: A marker names a table :data:`TABLES` does not know.
+    """
+
+    def table(match: re.Match[str]) -> str:
+        name = match["name"]
+        if name not in TABLES:
+            raise ValueError(f"report:{name} is not a table of baselines.report; known: {sorted(TABLES)}")
+        return match[1] + TABLES[name](root) + match[4]
+
+    return _BLOCK.sub(table, text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: rewrite the README's tables, or check them (exit status 1 if one differs)."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--check", action="store_true", help="compare instead of writing; exit 1 on a difference")
+    parser.add_argument("--readme", type=Path, default=Path("README.md"))
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    text = args.readme.read_text()
+    try:
+        new = render(text, args.results)
+    except (OSError, KeyError, ValueError) as exc:
+        parser.error(f"{type(exc).__name__}: {exc}")
+    names = [m["name"] for m in _BLOCK.finditer(text)]
+    if args.check:
+        stale = [m["name"] for m, n in zip(_BLOCK.finditer(text), _BLOCK.finditer(new)) if m["body"] != n["body"]]
+        if stale:
+            print(f"{args.readme}: tables that differ from the results: {stale}; run python -m baselines.report")
+            return 1
+        print(f"{args.readme}: {len(names)} generated tables match the results")
+        return 0
+    args.readme.write_text(new)
+    print(f"wrote {len(names)} tables into {args.readme}: {names}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
