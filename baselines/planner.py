@@ -374,6 +374,10 @@ class ELMPlanner:
         free, clr = self._config_free(q0[None])
         if not free[0]:
             return self._plan([q0], False, self._start_reason(float(clr[0])))
+        if math.hypot(*goal) > self.spec.reach:
+            return self._plan(
+                [q0], False, f"target ({goal[0]:.4g}, {goal[1]:.4g}) is beyond the arm's reach {self.spec.reach:g} m"
+            )
         start = chain_points(q0, self.spec.link_length)[-1]
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         if not self._reachable(goal):

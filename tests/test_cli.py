@@ -115,3 +115,27 @@ def test_bad_agents_command_lines_stop_before_any_work(tmp_path, capsys) -> None
         assert info.value.code == 2, (module, argv)
         assert err and "error:" in err[-1] and message in err[-1], (module, argv, err)
         assert not (tmp_path / "out").exists(), (module, argv)
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--algo", "foo"], "--algo"),
+        (["-n", "0"], "-n"),
+        (["--env", "Nope-v0"], "--env"),
+        (["--env-kwargs", "n_links:abc"], "--env-kwargs"),
+        (["--env-kwargs", "foo:1"], "foo"),
+        (["--env-kwargs", "w_collision:-5"], "w_collision"),
+        (["--env-kwargs", "control:'foo'"], "control"),
+        (["--env-kwargs", "success_threshold:0"], "success_threshold"),
+    ],
+)
+def test_a_bad_training_command_line_stops_before_the_zoo(argv: list[str], flag: str, tmp_path, capsys) -> None:
+    from agents import train
+
+    logs = tmp_path / "logs"
+    with pytest.raises(SystemExit) as info:
+        train.main([*argv, "-f", str(logs)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and err[-1].startswith("hrm-train: error:") and flag in err[-1]
+    assert not logs.exists()
