@@ -95,6 +95,8 @@ def zoo_arguments(argv: list[str]) -> list[str]:
     """``argv`` with the project's defaults added where it does not set them."""
     args = list(argv)
     algo = _value(args, "--algo", "ppo")
+    if algo not in ALGOS and not _given(args, "-conf", "--conf-file"):
+        raise ValueError(f"--algo: no shipped hyperparameters for {algo!r}; shipped: {list(ALGOS)}")
     defaults: list[tuple[tuple[str, ...], list[str]]] = [
         (("--algo",), ["--algo", algo]),
         (("--env",), ["--env", "HRMAvoid-v0"]),

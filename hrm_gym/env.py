@@ -153,8 +153,8 @@ class HRMAvoidEnv(gym.Env):
     ``max_torque``, ``link_mass``, ``dt`` and ``substeps`` of ``None`` scale with the arm
     (:meth:`~hrm_gym.physics.PhysicsConfig.for_arm`: 10 substeps of 5 ms for the default
     arm, more and shorter ones for long thin arms, always a 50 ms control step; a fast
-    motion is cut into more physics steps still); ``success_threshold`` is at most a
-    quarter of the reach; a contact that ends the episode is charged the time cost of the
+    motion is cut into more physics steps still); ``success_threshold`` is at most half
+    the reach; a contact that ends the episode is charged the time cost of the
     steps ``gym.make``'s ``max_episode_steps`` had left;
     ``servo_integral=None`` gives the position servo integral action under gravity only
     (see :class:`~hrm_gym.physics.PhysicsConfig`; its integral is state the observation does
@@ -323,8 +323,8 @@ class HRMAvoidEnv(gym.Env):
         self._reward = replace(self.task.reward, success_threshold=self._check_threshold(value))
 
     def _check_threshold(self, value: float) -> float:
-        """A success threshold in ``(0, reach / 4]`` [m]: beyond it most postures would succeed at once."""
-        return checks.number("success_threshold", value, 0.0, 0.25 * self.spec_arm.reach, low_open=True)
+        """A success threshold in ``(0, reach / 2]`` [m]: a curriculum may start wide, but no wider than that."""
+        return checks.number("success_threshold", value, 0.0, 0.5 * self.spec_arm.reach, low_open=True)
 
     # ----------------------------------------------------------------- checks
     def _check_scene_sampler(self) -> None:

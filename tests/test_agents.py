@@ -71,7 +71,7 @@ def test_defaults_are_filled_in_and_flags_win() -> None:
     assert args[args.index("--gym-packages") + 1] == "hrm_gym"
     assert args[args.index("-conf") + 1].endswith("sac.yml")
     assert args.count("-f") == 1 and args[args.index("-f") + 1] == "elsewhere"
-    with pytest.raises(SystemExit, match="hyperparameters"):
+    with pytest.raises(ValueError, match="hyperparameters"):
         train.zoo_arguments(["--algo", "ars"])
 
 
