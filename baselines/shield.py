@@ -207,7 +207,13 @@ class ShieldedPolicy:
             safe, changed = self.shield.filter(observation, actions)
             self._count(changed)
             return safe, state
-        out = np.empty((len(first), self.shield.c.spec.n_links), dtype=np.float32)
+        n = self.shield.c.spec.n_links
+        if np.shape(actions) != (len(first), n):
+            raise ValueError(
+                f"the shielded policy returned actions of shape {np.shape(actions)} for a batch of {len(first)} "
+                f"observations; it must return one action per observation, ({len(first)}, {n})"
+            )
+        out = np.empty((len(first), n), dtype=np.float32)
         for i in range(len(first)):
             obs_i = {k: v[i] for k, v in observation.items()} if isinstance(observation, dict) else observation[i]
             out[i], changed = self.shield.filter(obs_i, np.asarray(actions)[i])

@@ -187,3 +187,14 @@ def test_the_suite_refuses_a_bad_shield_margin(tmp_path, capsys, extra: list[str
     with pytest.raises(SystemExit):
         evaluate.main(["--suite", "tiny", "--policies", "fabrik", "--out", str(tmp_path), *extra])
     assert message in capsys.readouterr().err
+
+
+def test_a_policy_that_answers_a_batch_with_one_action_is_named() -> None:
+    class OneAction:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.zeros(6, dtype=np.float32), state
+
+    env = gym.make("HRMAvoid-v0")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"one action per observation, \(2, 6\)"):
+        ShieldedPolicy(OneAction(), env).predict(np.stack([obs, obs]))
