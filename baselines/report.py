@@ -1,11 +1,11 @@
-"""The results tables of the README, written from the committed results.
+"""The results tables of the README and the documentation, written from the committed results.
 
-    python -m baselines.report            # rewrite every generated table of README.md
+    python -m baselines.report            # rewrite every generated table of README.md and docs/*.md
     python -m baselines.report --check    # exit 1 if a committed table differs from the data
 
-A generated table sits between ``<!-- report:NAME -->`` and ``<!-- /report -->`` in the
-README; :data:`TABLES` says what writes each one and from which files under
-``docs/results/``. Nothing between the markers is typed by hand.
+A generated table sits between ``<!-- report:NAME -->`` and ``<!-- /report -->``;
+:data:`TABLES` says what writes each one and from which files under ``docs/results/``.
+Nothing between the markers is typed by hand.
 """
 
 from __future__ import annotations
@@ -24,6 +24,16 @@ __all__ = ["TABLES", "render", "main"]
 RESULTS = Path("docs/results")
 #: Display names of the suite's policies, in the tables' order.
 PEERS = {"elm": "elm", "ompl": "ompl (RRTConnect)", "fabrik": "fabrik", "dls-avoid": "dls-avoid", "random": "random"}
+
+
+#: What each of the suite's policies is, for the leaderboard.
+METHODS = {
+    "elm": "the ELM expert (planner)",
+    "ompl": "OMPL RRTConnect to free IK postures, the same collision checker",
+    "fabrik": "FABRIK IK, then a straight joint move (ignores circles)",
+    "dls-avoid": "damped least squares with obstacle repulsion (reactive)",
+    "random": "uniform random actions",
+}
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -124,8 +134,31 @@ def outside_scenes(root: Path) -> str:
     return _table([*header, "OMPL contacts", "solved by any", "ELM / any"], out)
 
 
+def leaderboard(root: Path) -> str:
+    """The expert, the peers and the best agent of each method on the 300 ``random`` scenes of 6 links."""
+    suite = [r for r in _rows(root / "evaluation.csv") if r["scenario"] == "random" and r["n_links"] == "6"]
+    peers = {r["policy"]: r for r in suite}
+    agents = {r["policy"]: r for r in _rows(root / "agents" / "evaluation.csv") if r["scenario"] == "random"}
+    out = [
+        [f"`{policy}`", METHODS[policy], "-", _num(peers[policy]["success_rate"], 3),
+         _num(peers[policy]["collision_rate"], 3), "-", "-"]
+        for policy in PEERS
+    ]  # fmt: skip
+    for a in json.loads((root / "agents" / "agents.json").read_text()):
+        if "recipe" in a:
+            r, s = agents[a["label"]], agents[a["label"] + "+shield"]
+            short = re.search(r"`([^`]+)`", a["name"])
+            out.append([
+                f"`{short[1] if short else a['label']}`", a["recipe"], "1", _num(r["success_rate"], 3),
+                _num(r["collision_rate"], 3), _num(s["success_rate"], 3), _num(s["collision_rate"], 3),
+            ])  # fmt: skip
+    header = ["policy", "method", "seeds", "success", "contact", "behind the shield: success", "contact"]
+    return _table(header, out)
+
+
 #: What writes each generated table.
 TABLES: dict[str, Callable[[Path], str]] = {
+    "leaderboard": leaderboard,
     "default-suite": default_suite,
     "hard-suite": hard_suite,
     "agents-6": agents_6,
@@ -153,27 +186,31 @@ def render(text: str, root: Path = RESULTS) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: rewrite the README's tables, or check them (exit status 1 if one differs)."""
+    """Command line: rewrite the tables, or check them (exit status 1 if one differs)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("files", type=Path, nargs="*", help="Markdown files (default: README.md and docs/*.md)")
     parser.add_argument("--check", action="store_true", help="compare instead of writing; exit 1 on a difference")
-    parser.add_argument("--readme", type=Path, default=Path("README.md"))
     parser.add_argument("--results", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
-    text = args.readme.read_text()
-    try:
-        new = render(text, args.results)
-    except (OSError, KeyError, ValueError) as exc:
-        parser.error(f"{type(exc).__name__}: {exc}")
-    names = [m["name"] for m in _BLOCK.finditer(text)]
-    if args.check:
-        stale = [m["name"] for m, n in zip(_BLOCK.finditer(text), _BLOCK.finditer(new)) if m["body"] != n["body"]]
-        if stale:
-            print(f"{args.readme}: tables that differ from the results: {stale}; run python -m baselines.report")
-            return 1
-        print(f"{args.readme}: {len(names)} generated tables match the results")
-        return 0
-    args.readme.write_text(new)
-    print(f"wrote {len(names)} tables into {args.readme}: {names}")
+    files = args.files or [Path("README.md"), *sorted(Path("docs").glob("*.md"))]
+    stale: list[str] = []
+    for path in files:
+        try:
+            text = path.read_text()
+            new = render(text, args.results)
+        except (OSError, KeyError, ValueError) as exc:
+            parser.error(f"{path}: {type(exc).__name__}: {exc}")
+        names = [m["name"] for m in _BLOCK.finditer(text)]
+        if args.check:
+            pairs = zip(_BLOCK.finditer(text), _BLOCK.finditer(new))
+            stale += [f"{path}:{m['name']}" for m, n in pairs if m["body"] != n["body"]]
+        elif new != text:
+            path.write_text(new)
+            print(f"wrote {len(names)} tables into {path}: {names}")
+    if stale:
+        print(f"tables that differ from the results: {stale}; run python -m baselines.report")
+        return 1
+    print(f"{len(files)} files: every generated table matches the results" if args.check else "done")
     return 0
 
 

@@ -12,7 +12,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_the_committed_readme_tables_are_what_the_results_give() -> None:
-    assert report.main(["--check", "--readme", str(ROOT / "README.md"), "--results", str(ROOT / "docs/results")]) == 0
+    files = [str(ROOT / "README.md"), *map(str, sorted((ROOT / "docs").glob("*.md")))]
+    assert report.main(["--check", *files, "--results", str(ROOT / "docs/results")]) == 0
 
 
 def test_a_figure_typed_into_a_generated_table_is_caught_and_rewritten(tmp_path) -> None:
@@ -22,7 +23,7 @@ def test_a_figure_typed_into_a_generated_table_is_caught_and_rewritten(tmp_path)
     edited = text[:line] + "| elm | 0.99 |" + text[line + len("| elm | 1.00 |") :]
     readme = tmp_path / "README.md"
     readme.write_text(edited)
-    args = ["--readme", str(readme), "--results", str(ROOT / "docs/results")]
+    args = [str(readme), "--results", str(ROOT / "docs/results")]
     assert report.main(["--check", *args]) == 1
     assert report.main(args) == 0
     assert readme.read_text() == text
@@ -32,5 +33,5 @@ def test_a_marker_of_an_unknown_table_is_refused(tmp_path, capsys) -> None:
     readme = tmp_path / "README.md"
     readme.write_text("<!-- report:nope -->\n| x |\n<!-- /report -->\n")
     with pytest.raises(SystemExit) as info:
-        report.main(["--check", "--readme", str(readme), "--results", str(ROOT / "docs/results")])
+        report.main(["--check", str(readme), "--results", str(ROOT / "docs/results")])
     assert info.value.code == 2 and "report:nope" in capsys.readouterr().err
