@@ -1,19 +1,17 @@
 """Checks shared by the command lines of ``agents``: each raises ``ValueError`` naming its flag.
 
-Every command checks its whole line with these before any work or file, and turns the
-error into one ``error:`` line and exit status 2 (``argparse``'s ``parser.error``).
+Every command checks its whole line with these (and with :func:`hrm_gym.checks.number` for
+numbers, :func:`baselines.results.check_out_folder` for output folders) before any work or
+file, and turns the error into one ``error:`` line and exit status 2 (``parser.error``).
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
-import math
-import os
-from pathlib import Path
 from typing import Any
 
-__all__ = ["LiteralDict", "parse_kwargs", "check_env", "check_out", "positive", "at_least"]
+__all__ = ["LiteralDict", "parse_kwargs", "check_env"]
 
 
 def parse_kwargs(items: list[str], flag: str = "--env-kwargs") -> dict[str, Any]:
@@ -67,28 +65,3 @@ def check_env(env_id: str, kwargs: dict[str, Any], flag: str = "--env-kwargs") -
         gym.make(env_id, **kwargs).close()
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{flag}: {exc}") from exc
-
-
-def check_out(path: Path, flag: str = "--out") -> None:
-    """``path`` is a folder, or can be made one, that this user can write; nothing is created."""
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"{flag} {path} is a file, not a folder")
-    base = path.absolute()
-    while not base.exists():
-        base = base.parent
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {path}: cannot write there ({base} is {'a file' if base.is_file() else 'read-only'})")
-
-
-def positive(flag: str, value: float) -> float:
-    """``value`` if it is a finite number > 0."""
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{flag} must be a finite number > 0, got {value!r}")
-    return value
-
-
-def at_least(flag: str, value: int, low: int) -> int:
-    """``value`` if it is an integer >= ``low``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{flag} must be an integer >= {low}, got {value!r}")
-    return value

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from agents import TRAINED
-from agents.cli import check_out
+from baselines.results import check_out_folder
 
 __all__ = ["plot_curves", "main"]
 
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--results", type=Path, default=Path("docs/results/evaluation.json"))
     args = parser.parse_args(argv)
     try:
-        check_out(args.out.parent, "--out")
+        check_out_folder(args.out.parent, "--out")
         if args.out.is_dir():
             raise ValueError(f"--out {args.out} is a folder; give the image's file name")
         _check_results(args.results)

@@ -47,8 +47,10 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
-from agents.cli import LiteralDict, check_out, positive
+from agents.cli import LiteralDict
 from baselines.evaluate import ARMS
+from baselines.results import check_out_folder
+from hrm_gym import checks
 from hrm_gym.layout import ObservationLayout
 
 __all__ = [
@@ -270,7 +272,6 @@ def check_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """``env_kwargs`` if every key is a parameter of ``HRMAvoid-v0`` other than the arm's; else ``ValueError``."""
     import inspect
 
-    from hrm_gym import checks
     from hrm_gym.env import HRMAvoidEnv
 
     allowed = set(inspect.signature(HRMAvoidEnv.__init__).parameters) - {"self", "joint_limit", "render_mode", *ARMS[6]}
@@ -361,8 +362,6 @@ def finetune(
 def _hold_action_std(policy: Any, std: float) -> None:
     """Set a Gaussian policy's state-independent standard deviation to ``std`` and stop it learning."""
     import math
-
-    from hrm_gym import checks
 
     std = checks.number("action_std", std, low=0.0, high=1.0, low_open=True)
     log_std = getattr(policy, "log_std", None)
@@ -535,9 +534,9 @@ def _check_run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any
     student of this run's arm and observation.
     """
     try:
-        positive("--max-minutes", args.max_minutes)
-        positive("--finetune-lr", args.finetune_lr)
-        check_out(args.out)
+        checks.number("--max-minutes", args.max_minutes, 0.0, low_open=True)
+        checks.number("--finetune-lr", args.finetune_lr, 0.0, low_open=True)
+        check_out_folder(args.out)
         check_env_kwargs(args.env_kwargs)
         make_env(args.n_links, args.shield, args.env_kwargs).close()
     except (TypeError, ValueError) as err:

@@ -30,9 +30,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.cli import check_out, positive
 from agents.imitate import EVAL_SEED, TRAIN_SEED, VALIDATION_SEED, evaluate, expert_steps, make_env
 from baselines.evaluate import ARMS
+from baselines.results import check_out_folder
+from hrm_gym import checks
 
 __all__ = ["add_expert_transitions", "make_agent", "main"]
 
@@ -94,8 +95,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.episodes < 0 or args.steps < 1 or args.eval_freq < 1 or args.eval_episodes < 1:
         parser.error("--episodes must be >= 0, --steps, --eval-freq and --eval-episodes >= 1")
     try:
-        positive("--max-minutes", args.max_minutes)
-        check_out(args.out)
+        checks.number("--max-minutes", args.max_minutes, 0.0, low_open=True)
+        check_out_folder(args.out)
     except ValueError as exc:
         parser.error(str(exc))
     args.out.mkdir(parents=True, exist_ok=True)

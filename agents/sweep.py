@@ -63,15 +63,12 @@ def check_trials(algo: str, env_id: str, grid: dict[str, list[Any]], cpus_per_tr
         ValueError: An algorithm without shipped hyperparameters, an env id not registered,
             a non-number for a numeric hyperparameter, or CPUs per trial not finite and > 0.
     """
-    import gymnasium as gym
-
-    import hrm_gym  # noqa: F401  (registers the environments)
+    from agents.cli import check_env
     from agents.train import ALGOS
 
     if algo not in ALGOS:
         raise ValueError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
-    if env_id not in gym.registry:
-        raise ValueError(f"--env must be a registered env such as 'HRMAvoid-v0', got {env_id!r}")
+    check_env(env_id, {})
     for name in set(grid) & set(NUMERIC):
         bad = [v for v in grid[name] if isinstance(v, bool) or not isinstance(v, int | float)]
         if bad:

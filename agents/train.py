@@ -68,10 +68,7 @@ def check_command_line(argv: list[str]) -> None:
     Raises:
         ValueError: Naming the flag.
     """
-    algo = _value(argv, "--algo", "ppo")
-    custom = _given(argv, "-conf", "--conf-file")
-    if algo not in ALGOS and not custom:
-        raise ValueError(f"--algo: no shipped hyperparameters for {algo!r}; shipped: {list(ALGOS)}")
+    algo, custom = _algorithm(argv), _given(argv, "-conf", "--conf-file")
     for flag in ("-n", "--n-timesteps"):
         if _given(argv, flag):
             text = _value(argv, flag, "")
@@ -81,6 +78,14 @@ def check_command_line(argv: list[str]) -> None:
     kwargs = {} if custom else _yaml_env_kwargs(algo, env_id)
     kwargs.update(parse_kwargs(_items(argv, "--env-kwargs")))
     check_env(env_id, kwargs)
+
+
+def _algorithm(argv: list[str]) -> str:
+    """``--algo`` (``ppo`` by default); refused without shipped hyperparameters unless ``-conf`` gives others."""
+    algo = _value(argv, "--algo", "ppo")
+    if algo not in ALGOS and not _given(argv, "-conf", "--conf-file"):
+        raise ValueError(f"--algo: no shipped hyperparameters for {algo!r}; shipped: {list(ALGOS)}")
+    return algo
 
 
 def _yaml_env_kwargs(algo: str, env_id: str) -> dict[str, Any]:
@@ -94,9 +99,7 @@ def _yaml_env_kwargs(algo: str, env_id: str) -> dict[str, Any]:
 def zoo_arguments(argv: list[str]) -> list[str]:
     """``argv`` with the project's defaults added where it does not set them."""
     args = list(argv)
-    algo = _value(args, "--algo", "ppo")
-    if algo not in ALGOS and not _given(args, "-conf", "--conf-file"):
-        raise ValueError(f"--algo: no shipped hyperparameters for {algo!r}; shipped: {list(ALGOS)}")
+    algo = _algorithm(args)
     defaults: list[tuple[tuple[str, ...], list[str]]] = [
         (("--algo",), ["--algo", algo]),
         (("--env",), ["--env", "HRMAvoid-v0"]),

@@ -44,7 +44,7 @@ def check_ray_address(address: str, allow_public: bool = False) -> None:
     """
     if address == "auto":
         return
-    host = _ray_host(address)
+    host, _ = _ray_endpoint(address)
     try:
         ips = {ipaddress.ip_address(host)}
     except ValueError:
@@ -69,8 +69,7 @@ def probe_ray_address(address: str, timeout: float = 3.0) -> None:
     """
     if address == "auto":
         return
-    host = _ray_host(address)
-    port = urlsplit(address if "://" in address else f"ray://{address}").port
+    host, port = _ray_endpoint(address)
     port = port or (10001 if address.startswith("ray://") else 6379)
     try:
         socket.create_connection((host, port), timeout=timeout).close()
@@ -81,17 +80,17 @@ def probe_ray_address(address: str, timeout: float = 3.0) -> None:
         ) from exc
 
 
-def _ray_host(address: str) -> str:
-    """The host of a Ray address ``HOST``, ``HOST:PORT``, ``[IPV6]:PORT`` or ``SCHEME://HOST:PORT``."""
+def _ray_endpoint(address: str) -> tuple[str, int | None]:
+    """The host and port (``None`` if not given) of ``HOST``, ``HOST:PORT``, ``[IPV6]:PORT`` or ``SCHEME://HOST:PORT``."""
     text = address.strip()
     parts = urlsplit(text if "://" in text else f"ray://{text}")
     try:
-        host, _ = parts.hostname, parts.port  # .port raises on a port that is not a number
+        host, port = parts.hostname, parts.port  # .port raises on a port that is not a number
     except ValueError as exc:
         raise ValueError(f"Ray address {address!r}: the port must be a number") from exc
     if not host:
         raise ValueError(f"Ray address {address!r}: give 'auto', HOST, HOST:PORT or ray://HOST:PORT")
-    return host
+    return host, port
 
 
 def init_ray(address: str | None = None, num_cpus: int | None = None) -> tuple[Any, bool]:

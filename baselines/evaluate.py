@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import statistics
 import sys
 import time
@@ -38,6 +37,7 @@ from baselines.distributed import check_ray_address
 from baselines.results import (
     EpisodeLog,
     EpisodeResult,
+    check_out_folder,
     failure_counts,
     markdown_table,
     paired_steps,
@@ -590,16 +590,10 @@ def _observation_choices(goal: bool) -> list[tuple[str, ...]]:
 
 
 def _check_out(out: Path) -> None:
-    """``--out`` is a folder, or can be made one, that this user can write; nothing is created here."""
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file, not a folder")
-    base = out.absolute()
-    while not base.exists():
-        base = base.parent
-    if not base.is_dir():
-        raise UsageError(f"--out {out}: cannot write there ({base} is a file)")
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {out}: cannot write there ({base} is not writable)")
+    try:
+        check_out_folder(out)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
 
 
 def _check_run_flags(args: argparse.Namespace) -> None:
@@ -616,9 +610,10 @@ def _check_run_flags(args: argparse.Namespace) -> None:
     if args.shield_margin is not None:
         if not args.shield:
             raise UsageError("--shield-margin needs --shield")
+        from baselines.shield import margin_bounds
+
         for n in args.n_links:
-            spec = ArmSpec(**ARMS[n])
-            low, high = 0.25 * spec.link_width, 0.1 * spec.reach
+            low, high = margin_bounds(ArmSpec(**ARMS[n]))
             if not (math.isfinite(args.shield_margin) and low <= args.shield_margin <= high):
                 raise UsageError(
                     f"--shield-margin must be a clearance in [{low:g}, {high:g}] m for the {n}-link arm "

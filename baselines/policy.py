@@ -21,7 +21,7 @@ from hrm_gym.kinematics import chain_points
 from hrm_gym.layout import ObservationLayout
 from hrm_gym.spec import ArmSpec
 from hrm_gym.task import MAX_EPISODE_STEPS
-from hrm_gym.type_aliases import Joints, Obstacles, Points
+from hrm_gym.type_aliases import FloatArray, Joints, Obstacles, Points
 
 __all__ = ["EnvConstants", "Observation", "JointTargetPolicy", "RandomPolicy", "EnvSlot"]
 
@@ -39,7 +39,7 @@ class EnvConstants:
     servo_gain: float
     goal_env: bool
     layout: ObservationLayout
-    episode_steps: int = MAX_EPISODE_STEPS
+    episode_steps: int = MAX_EPISODE_STEPS  # the env's time limit (``HRMAvoidEnv.episode_limit``)
 
     @classmethod
     def from_env(cls, env: Any) -> EnvConstants:
@@ -62,7 +62,6 @@ class EnvConstants:
                 return getattr(base, name)
 
         physics = get("physics")
-        limit = _episode_limit(env)
         return cls(
             spec=get("spec_arm"),
             max_obstacles=get("max_obstacles"),
@@ -73,21 +72,8 @@ class EnvConstants:
             servo_gain=physics.servo_gain,
             goal_env=type(get("observation_space")).__name__ == "Dict",
             layout=get("layout"),
-            episode_steps=MAX_EPISODE_STEPS if limit is None else limit,
+            episode_steps=get("episode_limit"),
         )
-
-
-def _episode_limit(env: Any) -> int | None:
-    """The steps at which the env (its registration's ``TimeLimit``, or the first of a vector env's) truncates."""
-    first = env.envs[0] if hasattr(env, "envs") else env
-    spec = getattr(first, "spec", None)
-    if spec is None and hasattr(env, "get_attr") and not hasattr(env, "envs"):
-        try:
-            spec = env.get_attr("spec", indices=[0])[0]
-        except (TypeError, AttributeError):
-            spec = None
-    limit = getattr(spec, "max_episode_steps", None)
-    return int(limit) if limit else None
 
 
 @dataclass
@@ -288,6 +274,7 @@ class PlanFollowingPolicy(JointTargetPolicy):
             slot.extra["complete"] = complete or slot.plan.shape[0] <= 1
             if slot.plan.shape[0] == 0:
                 slot.plan = ob.q[None].copy()
+            slot.extra["lengths"] = path_lengths(slot.plan)
             slot.extra["max_deviation"] = self._deviation_bound(slot.plan, ob.obstacles)
         s, deviation = self._nearest_on_path(slot.plan, ob.q, slot.extra.get("s", 0.0))
         self.deviations.append(deviation)
@@ -298,18 +285,17 @@ class PlanFollowingPolicy(JointTargetPolicy):
         ahead = self.lag * max(0.0, 1.0 - deviation / bound)
         return self._at(slot.plan, self._advance(slot.plan, s, ahead))
 
-    def steps_to_finish(self, plan: Joints, s: float) -> int:
-        """Control steps the arm needs to follow ``plan`` from path position ``s`` to its end and settle.
+    def steps_to_finish(self, lengths: FloatArray, s: float) -> int:
+        """Control steps the arm needs to follow a plan from path position ``s`` to its end and settle.
 
-        The servo targets move at most ``max_delta`` (in velocity control ``max_speed`` times
-        the period) in the largest joint per step, and the simulation moves the arm as commanded
-        (it cuts fast motions into finer physics steps instead of slowing them); the arm then
-        trails by the servo's lag, ``lag`` of joint motion.
+        ``lengths`` is the plan's :func:`path_lengths`. The servo targets move at most
+        ``max_delta`` (in velocity control ``max_speed`` times the period) in the largest
+        joint per step, and the simulation moves the arm as commanded (it cuts fast motions
+        into finer physics steps instead of slowing them); the arm then trails by the
+        servo's lag, ``lag`` of joint motion.
         """
         per_step = self.c.max_delta if self.c.control == "position" else self.c.max_speed * self.c.period
-        k = min(int(s), plan.shape[0] - 1)
-        rows = np.abs(np.diff(plan[k:], axis=0)).max(axis=1) if plan.shape[0] - k > 1 else np.zeros(0)
-        left = float(rows.sum()) - (s - k) * (float(rows[0]) if rows.size else 0.0)
+        left = float(lengths[-1] - np.interp(s, np.arange(lengths.size), lengths))
         return math.ceil(max(0.0, left) / per_step) + math.ceil(self.lag / per_step) + 2
 
     def _check_schedule(self, slot: EnvSlot, deviation: float) -> None:
@@ -318,7 +304,7 @@ class PlanFollowingPolicy(JointTargetPolicy):
             return
         t, s, rows = slot.extra["t"], slot.extra["s"], slot.plan.shape[0]
         left = self.c.episode_steps - t + 1
-        needed = self.steps_to_finish(slot.plan, s)
+        needed = self.steps_to_finish(slot.extra["lengths"], s)
         if slot.extra.get("complete", True) and needed > left:
             self.failures.append(f"the plan of {rows} rows needs {needed} more steps at step {t}, {left} left")
             slot.extra["late"] = True
@@ -426,6 +412,11 @@ class RandomPolicy(JointTargetPolicy):
         if self.c.control == "position" and slot.servo_target is not None:
             return slot.servo_target + self.rng.uniform(-1, 1, n) * self.c.max_delta
         return ob.q + self.rng.uniform(-1, 1, n) * self.c.max_speed * self.c.period
+
+
+def path_lengths(plan: Joints) -> FloatArray:
+    """Path length ``(T,)`` of ``plan`` ``(T, n)`` up to each row, a segment counted by its largest joint change."""
+    return np.concatenate(([0.0], np.cumsum(np.abs(np.diff(plan, axis=0)).max(axis=1, initial=0.0))))
 
 
 def path_rows(q_from: Joints, q_to: Joints, step: float) -> Joints:

@@ -29,6 +29,7 @@ __all__ = [
     "failure_counts",
     "write_summary",
     "atomic_write_text",
+    "check_out_folder",
     "TIMING_COLUMNS",
 ]
 
@@ -145,6 +146,22 @@ class EpisodeLog:
         """Replace the file's rows by ``results`` (in their order), atomically."""
         self.close()
         atomic_write_text(self.path, ",".join(_COLUMNS) + "\n" + "".join(_row_text(r) for r in results))
+
+
+def check_out_folder(path: Path, flag: str = "--out") -> None:
+    """Raise ``ValueError`` unless ``path`` is a folder, or can be made one, that this user can write.
+
+    Nothing is created: a command checks its whole line before it makes its output folder.
+    """
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag} {path} is a file, not a folder")
+    base = path.absolute()
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise ValueError(f"{flag} {path}: cannot write there ({base} is a file)")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {path}: cannot write there ({base} is not writable)")
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -39,14 +39,23 @@ from baselines.collision import CollisionChecker
 from baselines.policy import EnvConstants, Observation, decode
 from hrm_gym import checks
 from hrm_gym.geometry import clearance
+from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
-__all__ = ["SafetyShield", "ShieldWrapper", "ShieldedPolicy"]
+__all__ = ["SafetyShield", "ShieldWrapper", "ShieldedPolicy", "margin_bounds"]
 
 #: Multiples of the unit push away from the obstacle that the candidates add.
 _PUSHES = (0.25, 0.5, 1.0)
 #: Scales of the policy's own action that the candidates try.
 _SCALES = (0.5, 0.25)
+
+
+def margin_bounds(spec: ArmSpec) -> tuple[float, float]:
+    """The clearances [m] a shield's margin may take for ``spec``: a quarter link width to a tenth of the reach.
+
+    A quarter link width is the least the collision checker allows.
+    """
+    return 0.25 * spec.link_width, 0.1 * spec.reach
 
 
 class SafetyShield:
@@ -67,12 +76,12 @@ class SafetyShield:
     def __init__(self, env: Any, margin: float | None = None, self_margin: float | None = None) -> None:
         self.c = EnvConstants.from_env(env)
         spec = self.c.spec
-        floor = 0.25 * spec.link_width
+        floor, most = margin_bounds(spec)
         default = 0.01 * spec.reach
         if margin is None:
             self.margin = max(default, floor)
         else:
-            self.margin = checks.number("margin", margin, floor, 0.1 * spec.reach)
+            self.margin = checks.number("margin", margin, floor, most)
         if self_margin is None:
             self.self_margin = max(default, 0.5 * spec.link_width)
         else:

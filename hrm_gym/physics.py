@@ -491,11 +491,11 @@ class ArmSim:
 
         The count is the least (at least ``substeps``) at which no link point moves more than
         half the link width between two of pymunk's contact tests, from the exact link-point
-        speeds of the commanded motion (at the step's start, middle and end). Free of circles
-        and of other links within the step's reach, those speeds are what the links get (see
-        :meth:`_start_links`); after a contact the rates are first slowed (:meth:`_jammed_rates`).
-        Near circles and links, or after a contact, the motors and contacts decide:
-        the bound is the larger of the commanded and the measured speeds, with
+        speeds of the commanded motion (at the step's start, middle and end), which are what
+        the links start the step with (:meth:`_start_links`); after a contact the rates are
+        first slowed (:meth:`_jammed_rates`). Near circles and links, or after a contact,
+        contacts may change them: the bound is the larger of the commanded and the measured
+        speeds, with
         :data:`_TRAVEL_MARGIN` for what they may reach in between. Only where even
         ``max_substeps`` would not do (or ``max_point_speed`` is passed) are the rates scaled
         down, as a whole.
@@ -559,9 +559,10 @@ class ArmSim:
         pymunk's iterative solver cannot make a long chain of motor constraints agree
         within a step (a 30-link arm settled 0.6 m from its target); started from the
         velocities the commands imply, it only has to resolve what contacts, gravity and
-        the torque limits change. Not done in a step after a contact, nor where a link
-        could reach a circle or another link within the step: there the motors' torque
-        limits, not the commands, must decide how hard a link meets it.
+        the torque limits change. Done in every step but one after a contact: where a link
+        presses on something, the motors' torque limits, not the commands, must decide how
+        hard (near a circle, the contact stops the link when it arrives; the substeps see to
+        it that it cannot pass one).
         """
         state = self._state.copy() if self._state is not None else self._body_state()
         state[:, 3:5] = joint_velocities(q, rates, self.spec.link_length)[:-1]  # at each link's proximal joint

@@ -11,29 +11,6 @@ import pytest
 
 pytest.importorskip("ray")
 
-from agents import sweep  # noqa: E402
-
-
-@pytest.mark.parametrize(
-    ("argv", "flag"),
-    [
-        (["--algo", "foo"], "--algo"),
-        (["--env", "Nope-v0"], "--env"),
-        (["--grid", "learning_rate=abc"], "--grid learning_rate"),
-        (["--cpus-per-trial", "-1"], "--cpus-per-trial"),
-        (["--cpus-per-trial", "nan"], "--cpus-per-trial"),
-        (["-n", "0"], "-n"),
-    ],
-)
-def test_a_bad_sweep_stops_before_ray_with_one_error_line(argv: list[str], flag: str, tmp_path, capsys) -> None:
-    out = tmp_path / "sweep"
-    with pytest.raises(SystemExit) as info:
-        sweep.main([*argv, "--out", str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert info.value.code == 2
-    assert "error:" in err[-1] and flag in err[-1]
-    assert not out.exists()
-
 
 def _script(name: str) -> str:
     found = shutil.which(name, path=str(Path(sys.executable).parent))
@@ -80,62 +57,57 @@ def _ppo_for(n_links: int, path: Path) -> Path:
     return path
 
 
-def _agents_bad_lines(tmp_path: Path) -> list[tuple[str, list[str], str]]:
-    a_file = tmp_path / "a_file"
-    a_file.write_text("x")
-    twelve = _ppo_for(12, tmp_path / "twelve.zip")
-    return [
-        ("imitate", ["--max-minutes", "nan", "--finetune", "4096", "--warmup", "0"], "--max-minutes"),
-        ("imitate", ["--finetune-lr", "-1"], "--finetune-lr"),
-        ("imitate", ["--warmup", "1000", "--finetune", "512"], "--warmup"),
-        ("imitate", ["--env-kwargs", "n_links:abc"], "--env-kwargs"),
-        ("imitate", ["--env-kwargs", "w_collision:-5"], "w_collision"),
-        ("imitate", ["--env-kwargs", "control:'foo'"], "control"),
-        ("imitate", ["--init", str(a_file)], "--init"),
-        ("imitate", ["--init", str(twelve)], "do not fit"),
-        ("imitate", ["--out", str(a_file)], "is a file"),
-        ("offpolicy", ["--out", str(a_file)], "is a file"),
-        ("offpolicy", ["--max-minutes", "nan"], "--max-minutes"),
-        ("curves", ["--out", str(a_file / "x.png")], "is a file"),
-        ("curves", ["--results", str(a_file)], "--results"),
-    ]
+#: Bad command lines of every ``agents`` command: the module, its arguments (``{file}`` a file,
+#: ``{twelve}`` a PPO zip of the 12-link arm) and what the one error line must name.
+BAD_LINES = [
+    ("sweep", ["--algo", "foo"], "--algo"),
+    ("sweep", ["--env", "Nope-v0"], "--env"),
+    ("sweep", ["--grid", "learning_rate=abc"], "--grid learning_rate"),
+    ("sweep", ["--cpus-per-trial", "-1"], "--cpus-per-trial"),
+    ("sweep", ["--cpus-per-trial", "nan"], "--cpus-per-trial"),
+    ("sweep", ["-n", "0"], "-n"),
+    ("train", ["--algo", "foo"], "--algo"),
+    ("train", ["-n", "0"], "-n"),
+    ("train", ["--env", "Nope-v0"], "--env"),
+    ("train", ["--env-kwargs", "n_links:abc"], "--env-kwargs"),
+    ("train", ["--env-kwargs", "foo:1"], "foo"),
+    ("train", ["--env-kwargs", "w_collision:-5"], "w_collision"),
+    ("train", ["--env-kwargs", "control:'foo'"], "control"),
+    ("train", ["--env-kwargs", "success_threshold:0"], "success_threshold"),
+    ("imitate", ["--max-minutes", "nan", "--finetune", "4096", "--warmup", "0"], "--max-minutes"),
+    ("imitate", ["--finetune-lr", "-1"], "--finetune-lr"),
+    ("imitate", ["--warmup", "1000", "--finetune", "512"], "--warmup"),
+    ("imitate", ["--env-kwargs", "n_links:abc"], "--env-kwargs"),
+    ("imitate", ["--env-kwargs", "w_collision:-5"], "w_collision"),
+    ("imitate", ["--env-kwargs", "control:'foo'"], "control"),
+    ("imitate", ["--init", "{file}"], "--init"),
+    ("imitate", ["--init", "{twelve}"], "do not fit"),
+    ("imitate", ["--out", "{file}"], "is a file"),
+    ("offpolicy", ["--out", "{file}"], "is a file"),
+    ("offpolicy", ["--max-minutes", "nan"], "--max-minutes"),
+    ("curves", ["--out", "{file}/x.png"], "is a file"),
+    ("curves", ["--results", "{file}"], "--results"),
+]
+#: The flag each command writes its output under, and what its error line starts with.
+OUTPUT = {"train": ("-f", "hrm-train: error:"), "curves": ("--out", "")}
 
 
-def test_bad_agents_command_lines_stop_before_any_work(tmp_path, capsys) -> None:
+@pytest.mark.parametrize(("module", "argv", "message"), BAD_LINES)
+def test_a_bad_agents_command_line_stops_before_any_work(
+    module: str, argv: list[str], message: str, tmp_path, capsys
+) -> None:
     import importlib
 
-    for module, argv, message in _agents_bad_lines(tmp_path):
-        main = importlib.import_module(f"agents.{module}").main
-        out = ["--out", str(tmp_path / "out" / module)] if "--out" not in argv else []
-        if module == "curves" and "--out" not in argv:
-            out = ["--out", str(tmp_path / "out" / "curves.png")]
-        with pytest.raises(SystemExit) as info:
-            main([*argv, *out])
-        err = capsys.readouterr().err.strip().splitlines()
-        assert info.value.code == 2, (module, argv)
-        assert err and "error:" in err[-1] and message in err[-1], (module, argv, err)
-        assert not (tmp_path / "out").exists(), (module, argv)
-
-
-@pytest.mark.parametrize(
-    ("argv", "flag"),
-    [
-        (["--algo", "foo"], "--algo"),
-        (["-n", "0"], "-n"),
-        (["--env", "Nope-v0"], "--env"),
-        (["--env-kwargs", "n_links:abc"], "--env-kwargs"),
-        (["--env-kwargs", "foo:1"], "foo"),
-        (["--env-kwargs", "w_collision:-5"], "w_collision"),
-        (["--env-kwargs", "control:'foo'"], "control"),
-        (["--env-kwargs", "success_threshold:0"], "success_threshold"),
-    ],
-)
-def test_a_bad_training_command_line_stops_before_the_zoo(argv: list[str], flag: str, tmp_path, capsys) -> None:
-    from agents import train
-
-    logs = tmp_path / "logs"
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    twelve = _ppo_for(12, tmp_path / "twelve.zip") if "{twelve}" in argv else None
+    argv = [a.replace("{file}", str(a_file)).replace("{twelve}", str(twelve)) for a in argv]
+    flag, prefix = OUTPUT.get(module, ("--out", ""))
+    out = tmp_path / "out" / ("curves.png" if module == "curves" else module)
+    main = importlib.import_module(f"agents.{module}").main
     with pytest.raises(SystemExit) as info:
-        train.main([*argv, "-f", str(logs)])
+        main([*argv, *([] if flag in argv else [flag, str(out)])])
     err = capsys.readouterr().err.strip().splitlines()
-    assert info.value.code == 2 and err[-1].startswith("hrm-train: error:") and flag in err[-1]
-    assert not logs.exists()
+    assert info.value.code == 2, err
+    assert err and "error:" in err[-1] and err[-1].startswith(prefix) and message in err[-1], err
+    assert not (tmp_path / "out").exists()
