@@ -16,13 +16,14 @@ from hrm_gym import checks
 from hrm_gym.geometry import as_obstacles, closest_free_reach, in_collision, nearest_obstacles, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import APPROACH_SCALE, SPEED_BOUND, ObservationLayout
+from hrm_gym.observe import observe_arm
 from hrm_gym.physics import ArmSim, PhysicsConfig
-from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms
+from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms, step_terms
 from hrm_gym.scenarios import HARD_FAMILIES, SCENARIOS, Scene, make_scene
 from hrm_gym.spec import ArmSpec
 from hrm_gym.task import MAX_EPISODE_STEPS, TaskConfig
 
-__all__ = ["HRMAvoidEnv", "HRMAvoidGoalEnv", "N_LINKS_RANGE", "unwrap"]
+__all__ = ["HRMAvoidEnv", "HRMAvoidGoalEnv", "N_LINKS_RANGE", "step_ends", "unwrap"]
 
 #: Arm sizes the environment accepts.
 N_LINKS_RANGE = (2, 64)
@@ -155,7 +156,9 @@ class HRMAvoidEnv(gym.Env):
     arm, more and shorter ones for long thin arms, always a 50 ms control step; a fast
     motion is cut into more physics steps still); ``success_threshold`` is at most half
     the reach; a contact that ends the episode is charged the time cost of the
-    steps ``gym.make``'s ``max_episode_steps`` had left;
+    steps its episode had left (of :attr:`episode_limit`: 150, or the ``max_episode_steps``
+    of the vector env; with ``gym.make(..., max_episode_steps=N)`` wrap the env in
+    :class:`EpisodeLimit` to charge against ``N``);
     ``servo_integral=None`` gives the position servo integral action under gravity only
     (see :class:`~hrm_gym.physics.PhysicsConfig`; its integral is state the observation does
     not show). :attr:`task` and :attr:`physics` hold them as frozen dataclasses.
@@ -247,6 +250,8 @@ class HRMAvoidEnv(gym.Env):
         self._sim: ArmSim | None = None
         self._renderer: Any = None
         self._scene: Scene | None = None
+        self._path: np.ndarray | None = None  # the scene's moving target, if any
+        self._position = self.control == "position"
         self._t = 0
         self._contacts = 0
         self._episode_limit = MAX_EPISODE_STEPS
@@ -254,14 +259,20 @@ class HRMAvoidEnv(gym.Env):
         self.target = np.zeros(2)
         self._set_state(np.zeros(n), np.zeros(n))
         self._obstacle_block = np.zeros(4 * self.max_obstacles, dtype=np.float32)
+        spec = self.spec_arm
+        #: What observe_arm scales by, and where it writes (set at reset: a subclass may change the layout).
+        half, lim = 0.5 * spec.link_width, spec.joint_limit
+        self._scales = (spec.reach, self.physics.max_speed, lim, spec.link_length, half, SPEED_BOUND)
+        self._offsets = self.layout.base_offsets
 
     # ------------------------------------------------------------ read-only
     @property
     def episode_limit(self) -> int:
-        """Steps at which the episode is truncated: ``gym.make``'s ``max_episode_steps``, told by :class:`EpisodeLimit`.
+        """The time limit a crash is charged against: :data:`~hrm_gym.task.MAX_EPISODE_STEPS` unless set.
 
-        A contact that ends the episode is charged the time cost of the steps left before it;
-        without a time limit, those of :data:`~hrm_gym.task.MAX_EPISODE_STEPS`.
+        A contact that ends the episode is charged the time cost of the steps left before it.
+        :class:`EpisodeLimit` sets it from the ``TimeLimit`` below it, and the vector env
+        from its ``max_episode_steps``.
         """
         return self._episode_limit
 
@@ -420,6 +431,7 @@ class HRMAvoidEnv(gym.Env):
         scene = self._scene_from_options(options)
         self._check_scene(scene)
         self._scene = scene
+        self._path = scene.path
         self.obstacles = scene.obstacles.copy()
         self.target = scene.target.copy()
         self._t = 0
@@ -429,6 +441,7 @@ class HRMAvoidEnv(gym.Env):
         if self.control == "velocity":
             self._sim.command(np.zeros(self.spec_arm.n_links), "velocity")
         self._obstacle_block = self._encode_obstacles(self.obstacles)
+        self._offsets = self.layout.base_offsets
         if self._renderer is not None:
             self._renderer.reset()
         self._read_state()
@@ -442,37 +455,53 @@ class HRMAvoidEnv(gym.Env):
         if self._sim is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
-        sim = self._sim
-        if self.control == "position":
-            sim.command(sim.targets + a * self.max_delta, "position")
-        else:
-            sim.command(a * self.physics.max_speed, "velocity")
-        ee_prev = self._points[-1].copy()
-        contacts = sim.step()
-        self._t += 1
-        if self._scene is not None and self._scene.path is not None:
-            self.target = self._scene.path[min(self._t, len(self._scene.path) - 1)].copy()
+        ee_prev = self._points[-1]
+        self._act(a)
+        contacts = self._sim.step()
+        self._advance_target()
         self._read_state()
-        collision = contacts > 0 or self._clearance < 0.0
-        self._contacts += int(collision)
-        success = self._distance <= self.success_threshold
-        tracking = self._scene is not None and self._scene.path is not None
-        end_on_contact = collision and self.task.terminate_on_collision
-        terminated = bool((success and self.task.terminate_on_success and not tracking) or end_on_contact)
-        steps_left = self.episode_limit - self._t
-        cost = collision_cost(self.task.reward, collision, end_on_contact, steps_left)
-        terms = self._terms(ee_prev, float(a @ a) / a.size, cost)
-        info = self._info(collision, terms)
-        reward = float(sum(terms.values()))
+        terminated, reward, info = self._outcome(contacts, ee_prev, float(a @ a) / a.size)
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward, terminated, False, info
 
+    def _act(self, a: np.ndarray) -> None:
+        """Command the simulation with the checked action ``a``."""
+        sim = self._sim
+        assert sim is not None
+        if self._position:
+            sim.command(sim.targets + a * self.max_delta, "position")
+        else:
+            sim.command(a * self.physics.max_speed, "velocity")
+
+    def _advance_target(self) -> None:
+        """Count the step; a moving target moves on along its path."""
+        self._t += 1
+        path = self._path
+        if path is not None:
+            self.target = path[min(self._t, len(path) - 1)].copy()
+
+    def _outcome(self, contacts: int, ee_prev: np.ndarray, control: float) -> tuple[bool, float, dict[str, Any]]:
+        """Whether the step just taken ended the episode, its reward and its info."""
+        collision, terminated, cost = step_ends(
+            self.task,
+            self._reward,
+            contacts,
+            self._clearance,
+            self._distance,
+            self._path is None,
+            self.episode_limit - self._t,
+        )
+        self._contacts += collision
+        terms = self._terms(ee_prev, control, cost)
+        reward = terms["progress"] + terms["success"] + terms["time"] + terms["control"] + terms["collision"]
+        return terminated, reward, self._info(collision, terms)
+
     def _terms(self, ee_prev: np.ndarray, control: float, cost: float) -> dict[str, float]:
         """The reward terms of the step just taken (the end effector moved from ``ee_prev``)."""
-        d_prev = math.hypot(*(self.target - ee_prev))
-        terms = reward_terms(self._reward, self.spec_arm.reach, d_prev, self._distance, control, cost)
-        return {k: float(v) for k, v in terms.items()}
+        target = self.target
+        d_prev = math.hypot(target[0] - ee_prev[0], target[1] - ee_prev[1])
+        return step_terms(self._reward, self.spec_arm.reach, d_prev, self._distance, control, cost)
 
     def _check_action(self, action: ArrayLike) -> np.ndarray:
         n = self.spec_arm.n_links
@@ -482,20 +511,35 @@ class HRMAvoidEnv(gym.Env):
             raise ValueError(f"action must be a numeric array of shape ({n},)") from exc
         if a.shape != (n,):
             raise ValueError(f"action must have shape ({n},), got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError("action must be finite (no NaN or inf); finite values outside [-1, 1] are clipped")
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip costs more than the rest of this check
 
     # --------------------------------------------------------------- helpers
     def _set_state(self, q: np.ndarray, speeds: np.ndarray) -> None:
+        """Set the joint state the env reports from ``q`` and ``speeds`` (before any episode)."""
         self.joint_angles, self._speeds = q, speeds
         self._points = chain_points(q, self.spec_arm.link_length)
         self._distance = float(math.hypot(*(self.target - self._points[-1])))
         self._clearance = float(points_clearance(self._points, self.spec_arm, self.obstacles))
+        self._obs = np.zeros(self.layout.size, dtype=np.float32)
 
     def _read_state(self) -> None:
+        """Read the simulation: joint state, points, distance, clearance and the observation's base blocks."""
         assert self._sim is not None
-        self._set_state(*self._sim.joint_state())
+        self._obs = np.empty(self.layout.size, dtype=np.float32)
+        q, speeds, points, clearance = observe_arm(
+            self._sim.link_rows(),
+            self._sim.targets,
+            self.target,
+            self.obstacles,
+            self._obstacle_block,
+            self._obs,
+            self._offsets,
+            self._scales,
+        )
+        self.joint_angles, self._speeds, self._points, self._clearance = q, speeds, points, clearance
+        self._distance = math.hypot(self.target[0] - points[-1, 0], self.target[1] - points[-1, 1])
 
     def _encode_obstacles(self, obstacles: np.ndarray) -> np.ndarray:
         block = np.zeros((self.max_obstacles, 4), dtype=np.float32)
@@ -506,22 +550,8 @@ class HRMAvoidEnv(gym.Env):
 
     def _flat_observation(self) -> np.ndarray:
         """The observation of :attr:`layout` (all entries within its bounds by construction)."""
-        q, r = self.joint_angles, self.spec_arm.reach
-        buf = np.empty(self.layout.size, dtype=np.float32)
+        buf = self._obs
         sl = self.layout.slices
-        buf[sl["sin_q"]] = np.sin(q)
-        buf[sl["cos_q"]] = np.cos(q)
-        speed = self._speeds / self.physics.max_speed
-        buf[sl["speed"]] = np.minimum(np.maximum(speed, -SPEED_BOUND), SPEED_BOUND)
-        if "servo" in sl:
-            assert self._sim is not None
-            buf[sl["servo"]] = self._sim.targets / self.spec_arm.joint_limit
-        ee = self._points[-1] / r
-        buf[sl["ee"]] = np.minimum(np.maximum(ee, -1.0), 1.0)
-        if "target" in sl:
-            buf[sl["target"]] = self.target / r
-            buf[sl["delta"]] = self.target / r - ee
-        buf[sl["obstacles"]] = self._obstacle_block
         if "joints" in sl:
             self._link_blocks(buf)
         if "approach" in sl:
@@ -702,6 +732,37 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
         return total
 
 
+def step_ends(
+    task: TaskConfig,
+    reward: RewardConfig,
+    contacts: Any,
+    clearance: Any,
+    distance: Any,
+    still: Any,
+    steps_left: Any,
+) -> tuple[Any, Any, Any]:
+    """Whether a step had contact, whether it ends the episode, and its collision cost.
+
+    For one step (numbers and bools) or a batch of them (arrays), with the same arithmetic.
+
+    Args:
+        task: The task (what ends an episode).
+        reward: The reward weights and success threshold.
+        contacts: Contact events of the step.
+        clearance: Clearance after it [m].
+        distance: End-effector distance to the target after it [m].
+        still: Whether the target stands still (a moving one is tracked to the time limit).
+        steps_left: Steps the episode had left after it.
+
+    Returns:
+        ``collision``, ``terminated`` and the cost of :func:`~hrm_gym.reward.collision_cost`.
+    """
+    collision = (contacts > 0) | (clearance < 0.0)
+    end_on_contact = collision & task.terminate_on_collision
+    terminated = ((distance <= reward.success_threshold) & (still & task.terminate_on_success)) | end_on_contact
+    return collision, terminated, collision_cost(reward, collision, end_on_contact, steps_left)
+
+
 def _info_array(info: Any, key: str, batch: tuple[int, ...]) -> np.ndarray:
     """``info[key]`` from one info dict, a sequence of ``B`` of them or a dict of arrays, as ``float64``."""
     try:
@@ -728,8 +789,9 @@ def unwrap(env: gym.Env) -> HRMAvoidEnv:
 class EpisodeLimit(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Tells the env the time limit of the ``TimeLimit`` below it, which the env cannot see.
 
-    Registered as an additional wrapper of both ids, so that ``gym.make(id, max_episode_steps=N)``
-    charges a crash the steps its episode really had left. It changes nothing else.
+    ``EpisodeLimit(gym.make(id, max_episode_steps=N))`` charges a crash the steps its episode
+    really had left; it changes nothing else. (Not registered as an additional wrapper:
+    Gymnasium's ``make_vec`` refuses one for a ``vector_entry_point``.)
     """
 
     def __init__(self, env: gym.Env) -> None:

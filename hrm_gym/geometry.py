@@ -26,6 +26,7 @@ __all__ = [
     "nearest_obstacles",
     "segment_segment_distance",
     "link_clearances",
+    "circles_clear",
     "clearance",
     "points_clearance",
     "self_clearance",
@@ -179,24 +180,71 @@ def points_clearance(points: Points, spec: ArmSpec, obstacles: Obstacles) -> Flo
 
 @njit(cache=True)
 def _clearance_one(points: Points, circles: Obstacles) -> float:
-    """Smallest :func:`segment_circle_distance` of one posture's links to the circles, as a loop.
+    """Smallest :func:`segment_circle_distance` of one posture's links to the circles, as a loop."""
+    best = math.inf
+    for i in range(points.shape[0] - 1):
+        ax, ay, ux, uy, length = _link_frame(points, i)
+        for k in range(circles.shape[0]):
+            best = min(best, _frame_circle(ax, ay, ux, uy, length, circles[k]))
+    return best
+
+
+@njit(cache=True)
+def _link_frame(points: Points, i: int) -> tuple[float, float, float, float, float]:
+    """Link ``i``'s start, unit direction and length, as :func:`_local_offsets` has them."""
+    ax, ay = points[i, 0], points[i, 1]
+    ux, uy = points[i + 1, 0] - ax, points[i + 1, 1] - ay
+    length = math.hypot(ux, uy)
+    scale = 1.0 / max(length, 1e-300)  # as numpy divides a complex number by a real one
+    return ax, ay, ux * scale, uy * scale, length
+
+
+@njit(cache=True)
+def _frame_circle(ax: float, ay: float, ux: float, uy: float, length: float, circle: FloatArray) -> float:
+    """:func:`segment_circle_distance` of one link (its :func:`_link_frame`) to one circle.
 
     The complex products of :func:`_local_offsets` written out in their real parts.
     """
-    best = math.inf
-    for i in range(points.shape[0] - 1):
-        ax, ay = points[i, 0], points[i, 1]
-        ux, uy = points[i + 1, 0] - ax, points[i + 1, 1] - ay
-        length = math.hypot(ux, uy)
-        scale = 1.0 / max(length, 1e-300)  # as numpy divides a complex number by a real one
-        ux, uy = ux * scale, uy * scale
-        for k in range(circles.shape[0]):
-            cx, cy = circles[k, 0] - ax, circles[k, 1] - ay
-            along = cx * ux + cy * uy
-            across = cy * ux - cx * uy
-            dx = along - min(max(along, 0.0), length)
-            best = min(best, math.sqrt(dx * dx + across * across) - circles[k, 2])
-    return best
+    cx, cy = circle[0] - ax, circle[1] - ay
+    along = cx * ux + cy * uy
+    across = cy * ux - cx * uy
+    dx = along - min(max(along, 0.0), length)
+    return math.sqrt(dx * dx + across * across) - circle[2]
+
+
+@njit(cache=True)
+def _circles_clear(points: Points, circles: Obstacles, half_width: float, margin: float) -> np.ndarray:
+    """Whether every link of postures ``(T, n + 1, 2)`` keeps ``margin`` from each circle, ``(K,)``.
+
+    Each link's :func:`segment_circle_distance` less ``half_width``, compared with ``margin``
+    (the arithmetic of :func:`link_clearances`), up to a circle's first link closer than that.
+    """
+    count, links = points.shape[0], points.shape[1] - 1
+    frames = np.empty((count * links, 5))
+    for t in range(count):
+        for i in range(links):
+            frames[t * links + i] = _link_frame(points[t], i)
+    out = np.ones(circles.shape[0], dtype=np.bool_)
+    for k in range(circles.shape[0]):
+        for f in range(frames.shape[0]):
+            row = frames[f]
+            if _frame_circle(row[0], row[1], row[2], row[3], row[4], circles[k]) - half_width < margin:
+                out[k] = False
+                break
+    return out
+
+
+def circles_clear(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None, margin: float) -> np.ndarray:
+    """Whether every link of every posture ``q`` ``(T, n)`` keeps ``margin`` [m] from each obstacle, ``(K,)``.
+
+    ``link_clearances(q, spec, obstacles).min(axis=(0, 1)) >= margin`` in a compiled loop of the
+    same arithmetic in real numbers (within 1e-15 m of it), answered circle by circle at the
+    first link that settles it.
+    """
+    q = as_joints(q, spec).reshape(-1, spec.n_links)
+    obs = as_obstacles(obstacles)
+    pts = np.ascontiguousarray(chain_points(q, spec.link_length))
+    return _circles_clear(pts, obs, 0.5 * spec.link_width, margin)
 
 
 def clearance(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) -> FloatArray:

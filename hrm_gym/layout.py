@@ -148,6 +148,18 @@ class ObservationLayout:
         self.flip = np.concatenate([f.flip for f in self.fields]).astype(np.float32)
 
     @property
+    def base_offsets(self) -> tuple[int, int, int, int, int, int, int, int]:
+        """Where the blocks ``sin_q`` to ``obstacles`` start (see below; -1 for one the layout has not).
+
+        In order: ``sin_q``, ``cos_q``, ``speed``, ``servo``, ``ee``, ``target``, ``delta``, ``obstacles``.
+
+        What :func:`hrm_gym.observe.observe_arm` writes.
+        """
+        names = ("sin_q", "cos_q", "speed", "servo", "ee", "target", "delta", "obstacles")
+        starts = [self.slices[k].start if k in self.slices else -1 for k in names]
+        return (starts[0], starts[1], starts[2], starts[3], starts[4], starts[5], starts[6], starts[7])
+
+    @property
     def names(self) -> tuple[str, ...]:
         """The block names, in order."""
         return tuple(f.name for f in self.fields)

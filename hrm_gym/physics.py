@@ -12,6 +12,7 @@ joint limits (:meth:`ArmSim._project`).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +27,7 @@ from hrm_gym.kinematics import chain_points, joint_jacobians, joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
-__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "joint_torques"]
+__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "joint_torques", "time_bare_loop"]
 
 CONTROL_MODES = ("position", "velocity")
 _LINK, _OBSTACLE = 1, 2
@@ -60,6 +61,15 @@ _STATE_FIELDS = (
     | pymunk.batch.BodyFields.ANGULAR_VELOCITY
 )
 
+
+#: The setter of ``SimpleMotor.rate``, called without the attribute checks of pymunk's objects.
+_SET_RATE = pymunk.SimpleMotor.rate.fset  # type: ignore[attr-defined]
+try:  # Chipmunk's step itself: Space.step adds only the bookkeeping of objects added or removed in a step
+    from pymunk._chipmunk import lib as _chipmunk
+
+    _CHIPMUNK_STEP = _chipmunk.cpSpaceStep
+except ImportError:  # pragma: no cover - a pymunk without its cffi module
+    _CHIPMUNK_STEP = None
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
 CONTROL_PERIOD = 0.05
@@ -263,7 +273,6 @@ class ArmSim:
         self._buffer = pymunk.batch.Buffer()
         #: The links' state as the last step left it (what joint_state reads), None once stale.
         self._state: FloatArray | None = None
-        self._static_rows: FloatArray | None = None  # the batch rows of the static bodies
         self._build_arm(np.asarray(q0, dtype=np.float64))
         # The obstacles get a static body of their own: link 0 is pinned to the space's
         # static body with collide_bodies=False, which would drop every link-0 contact.
@@ -284,6 +293,25 @@ class ArmSim:
         self._obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3).copy()
         self._q0 = np.asarray(q0, dtype=np.float64).copy()
         self._log: list[tuple[str, np.ndarray | None]] = []
+        # What every step's plan reads (see _plan_step), and the rows of every body it writes: the
+        # static ones after the links never move, so they are read once. The buffer keeps a view.
+        self._geometry = (
+            spec.link_length,
+            spec.link_width,
+            spec.joint_limit,
+            config.control_period,
+            config.dt,
+            self._step_travel,
+        )
+        speed_limit = math.inf if config.max_point_speed is None else config.max_point_speed
+        self._drive = (config.servo_gain, config.integral_gain(), config.max_speed, speed_limit)
+        self._counts = (config.substeps, config.max_substeps or config.substeps)
+        self._space_iterations = config.iterations
+        self._buffer.clear()
+        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
+        self._rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
+        self._rows_buffer = pymunk.batch.Buffer()
+        self._rows_buffer.set_float_buf(self._rows)
 
     def _build_arm(self, q0: Joints) -> None:
         spec, cfg = self.spec, self.config
@@ -358,6 +386,12 @@ class ArmSim:
         """Joint angles ``(n,)`` [rad], relative to the previous link (joint 0 to the base)."""
         return self.joint_state()[0]
 
+    def link_rows(self) -> FloatArray:
+        """The links' rows ``(n, 6)`` ``[angle, x, y, vx, vy, w]`` as the last step left them; do not write to them."""
+        if self._state is None:
+            self._state = self._body_state()
+        return self._state
+
     def joint_state(self) -> tuple[Joints, FloatArray]:
         """Joint angles [rad] and speeds [rad/s], ``(n,)`` each, read in one pass."""
         state = self._state if self._state is not None else self._body_state()
@@ -393,37 +427,57 @@ class ArmSim:
 
         The motors' speed commands are updated once per control step and held over its
         substeps (a sampled servo); the links start the step at the velocities the commands
-        give them. No command may carry a joint past its limit within the step, as a servo
-        drive stops at its limits; the limit joints are the backstop.
+        give them, as a stiff joint speed loop would, except in a step after a contact
+        (see :func:`_plan_step`). No command may carry a joint past its limit within the
+        step, as a servo drive stops at its limits; the limit joints are the backstop.
         """
         self._log.append(("step", None))
         touching, self.contacts = self.contacts > 0, 0
         cfg = self.config
-        q = self.joint_angles()
-        lim, period = self.spec.joint_limit, cfg.control_period
-        if self.mode == "position":
-            rates, self._integral = _servo_rates(
-                self.targets, q, self._integral, cfg.servo_gain, cfg.integral_gain(), cfg.max_speed, period
-            )
-        else:
-            rates = self.speeds
-        rates = _within_limits(rates, q, lim, period)
-        rates, free, count = self._substeps(q, rates, touching)
-        # pymunk's motor drives b.w - a.w towards -rate.
-        for motor, rate in zip(self.motors, rates.tolist()):
-            motor.rate = -rate
-        self.space.iterations = _iterations(cfg.iterations * (1 if free else _CONTACT_ITERATIONS), cfg.substeps, count)
+        state = self._state if self._state is not None else self._body_state()
+        rates, self._integral, count, free = _plan_step(
+            state,
+            self.targets,
+            self._integral,
+            self.speeds,
+            self.mode == "position",
+            touching,
+            self._obstacles,
+            self._lever,
+            self._rows,
+            self._geometry,
+            self._drive,
+            self._counts,
+        )
+        for motor, rate in zip(self.motors, (-rates).tolist()):  # a motor drives b.w - a.w towards -rate
+            _SET_RATE(motor, rate)
+        iterations = _iterations(cfg.iterations * (1 if free else _CONTACT_ITERATIONS), cfg.substeps, count)
+        if iterations != self._space_iterations:
+            self.space.iterations = self._space_iterations = iterations
         if not touching:
-            self._start_links(q, rates)
+            self._write_rows()
         self.last_substeps = count
-        dt = period / count
-        self.substep_links = [] if self.record_substeps else None
-        for _ in range(count):
-            self.space.step(dt)
-            if self.substep_links is not None:
-                self.substep_links.append(self._body_state()[:, :3])
+        self._advance(cfg.control_period / count, count)
         self._project()
         return self.contacts
+
+    def _advance(self, dt: float, count: int) -> None:
+        """Run ``count`` physics steps of ``dt``.
+
+        Nothing is ever added to or removed from the space during a step (the contact
+        callbacks only count), so Chipmunk's step is called directly where pymunk exposes
+        it: ``Space.step``'s bookkeeping for such changes costs a fifth of a free step.
+        """
+        self.substep_links = [] if self.record_substeps else None
+        if _CHIPMUNK_STEP is None or self.substep_links is not None:
+            for _ in range(count):
+                self.space.step(dt)
+                if self.substep_links is not None:
+                    self.substep_links.append(self._body_state()[:, :3])
+            return
+        step, handle = _CHIPMUNK_STEP, self.space._space
+        for _ in range(count):
+            step(handle, dt)
 
     def _project(self) -> None:
         """Put the links back on a chain of closed pivots within the joint limits, as near as may be.
@@ -441,23 +495,22 @@ class ArmSim:
         ``correction`` keeps the largest excess and pivot gap that this removed.
         """
         state = self._body_state()
-        q = _relative(state[:, 0])
         lim, l0 = self.spec.joint_limit, self.spec.link_length
-        gap = _pivot_gap(state, l0)
-        self.correction = (max(0.0, float(np.abs(q).max()) - lim), gap)
-        if not self.correction[0] and gap <= _FIT_GAP:
+        excess, gap = _step_error(state, lim, l0)
+        self.correction = (excess, gap)
+        if not excess and gap <= _FIT_GAP:
             self._state = state  # within the limits and closed to within the fit's tolerance already
             return
+        q = _relative(state[:, 0])
         origin = state[:, 1] + 1j * state[:, 2]
         ends = origin + l0 * np.exp(1j * state[:, 0])
         starts = np.concatenate(([0j], ends[:-1]))  # where each link's pivot is on its parent
         rates = _relative(state[:, 5])
         over = np.abs(q) > lim
-        if over.any() or gap > _FIT_GAP:
-            pivots = np.concatenate([0.5 * (origin + starts), ends[-1:]])
-            jac = joint_jacobians(q, self.spec).reshape(-1, q.size)
-            miss = (np.stack([pivots.real, pivots.imag], axis=1) - chain_points(q, l0)).ravel()
-            q = np.clip(q + _least_motion(jac, over, np.clip(q, -lim, lim) - q, miss), -lim, lim)
+        pivots = np.concatenate([0.5 * (origin + starts), ends[-1:]])
+        jac = joint_jacobians(q, self.spec).reshape(-1, q.size)
+        miss = (np.stack([pivots.real, pivots.imag], axis=1) - chain_points(q, l0)).ravel()
+        q = np.clip(q + _least_motion(jac, over, np.clip(q, -lim, lim) - q, miss), -lim, lim)
         out = ((q >= lim) & (rates > 0.0)) | ((q <= -lim) & (rates < 0.0))
         if out.any():
             jac = joint_jacobians(q, self.spec).reshape(-1, q.size)
@@ -466,118 +519,32 @@ class ArmSim:
         state[:, 1:3] = chain_points(q, l0)[:-1]
         state[:, 3:5] = joint_velocities(q, rates, l0)[:-1]
         state[:, 5] = np.cumsum(rates)
-        self._set_body_state(state)
+        self._rows[: len(self.bodies)] = state
+        self._write_rows()
         self._state = state
 
-    def _set_body_state(self, state: FloatArray) -> None:
-        """Write ``(n, 6)`` link rows (as :meth:`_body_state` reads them) back in one batch.
-
-        The batch covers every body; the static ones after the links never move, so their
-        rows are read once.
-        """
-        if self._static_rows is None:
-            self._buffer.clear()
-            pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
-            every = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
-            self._static_rows = every[len(self.bodies) :].copy()
-        rows = np.concatenate([state, self._static_rows])
+    def _write_rows(self) -> None:
+        """Write :attr:`_rows` (every body, the links first, as :meth:`_body_state` reads them) in one batch."""
         self._state = None
-        out = pymunk.batch.Buffer()  # a buffer of its own: it keeps a view of rows
-        out.set_float_buf(rows)
-        pymunk.batch.set_space_bodies(self.space, _STATE_FIELDS, out)
+        pymunk.batch.set_space_bodies(self.space, _STATE_FIELDS, self._rows_buffer)
 
-    def _substeps(self, q: Joints, rates: FloatArray, touching: bool) -> tuple[FloatArray, bool, int]:
-        """The step's rates, whether it is free, and the substeps that keep every contact test.
 
-        The count is the least (at least ``substeps``) at which no link point moves more than
-        half the link width between two of pymunk's contact tests, from the exact link-point
-        speeds of the commanded motion (at the step's start, middle and end), which are what
-        the links start the step with (:meth:`_start_links`); after a contact the rates are
-        first slowed (:meth:`_jammed_rates`). Near circles and links, or after a contact,
-        contacts may change them: the bound is the larger of the commanded and the measured
-        speeds, with
-        :data:`_TRAVEL_MARGIN` for what they may reach in between. Only where even
-        ``max_substeps`` would not do (or ``max_point_speed`` is passed) are the rates scaled
-        down, as a whole.
-        """
-        cfg = self.config
-        period = cfg.control_period
-        if touching:
-            rates = self._jammed_rates(rates)
-        speed = self._peak_point_speed(q, rates)
-        if cfg.max_point_speed is not None and speed > cfg.max_point_speed:
-            rates, speed = rates * (cfg.max_point_speed / speed), cfg.max_point_speed
-        measured = self._measured_point_speed()
-        bound = _TRAVEL_MARGIN * max(speed, measured)
-        free = not touching and not self._may_touch(q, rates, bound * period)
-        if free:
-            bound = speed
-        most = cfg.substeps if cfg.max_substeps is None else cfg.max_substeps  # set by __post_init__
-        fastest = most * self._step_travel / period
-        if bound > fastest:
-            rates = rates * (fastest / bound) if speed > 0.0 else rates
-            return rates, free, most
-        count = max(cfg.substeps, math.ceil(bound * period / self._step_travel - 1e-9))
-        return rates, free, count
+def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:
+    """Seconds a plain pymunk loop takes to run ``sim``'s space through a control step per row of ``rates``.
 
-    def _jammed_rates(self, rates: FloatArray) -> FloatArray:
-        """``rates`` after a contact, scaled as a whole to a lever bound of half a link width per base physics step.
-
-        The bound is the sum of each joint's rate times the arm length beyond it.
-        A long arm pressed against a circle or curled onto itself by full-scale commands
-        otherwise whips a light link far past its limit within the step (a 30-link arm 39 deg
-        under gravity, ``benchmarks/soak.py``); slowing an arm in contact costs nothing a
-        task needs, as contact ends an episode by default.
-        """
-        lever = float(np.abs(rates) @ self._lever)
-        cap = self._step_travel / self.config.dt
-        return rates * (cap / lever) if lever > cap else rates
-
-    def _measured_point_speed(self) -> float:
-        """Largest speed of any link point now [m/s]: a link's origin speed plus its turn rate times length and rim."""
-        state = self._state if self._state is not None else self._body_state()
-        reach = self.spec.link_length + 0.5 * self.spec.link_width
-        return float((np.hypot(state[:, 3], state[:, 4]) + np.abs(state[:, 5]) * reach).max())
-
-    def _may_touch(self, q: Joints, rates: FloatArray, travel: float) -> bool:
-        """Whether a link could reach a circle, or a link it is not certified apart from, within ``travel``.
-
-        ``travel`` bounds how far any link point moves in the step; two links close at
-        most twice that. Pairs that the step's joint angles hold apart are not measured
-        (see :func:`hrm_gym.collide.certified_gaps`).
-        """
-        spec = self.spec
-        reach = travel + 0.5 * spec.link_width
-        q_end = q + rates * self.config.control_period
-        a, b = np.ascontiguousarray(q[None]), np.ascontiguousarray(q_end[None])
-        gap = certified_gaps(a, b, spec.link_length, 1.5 * spec.link_width)  # apart all along the step
-        return bool(motion_may_touch(a[0], spec.link_length, spec.link_width, self._obstacles, reach, int(gap[0])))
-
-    def _start_links(self, q: Joints, rates: FloatArray) -> None:
-        """Give every link the velocity its joints' speed commands give it, as a stiff joint speed loop would.
-
-        pymunk's iterative solver cannot make a long chain of motor constraints agree
-        within a step (a 30-link arm settled 0.6 m from its target); started from the
-        velocities the commands imply, it only has to resolve what contacts, gravity and
-        the torque limits change. Done in every step but one after a contact: where a link
-        presses on something, the motors' torque limits, not the commands, must decide how
-        hard (near a circle, the contact stops the link when it arrives; the substeps see to
-        it that it cannot pass one).
-        """
-        state = self._state.copy() if self._state is not None else self._body_state()
-        state[:, 3:5] = joint_velocities(q, rates, self.spec.link_length)[:-1]  # at each link's proximal joint
-        state[:, 5] = np.cumsum(rates)
-        self._set_body_state(state)
-
-    def _peak_point_speed(self, q: Joints, rates: FloatArray) -> float:
-        """Largest speed of any link point [m/s] along the step's joint motion, at its start, middle and end.
-
-        The exact speeds, not the sum of each joint's rate times the arm length beyond it:
-        that bound grows with the number of joints moving at once. The rim of a link adds its
-        turn rate times half the width.
-        """
-        spec = self.spec
-        return peak_point_speed(q, rates, spec.link_length, self.config.control_period, 0.5 * spec.link_width)
+    The floor under the env's step, for benchmarks: each row ``(n,)`` is written to the
+    motors through pymunk's API, then ``substeps`` calls of ``Space.step`` at the base physics
+    step and the base solver iterations; no servo, substep choice, projection or reading.
+    """
+    cfg = sim.config
+    sim.space.iterations = cfg.iterations
+    start = time.perf_counter()
+    for row in np.asarray(rates, dtype=np.float64).tolist():
+        for motor, rate in zip(sim.motors, row):
+            motor.rate = rate
+        for _ in range(cfg.substeps):
+            sim.space.step(cfg.dt)
+    return time.perf_counter() - start
 
 
 def _iterations(per_step: int, substeps: int, count: int) -> int:
@@ -595,6 +562,139 @@ def _relative(absolute: FloatArray) -> FloatArray:
     out = absolute.copy()
     out[1:] -= absolute[:-1]
     return out
+
+
+@njit(cache=True)
+def _plan_step(
+    state: FloatArray,
+    targets: Joints,
+    integral: FloatArray,
+    speeds: FloatArray,
+    position: bool,
+    touching: bool,
+    circles: FloatArray,
+    lever: FloatArray,
+    rows: FloatArray,
+    geometry: tuple[float, float, float, float, float, float],
+    drive: tuple[float, float, float, float],
+    counts: tuple[int, int],
+) -> tuple[FloatArray, FloatArray, int, bool]:
+    """A control step's joint rates, the servo's new integral, its physics steps and whether it is free.
+
+    From the links' rows ``state`` (``[angle, x, y, vx, vy, w]``): the servo's (or the
+    commanded) rates, clipped so that no joint passes its limit within the step. After a
+    contact (``touching``) they are scaled as a whole to a lever bound of half a link width
+    per base physics step (the sum of each joint's rate times the arm length beyond it,
+    ``lever``): a long arm pressed against a circle or curled onto itself by full-scale
+    commands otherwise whips a light link far past its limit (a 30-link arm 39 deg under
+    gravity, ``benchmarks/soak.py``).
+
+    The count of physics steps is the least (at least the base count) at which no link point
+    moves more than half the link width between two of pymunk's contact tests, from the
+    exact link-point speeds of the commanded motion at the step's start, middle and end
+    (:func:`~hrm_gym.collide.peak_point_speed`; not the lever bound, which grows with the
+    joints moving at once). Where a link could reach a circle, or a link it is not
+    certified apart from (:func:`~hrm_gym.collide.certified_gaps`), within the step, or
+    after a contact, contacts may change the speeds: the bound is the larger of the
+    commanded and the measured speeds, with :data:`_TRAVEL_MARGIN`, and the step is not
+    free. Only where even the most steps would not do (or the drive's point-speed limit is
+    passed) are the rates scaled down, as a whole.
+
+    Unless ``touching``, ``rows[:n]`` get the links as ``state`` has them, moving at the
+    velocities the rates give them, as a stiff joint speed loop would: pymunk's iterative
+    solver cannot make a long chain of motor constraints agree within a step (a 30-link
+    arm settled 0.6 m from its target), and started from these velocities it only has to
+    resolve what contacts, gravity and the torque limits change. After a contact the
+    motors' torque limits, not the commands, must decide how hard a link presses.
+
+    Args:
+        state: ``(n, 6)`` link rows.
+        targets: The servo's joint targets ``(n,)``.
+        integral: The servo's integral state ``(n,)``.
+        speeds: Commanded joint speeds ``(n,)`` (velocity control).
+        position: Position (servo) or velocity control.
+        touching: Whether the last step had a contact.
+        circles: ``(K, 3)`` obstacles.
+        lever: Arm length beyond each joint ``(n,)``.
+        rows: ``(bodies, 6)`` rows to write into the space.
+        geometry: Link length, link width, joint limit, control period, physics step, step travel.
+        drive: Servo gain, integral gain, largest joint speed, largest point speed.
+        counts: Base and most physics steps.
+    """
+    l0, width, lim, period, dt, travel = geometry
+    gain, ki, max_speed, max_point_speed = drive
+    base, most = counts
+    n = state.shape[0]
+    q = np.empty(n)
+    q[0] = state[0, 0]
+    for i in range(1, n):
+        q[i] = state[i, 0] - state[i - 1, 0]
+    if position:
+        rates, held = _servo_rates(targets, q, integral, gain, ki, max_speed, period)
+    else:
+        rates, held = speeds, integral
+    rates = _within_limits(rates, q, lim, period)
+    if touching:
+        total = 0.0
+        for i in range(n):
+            total += abs(rates[i]) * lever[i]
+        cap = travel / dt
+        if total > cap:
+            rates = rates * (cap / total)
+    speed = peak_point_speed(q, rates, l0, period, 0.5 * width)
+    if speed > max_point_speed:
+        rates, speed = rates * (max_point_speed / speed), max_point_speed
+    measured, reach = 0.0, l0 + 0.5 * width
+    for i in range(n):
+        measured = max(measured, math.hypot(state[i, 3], state[i, 4]) + abs(state[i, 5]) * reach)
+    bound = _TRAVEL_MARGIN * max(speed, measured)
+    free = not touching and not _may_touch(q, rates, bound * period, circles, l0, width, period)
+    if free:
+        bound = speed
+    fastest = most * travel / period
+    if bound > fastest:
+        count = most
+        if speed > 0.0:
+            rates = rates * (fastest / bound)
+    else:
+        count = max(base, math.ceil(bound * period / travel - 1e-9))
+    if not touching:
+        phi, omega, vx, vy = 0.0, 0.0, 0.0, 0.0
+        for i in range(n):
+            rows[i, :3] = state[i, :3]
+            rows[i, 3], rows[i, 4] = vx * l0, vy * l0  # the velocity of the link's proximal joint
+            phi += q[i]
+            omega += rates[i]
+            vx += -omega * math.sin(phi)
+            vy += omega * math.cos(phi)
+            rows[i, 5] = omega
+    return rates, held, count, free
+
+
+@njit(cache=True)
+def _may_touch(
+    q: Joints, rates: FloatArray, travel: float, circles: FloatArray, l0: float, width: float, period: float
+) -> bool:
+    """Whether a link could reach a circle, or a link it is not certified apart from, within ``travel``.
+
+    ``travel`` bounds how far any link point moves in the step; two links close at most
+    twice that. Pairs that the step's joint angles hold apart are not measured.
+    """
+    n = q.shape[0]
+    a = q.reshape(1, n)
+    b = (q + rates * period).reshape(1, n)
+    gap = certified_gaps(a, b, l0, 1.5 * width)  # apart all along the step
+    return motion_may_touch(q, l0, width, circles, travel + 0.5 * width, gap[0])
+
+
+@njit(cache=True)
+def _step_error(state: FloatArray, lim: float, l0: float) -> tuple[float, float]:
+    """What a physics step left to project: the largest joint excess past ``lim`` [rad] and pivot gap [m]."""
+    worst, prev = 0.0, 0.0
+    for i in range(state.shape[0]):
+        worst = max(worst, abs(state[i, 0] - prev))
+        prev = state[i, 0]
+    return max(0.0, worst - lim), _pivot_gap(state, l0)
 
 
 @njit(cache=True)

@@ -32,13 +32,22 @@ default ``w_collision`` (25) is above that sum for the default weights and time 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
 
-__all__ = ["REWARD_TYPES", "REWARD_TERMS", "RewardConfig", "reward_terms", "collision_cost", "collision_bound"]
+__all__ = [
+    "REWARD_TYPES",
+    "REWARD_TERMS",
+    "RewardConfig",
+    "reward_terms",
+    "step_terms",
+    "collision_cost",
+    "collision_bound",
+]
 
 REWARD_TYPES = ("dense", "sparse")
 REWARD_TERMS = ("progress", "success", "time", "control", "collision")
@@ -123,21 +132,28 @@ def _scalar_terms(
     config: RewardConfig, reach: float, d0: float, d1: float, control: float, cost: float
 ) -> dict[str, np.ndarray]:
     """:func:`reward_terms` of one transition given as floats, operation for operation."""
+    return {k: np.asarray(v) for k, v in step_terms(config, reach, d0, d1, control, cost).items()}
+
+
+def step_terms(
+    config: RewardConfig, reach: float, d0: float, d1: float, control: float, cost: float
+) -> dict[str, float]:
+    """:func:`reward_terms` of one env step, as floats: what ``step()`` adds up and reports."""
     threshold = config.success_threshold
     reached, reached_prev = d1 <= threshold, d0 <= threshold
-    progress = config.w_progress * (d0 - d1) / reach if config.reward_type == "dense" else 0.0
-    terms = {
-        "progress": progress,
+    return {
+        "progress": config.w_progress * (d0 - d1) / reach if config.reward_type == "dense" else 0.0,
         "success": config.w_success * (float(reached) - reached_prev),
         "time": 0.0 if reached else -config.w_time,
         "control": -config.w_control * control,
         "collision": -cost,
     }
-    return {k: np.asarray(v) for k, v in terms.items()}
 
 
-def collision_cost(config: RewardConfig, contact: bool, terminal: bool, steps_left: int) -> float:
-    """Cost of a step's contact: ``w_collision``, and the remaining step costs if it ends the episode."""
-    if not contact:
-        return 0.0
-    return config.w_collision + (config.w_time * max(steps_left, 0) if terminal else 0.0)
+def collision_cost(config: RewardConfig, contact: Any, terminal: Any, steps_left: Any) -> Any:
+    """Cost of a step's contact: ``w_collision``, and the remaining step costs if it ends the episode.
+
+    For one step (bools and an int) or a batch (arrays), with the same arithmetic; 0 without contact.
+    """
+    charge = config.w_time * (steps_left * (steps_left > 0))
+    return contact * (config.w_collision + terminal * charge)

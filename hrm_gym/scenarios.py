@@ -15,6 +15,7 @@ import numpy as np
 
 from hrm_gym.geometry import (
     as_obstacles,
+    circles_clear,
     link_clearances,
     segment_circle_distance,
     self_clearance,
@@ -135,17 +136,12 @@ def _self_clear(q: Joints, spec: ArmSpec, margin: float) -> bool:
     return not unsure.any() or bool(self_clearance(q[unsure], spec).min() > margin)
 
 
-def _clearance_to_each(q: Joints, spec: ArmSpec, circles: Obstacles) -> np.ndarray:
-    """Smallest clearance of the configurations ``q`` ``(T, n)`` to each circle, ``(K,)``."""
-    return link_clearances(q, spec, circles).min(axis=(0, 1))
-
-
 def _candidates_ok(cand: Obstacles, witness: Joints, target: Points, spec: ArmSpec, clearance_min: float) -> np.ndarray:
     """Which candidate circles keep ``clearance_min`` from the witness and twice that from the target."""
     ok = np.hypot(*(target - cand[:, :2]).T) - cand[:, 2] >= 2.0 * clearance_min
     ok &= np.hypot(cand[:, 0], cand[:, 1]) - cand[:, 2] > 2.0 * clearance_min  # off the base
     if ok.any():
-        ok[ok] = _clearance_to_each(witness, spec, cand[ok]) >= clearance_min
+        ok[ok] = circles_clear(witness, spec, cand[ok], clearance_min)
     return ok
 
 
