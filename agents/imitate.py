@@ -324,12 +324,8 @@ def finetune(
         raise ValueError(f"select must be one of {SELECTIONS}, got {select!r}")
     torch.set_num_threads(1)
     kwargs = {**ARMS[n_links], **check_env_kwargs(env_kwargs or {})}
-    monitor = {"info_keywords": ("is_success", "contacts")}
     wrap: dict[str, Any] = {"wrapper_class": ShieldWrapper} if shield else {}
-    train_env = make_vec_env(
-        "HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=kwargs, monitor_kwargs=monitor,
-        wrapper_kwargs={"w_intervention": w_intervention} if shield else None, **wrap,
-    )  # fmt: skip
+    train_env = _training_envs(kwargs, shield, w_intervention)
     eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=kwargs, **wrap)
     for stale in ("best_model.zip", "evaluations.npz"):
         (out / stale).unlink(missing_ok=True)
@@ -357,6 +353,23 @@ def finetune(
     train_env.close()
     eval_env.close()
     return tuned
+
+
+def _training_envs(env_kwargs: dict[str, Any], shield: bool, w_intervention: float) -> Any:
+    """PPO's 8 training envs, with episode statistics: one native vector env, or single envs behind the shield."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from agents.vecenv import ArmsVecEnv
+    from baselines.shield import ShieldWrapper
+
+    keywords = ("is_success", "contacts")
+    if not shield:
+        return VecMonitor(ArmsVecEnv("HRMAvoid-v0", 8, seed=TRAIN_SEED, env_kwargs=env_kwargs), info_keywords=keywords)
+    return make_vec_env(
+        "HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=env_kwargs, monitor_kwargs={"info_keywords": keywords},
+        wrapper_class=ShieldWrapper, wrapper_kwargs={"w_intervention": w_intervention},
+    )  # fmt: skip
 
 
 def _hold_action_std(policy: Any, std: float) -> None:

@@ -72,8 +72,16 @@ class EnvConstants:
             servo_gain=physics.servo_gain,
             goal_env=type(get("observation_space")).__name__ == "Dict",
             layout=get("layout"),
-            episode_steps=get("episode_limit"),
+            episode_steps=_time_limit(env) or get("episode_limit"),
         )
+
+
+def _time_limit(env: Any) -> int | None:
+    """The ``max_episode_steps`` of the (first) env's ``TimeLimit``, where its spec says (``gym.make``'s envs)."""
+    first = env.envs[0] if hasattr(env, "envs") else env
+    spec = getattr(first, "spec", None)
+    steps = getattr(spec, "max_episode_steps", None)
+    return steps if isinstance(steps, int) else None
 
 
 @dataclass

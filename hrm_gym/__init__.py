@@ -6,7 +6,7 @@ collision geometry (:mod:`hrm_gym.geometry`) are pure numpy and shared by the
 environment and every planner.
 """
 
-from gymnasium.envs.registration import WrapperSpec, register, registry
+from gymnasium.envs.registration import register, registry
 
 from hrm_gym import geometry, kinematics
 from hrm_gym.spec import ArmSpec
@@ -19,11 +19,13 @@ __version__ = "0.2.0"
 # The passive checker is off: a reset that raises on bad options (as it should) before the
 # checker's first check leaves gymnasium's PassiveEnvChecker broken for the next step.
 # The environments are checked by gymnasium's full check_env in the tests instead.
-# EpisodeLimit tells the env the TimeLimit's steps (the crash charge counts the steps left).
-_LIMIT = WrapperSpec("EpisodeLimit", "hrm_gym.env:EpisodeLimit", {})
-for _id, _entry in (("HRMAvoid-v0", "hrm_gym.env:HRMAvoidEnv"), ("HRMAvoidGoal-v0", "hrm_gym.env:HRMAvoidGoalEnv")):
+_IDS = (
+    ("HRMAvoid-v0", "hrm_gym.env:HRMAvoidEnv", "hrm_gym.vector:HRMAvoidVectorEnv"),
+    ("HRMAvoidGoal-v0", "hrm_gym.env:HRMAvoidGoalEnv", "hrm_gym.vector:HRMAvoidGoalVectorEnv"),
+)
+for _id, _entry, _vector in _IDS:
     if _id not in registry:
         register(
-            id=_id, entry_point=_entry, max_episode_steps=MAX_EPISODE_STEPS, disable_env_checker=True,
-            additional_wrappers=(_LIMIT,),
+            id=_id, entry_point=_entry, vector_entry_point=_vector, max_episode_steps=MAX_EPISODE_STEPS,
+            disable_env_checker=True,
         )  # fmt: skip

@@ -11,6 +11,7 @@ import pytest
 
 import hrm_gym  # noqa: F401
 from baselines.expert import ELMExpert
+from hrm_gym.env import EpisodeLimit
 from hrm_gym.kinematics import joint_jacobians
 from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_bound, reward_terms
 
@@ -193,7 +194,7 @@ def test_success_threshold_can_follow_a_curriculum() -> None:
 @pytest.mark.parametrize("limit", [60, 150, 400])
 def test_a_crash_is_charged_the_steps_its_episode_really_had_left(limit: int) -> None:
     """With any time limit, ending the episode by contact saves no step costs."""
-    env = gym.make("HRMAvoid-v0", n_obstacles=3, max_episode_steps=limit)
+    env = EpisodeLimit(gym.make("HRMAvoid-v0", n_obstacles=3, max_episode_steps=limit))
     config = RewardConfig()
     for seed in SEEDS:
         obs, _ = env.reset(seed=seed)
