@@ -18,6 +18,7 @@ import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 __all__ = ["TABLES", "render", "main"]
 
@@ -135,7 +136,12 @@ def outside_scenes(root: Path) -> str:
 
 
 def leaderboard(root: Path) -> str:
-    """The expert, the peers and the best agent of each method on the 300 ``random`` scenes of 6 links."""
+    """The expert, the peers and each recipe on the 300 ``random`` scenes of 6 links.
+
+    A recipe trained over seeds (``docs/results/seeds/runs.json``) shows the mean over its seeds
+    with the 95 % interval (:func:`seed_interval`); one of a single run (``recipe`` in
+    ``agents/agents.json``) shows that run.
+    """
     suite = [r for r in _rows(root / "evaluation.csv") if r["scenario"] == "random" and r["n_links"] == "6"]
     peers = {r["policy"]: r for r in suite}
     agents = {r["policy"]: r for r in _rows(root / "agents" / "evaluation.csv") if r["scenario"] == "random"}
@@ -144,6 +150,15 @@ def leaderboard(root: Path) -> str:
          _num(peers[policy]["collision_rate"], 3), "-", "-"]
         for policy in PEERS
     ]  # fmt: skip
+    runs, rows = _seed_runs(root)
+    for recipe in dict.fromkeys(r["recipe"] for r in runs):
+        mine = [r for r in runs if r["recipe"] == recipe]
+        cells = [f"`{mine[0]['run'].rsplit('/', 1)[0]}/`", recipe, str(len(mine))]
+        for suffix in ("", "+shield"):
+            for key in ("success_rate", "collision_rate"):
+                mean, _, low, high = seed_interval([float(rows[r["label"] + suffix][key]) for r in mine])
+                cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
+        out.append(cells)
     for a in json.loads((root / "agents" / "agents.json").read_text()):
         if "recipe" in a:
             r, s = agents[a["label"]], agents[a["label"] + "+shield"]
@@ -152,7 +167,109 @@ def leaderboard(root: Path) -> str:
                 f"`{short[1] if short else a['label']}`", a["recipe"], "1", _num(r["success_rate"], 3),
                 _num(r["collision_rate"], 3), _num(s["success_rate"], 3), _num(s["collision_rate"], 3),
             ])  # fmt: skip
-    header = ["policy", "method", "seeds", "success", "contact", "behind the shield: success", "contact"]
+    header = ["policy", "method", "seeds", "success [95 % CI]", "contact", "behind the shield: success", "contact"]
+    return _table(header, out)
+
+
+def env_speed(root: Path) -> str:
+    """``benchmarks/bench_env.py``: env steps/s beside the bare pymunk loop of the same arm, and ``reset()``."""
+    out = [
+        [r["n_links"], r["observation"], f"{int(r['env']):,}", f"{int(r['bare']):,}", _num(r["ratio"], 2),
+         f"{float(r['armsim_share']):.0%}", _num(r["reset_ms"], 2), _num(r["substeps"], 1)]
+        for r in _rows(root / "speed" / "env.csv")
+    ]  # fmt: skip
+    header = ["links", "observation", "env step [steps/s]", "bare pymunk loop [steps/s]", "ratio"]
+    return _table([*header, "in ArmSim.step", "reset() [ms]", "physics steps per control step"], out)
+
+
+def coiled_speed(root: Path) -> str:
+    """``benchmarks/bench_env.py``: the coiled arm's fast motion, per control step."""
+    out = [
+        [r["n_links"], _num(r["ms"], 2), _num(r["substeps"], 1), f"{float(r['turned']):.0%}"]
+        for r in _rows(root / "speed" / "coiled.csv")
+    ]
+    return _table(["links", "ms a control step", "physics steps", "share of the command turned"], out)
+
+
+def vector_speed(root: Path) -> str:
+    """``benchmarks/bench_env.py``: the native vector env against single envs in ``SyncVectorEnv``."""
+    out = [
+        [r["arms"], f"{int(r['native']):,}", f"{int(r['sync']):,}", _num(r["ratio"], 2)]
+        for r in _rows(root / "speed" / "vector.csv")
+    ]
+    return _table(["arms (6 links)", "native vector env [steps/s]", "SyncVectorEnv [steps/s]", "ratio"], out)
+
+
+def train_speed(root: Path) -> str:
+    """``benchmarks/bench_train.py``: SB3 training on the env against a trivial env of the same spaces."""
+    out = [
+        [r["algorithm"], f"{int(r['env']):,}", f"{int(r['trivial']):,}", _num(r["ratio"], 2)]
+        for r in _rows(root / "speed" / "train.csv")
+    ]
+    return _table(["algorithm", "HRMAvoid-v0 [steps/s]", "trivial env, same spaces [steps/s]", "ratio"], out)
+
+
+def seed_interval(scores: list[float]) -> tuple[float, float, float, float]:
+    """Mean, interquartile mean and the 95 % stratified-bootstrap interval of the mean of per-seed scores.
+
+    By ``rliable`` (Agarwal et al., 2021), one task: the runs are the strata's samples;
+    2,000 resamples from a fixed generator, so the interval is the same on every run.
+    """
+    import warnings
+
+    import numpy as np
+    from rliable import library as rly
+    from rliable import metrics
+
+    matrix = np.asarray(scores, dtype=np.float64)[:, None]
+
+    def aggregates(x: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch's notice about its random_state argument
+        point, interval = rly.get_interval_estimates(
+            {"runs": matrix}, aggregates, reps=2000, random_state=np.random.RandomState(0)
+        )
+    (mean, iqm), low, high = point["runs"], interval["runs"][0, 0], interval["runs"][1, 0]
+    return float(mean), float(iqm), float(low), float(high)
+
+
+def _seed_runs(root: Path) -> tuple[list[dict[str, Any]], dict[str, dict[str, str]]]:
+    runs = json.loads((root / "seeds" / "runs.json").read_text())
+    rows = {r["policy"]: r for r in _rows(root / "seeds" / "evaluation.csv") if r["scenario"] == "random"}
+    return runs, rows
+
+
+def recipes(root: Path) -> str:
+    """Each recipe over its seeds on the 300 ``random`` scenes of 6 links: mean, 95 % interval, IQM."""
+    runs, rows = _seed_runs(root)
+    out = []
+    for recipe in dict.fromkeys(r["recipe"] for r in runs):
+        mine = [r for r in runs if r["recipe"] == recipe]
+        cells = [recipe, str(len(mine))]
+        for suffix in ("", "+shield"):
+            success = [float(rows[r["label"] + suffix]["success_rate"]) for r in mine]
+            contact = [float(rows[r["label"] + suffix]["collision_rate"]) for r in mine]
+            mean, iqm, low, high = seed_interval(success)
+            cells += [f"{mean:.3f} [{low:.3f}, {high:.3f}]", f"{iqm:.3f}"]
+            mean, _, low, high = seed_interval(contact)
+            cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
+        out.append(cells)
+    header = ["recipe", "seeds", "success: mean [95 % CI]", "IQM", "contact: mean [95 % CI]"]
+    return _table([*header, "behind the shield: success", "IQM", "contact"], out)
+
+
+def recipe_runs(root: Path) -> str:
+    """Every seed's run of :func:`recipes`, with what trained it."""
+    runs, rows = _seed_runs(root)
+    out = [
+        [r["recipe"], str(r["seed"]), f"`{r['run']}`", r["training"], _num(rows[r["label"]]["success_rate"], 3),
+         _num(rows[r["label"]]["collision_rate"], 3), _num(rows[r["label"] + "+shield"]["success_rate"], 3),
+         _num(rows[r["label"] + "+shield"]["collision_rate"], 3)]
+        for r in runs
+    ]  # fmt: skip
+    header = ["recipe", "seed", "run", "training", "success", "contact", "behind the shield: success", "contact"]
     return _table(header, out)
 
 
@@ -164,9 +281,15 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "agents-6": agents_6,
     "agents-12": agents_12,
     "outside-scenes": outside_scenes,
+    "env-speed": env_speed,
+    "coiled-speed": coiled_speed,
+    "vector-speed": vector_speed,
+    "train-speed": train_speed,
+    "recipes": recipes,
+    "recipe-runs": recipe_runs,
 }
 
-_BLOCK = re.compile(r"(<!-- report:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(\n<!-- /report -->)", re.S)
+_BLOCK = re.compile(r"(<!-- report:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /report -->)", re.S)
 
 
 def render(text: str, root: Path = RESULTS) -> str:
@@ -180,7 +303,9 @@ def render(text: str, root: Path = RESULTS) -> str:
         name = match["name"]
         if name not in TABLES:
             raise ValueError(f"report:{name} is not a table of baselines.report; known: {sorted(TABLES)}")
-        return match[1] + TABLES[name](root) + match[4]
+        if "<!-- report:" in match["body"]:
+            raise ValueError(f"report:{name} has no <!-- /report --> before the next table")
+        return match[1] + TABLES[name](root) + "\n" + match[4]
 
     return _BLOCK.sub(table, text)
 

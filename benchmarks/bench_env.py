@@ -1,36 +1,44 @@
 """Environment benchmark: prints medians and ratios, all measured in one run.
 
-    python benchmarks/bench_env.py [--quick] [--n-links 6 12 30 64]
+    python benchmarks/bench_env.py [--quick] [--n-links 6 12 30 64] [--arms 16 64] [--out docs/results/speed]
 
-Env steps/s for each arm (reach 0.6 m) in one process (``step()`` calls; resets timed apart), with
-the default observation and with ``observe_links=True``, the share of that time in the
-simulation's step (``ArmSim.step``: servo, substep choice, pymunk, projection; the rest is
-the env's own work: action check, kinematics, clearance, reward, observation, wrappers) and
-the physics steps per control step; then ``gym.make_vec`` with two workers, sync and async
-(resets included there, as the vector env resets itself).
+Env steps/s for each arm (reach 0.6 m) in one process (``step()`` calls; resets timed apart),
+with the default observation and with ``observe_links=True``, beside a bare pymunk loop of the
+same arm in the same scene (:func:`hrm_gym.physics.time_bare_loop`: motor rates written, the
+base substeps of ``Space.step``, nothing else) and their ratio; the share of the env's time in
+the simulation's step (``ArmSim.step``: servo, substep choice, pymunk, projection; the rest
+is the env's own work: action check, kinematics, clearance, reward, observation, wrappers),
+``reset()`` and the physics steps per control step. Then the native vector env of ``--arms``
+arms against as many single envs in Gymnasium's ``SyncVectorEnv`` (resets included, as a
+vector env resets itself), and ``AsyncVectorEnv`` with two workers. ``--out`` also writes
+the figures as ``env.csv``, ``coiled.csv`` and ``vector.csv`` there (``python -m
+baselines.report`` makes the documentation's speed tables of them).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import statistics
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
-from hrm_gym.physics import ArmSim, PhysicsConfig
+from hrm_gym.env import unwrap
+from hrm_gym.physics import ArmSim, PhysicsConfig, time_bare_loop
 from hrm_gym.soak import arm_for
 
 
-def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float, float]:
-    """Env ``step()`` calls per second, the share of that time in ``ArmSim.step``, ``reset()`` [ms], mean substeps.
+def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float, float, float]:
+    """Env ``step()`` calls per second, the bare loop's rate, the share in ``ArmSim.step``, ``reset()`` [ms], substeps.
 
     ``gym.make("HRMAvoid-v0")`` under random actions. The median ``reset()`` time is timed
-    apart: random actions end episodes early. ``observe_links`` adds the link geometry
-    blocks to the observation.
+    apart: random actions end episodes early. The bare loop runs the same number of control
+    steps on a fresh simulation of the last scene, with random motor rates.
     """
     simulating, substeps = [0.0], [0]
     original = ArmSim.step
@@ -44,8 +52,12 @@ def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, fl
 
     arm: dict[str, Any] = {"n_links": n, "link_length": 0.6 / n, "link_width": min(0.02, 0.3 / n)}
     env = gym.make("HRMAvoid-v0", observe_links=observe_links, **arm)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, n)).astype(np.float32)
     env.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n)).astype(np.float32)
+    for a in actions[:20]:  # compiled kernels load on their first call
+        env.step(a)
+    env.reset(seed=0)
     stepping, resets = 0.0, []
     ArmSim.step = timed  # type: ignore[method-assign,assignment]
     try:
@@ -59,8 +71,13 @@ def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, fl
                 resets.append(time.perf_counter() - t0)
     finally:
         ArmSim.step = original  # type: ignore[method-assign]
+    base = unwrap(env)
+    scene = base.scene
+    assert scene is not None
+    sim = ArmSim(base.spec_arm, scene.obstacles, scene.q0, base.physics)
+    bare = steps / time_bare_loop(sim, rng.uniform(-1, 1, (steps, n)) * base.physics.max_speed)
     reset_ms = 1e3 * statistics.median(resets) if resets else float("nan")
-    return steps / stepping, simulating[0] / stepping, reset_ms, substeps[0] / steps
+    return steps / stepping, bare, simulating[0] / stepping, reset_ms, substeps[0] / steps
 
 
 def fast_motion(n: int, steps: int = 40) -> tuple[float, float, float]:
@@ -85,47 +102,84 @@ def fast_motion(n: int, steps: int = 40) -> tuple[float, float, float]:
     return 1e3 * (time.perf_counter() - t0) / steps, count / steps, made / (steps * sim.config.control_period)
 
 
-def vec_rate(steps: int, mode: str) -> float:
-    """Env steps per second (summed over 2 workers) of ``gym.make_vec``."""
-    envs = gym.make_vec("HRMAvoid-v0", num_envs=2, vectorization_mode=mode)
+def vector_rate(arms: int, steps: int, mode: str) -> float:
+    """Env steps per second, summed over the arms, of ``gym.make_vec`` in ``mode`` (6 links)."""
+    workers = 2 if mode == "async" else arms
+    envs = gym.make_vec("HRMAvoid-v0", num_envs=workers, vectorization_mode=mode)
     envs.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 2, 6)).astype(np.float32)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, workers, 6)).astype(np.float32)
+    for a in actions[:5]:
+        envs.step(a)
     t0 = time.perf_counter()
     for a in actions:
         envs.step(a)
-    rate = 2 * steps / (time.perf_counter() - t0)
+    rate = workers * steps / (time.perf_counter() - t0)
     envs.close()
     return rate
 
 
 def main() -> None:
-    """Print one line per arm size, then the vector-env lines."""
+    """Print one line per arm size, the coiled-motion lines, then the vector-env lines."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer steps, for a smoke run")
     parser.add_argument("--n-links", type=int, nargs="+", default=[6, 12, 30, 64])
+    parser.add_argument("--arms", type=int, nargs="+", default=[16, 64], help="arms of the vector envs")
+    parser.add_argument("--out", type=Path, help="folder to write env.csv, coiled.csv and vector.csv to")
     args = parser.parse_args()
+    if any(n < 2 or n > 64 for n in args.n_links) or any(a < 1 for a in args.arms):
+        parser.error("--n-links must be within 2..64 and --arms at least 1")
     steps, reps = (1000, 1) if args.quick else (4000, 3)
+    tables: dict[str, list[dict[str, Any]]] = {"env": [], "coiled": [], "vector": []}
     for n in args.n_links:
         for links in (False, True):
             runs = [env_rate(n, steps, links) for _ in range(reps)]
-            env, share = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
-            reset_ms = statistics.median(r[2] for r in runs)
-            sub = statistics.median(r[3] for r in runs)
-            label = "observe_links" if links else "default      "
+            env, bare, share, reset_ms, sub = (statistics.median(r[i] for r in runs) for i in range(5))
+            label = "observe_links" if links else "default"
+            row = {"n_links": n, "observation": label, "env": round(env), "bare": round(bare)}
+            row.update(ratio=round(env / bare, 2), armsim_share=round(share, 2), reset_ms=round(reset_ms, 2))
+            tables["env"].append({**row, "substeps": round(sub, 1)})
             print(
-                f"n={n:2d} {label}  env {env:8.0f} steps/s   of it in ArmSim.step {share:4.0%}   "
-                f"reset {reset_ms:5.1f} ms   substeps {sub:5.1f}",
+                f"n={n:2d} {label:13s}  env {env:7.0f} steps/s   bare pymunk loop {bare:7.0f}   "
+                f"ratio {env / bare:4.2f}   in ArmSim.step {share:4.0%}   reset {reset_ms:5.2f} ms   "
+                f"substeps {sub:5.1f}",
                 flush=True,
             )
     for n in args.n_links:
         motions = [fast_motion(n) for _ in range(reps)]
         ms, sub, made = (statistics.median(m[i] for m in motions) for i in range(3))
+        tables["coiled"].append({"n_links": n, "ms": round(ms, 2), "substeps": round(sub, 1), "turned": round(made, 2)})
         print(
             f"n={n:2d} coiled, its first half turning fast: {ms:6.2f} ms a control step   substeps {sub:5.1f}   "
             f"turned {made:4.0%} of the command"
         )
-    for mode in ("sync", "async"):
-        print(f"make_vec {mode:5s}, 2 envs, n=6: {vec_rate(steps, mode):8.0f} steps/s")
+    vector_steps = max(50, steps // 20)
+    for arms in args.arms:
+        rates: dict[str, list[float]] = {mode: [] for mode in ("sync", "vector_entry_point")}
+        for _ in range(reps):
+            for mode, values in rates.items():
+                values.append(vector_rate(arms, vector_steps, mode))
+        sync, native = (statistics.median(rates[m]) for m in ("sync", "vector_entry_point"))
+        tables["vector"].append(
+            {"arms": arms, "native": round(native), "sync": round(sync), "ratio": round(native / sync, 2)}
+        )
+        print(
+            f"{arms:3d} arms, n=6: native vector env {native:7.0f} steps/s   SyncVectorEnv {sync:7.0f}   "
+            f"ratio {native / sync:4.2f}",
+            flush=True,
+        )
+    print(f"AsyncVectorEnv, 2 workers, n=6: {vector_rate(2, steps, 'async'):7.0f} steps/s")
+    if args.out is not None:
+        write_tables(args.out, tables)
+
+
+def write_tables(folder: Path, tables: dict[str, list[dict[str, Any]]]) -> None:
+    """Each table as ``folder/<name>.csv``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, rows in tables.items():
+        with open(folder / f"{name}.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
 
 
 if __name__ == "__main__":

@@ -1,21 +1,23 @@
 """What the environment costs inside training: SB3 throughput on HRMAvoid-v0 against a trivial env.
 
-    python benchmarks/bench_train.py [--ppo-steps 20000] [--sac-steps 2000] [--repeats 3] [--default-nets]
+    python benchmarks/bench_train.py [--ppo-steps 20000] [--sac-steps 2000] [--repeats 3] [--default-nets] [--out DIR]
 
 The trivial env has the same observation and action spaces and does no work (a constant
 observation, zero reward, episodes of the same length), so the ratio of the two rates is
 the share of training time that is not the environment. Both run as the shipped training
 does: the ``HRMAvoid-v0`` entries of ``agents/hyperparams/ppo.yml`` and ``sac.yml`` (PPO
 with 8 ``DummyVecEnv`` envs and ``VecNormalize``, SAC with one, ``Monitor`` on each, the
-same networks), ``torch.set_num_threads(1)``. ``--default-nets`` uses SB3's default
-networks instead (64 x 64 for PPO), as earlier versions of this benchmark did. The two
-envs take turns, ``--repeats`` times, and the medians are printed: on a shared machine one
-run of each is not enough.
+same networks), ``torch.set_num_threads(1)``; PPO also on the native vector env (the 8 arms
+stepped as one ``HRMAvoidVectorEnv`` through ``agents.vecenv.ArmsVecEnv``). ``--default-nets``
+uses SB3's default networks instead (64 x 64 for PPO). The envs take turns, ``--repeats``
+times, and the medians are printed: on a shared machine one run of each is not enough.
+``--out`` also writes them as ``train.csv`` there.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import statistics
 import time
 from pathlib import Path
@@ -71,15 +73,26 @@ def shipped(algo: str, default_nets: bool = False) -> dict[str, Any]:
 
 
 def rate(algo: str, make: Any, steps: int, default_nets: bool = False) -> float:
-    """Env steps per second of ``algo`` learning for ``steps`` steps on envs from ``make``, as shipped."""
+    """Env steps per second of ``algo`` learning for ``steps`` steps on envs from ``make``, as shipped.
+
+    ``make="native"`` steps the arms as one native vector env (:class:`agents.vecenv.ArmsVecEnv`
+    under ``VecMonitor``) instead of single envs in a ``DummyVecEnv``.
+    """
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from agents.callbacks import ContactRateCallback
+    from agents.vecenv import ArmsVecEnv
 
     entry = shipped(algo, default_nets)
-    venv: Any = make_vec_env(make, n_envs=int(entry.get("n_envs", 1)), seed=0, monitor_kwargs=entry["monitor_kwargs"])
+    n_envs = int(entry.get("n_envs", 1))
+    venv: Any
+    if make == "native":
+        keywords = entry["monitor_kwargs"].get("info_keywords", ())
+        venv = VecMonitor(ArmsVecEnv("HRMAvoid-v0", n_envs, seed=0), info_keywords=keywords)
+    else:
+        venv = make_vec_env(make, n_envs=n_envs, seed=0, monitor_kwargs=entry["monitor_kwargs"])
     if entry.get("normalize"):
         venv = VecNormalize(venv)
     kwargs = {k: v for k, v in entry.items() if k not in _ZOO_ONLY}
@@ -96,20 +109,36 @@ def main() -> None:
     parser.add_argument("--sac-steps", type=int, default=2_000)
     parser.add_argument("--repeats", type=int, default=3, help="turns of each env; medians are printed")
     parser.add_argument("--default-nets", action="store_true", help="SB3's default networks, not the shipped ones")
+    parser.add_argument("--out", type=Path, help="folder to write train.csv to")
     args = parser.parse_args()
     if args.repeats < 1 or args.ppo_steps < 1 or args.sac_steps < 1:
         parser.error("--repeats, --ppo-steps and --sac-steps must be >= 1")
     torch.set_num_threads(1)
     like = gym.make("HRMAvoid-v0")
+    rows: list[dict[str, Any]] = []
     print("| algorithm | HRMAvoid-v0 [steps/s] | trivial env, same spaces [steps/s] | ratio |")
     print("|---|---|---|---|")
     for algo, steps in (("ppo", args.ppo_steps), ("sac", args.sac_steps)):
-        real, trivial = [], []
+        real: list[float] = []
+        trivial: list[float] = []
+        native: list[float] = []
         for _ in range(args.repeats):
             real.append(rate(algo, lambda: gym.make("HRMAvoid-v0"), steps, args.default_nets))
             trivial.append(rate(algo, lambda: Trivial(like), steps, args.default_nets))
-        r, t = statistics.median(real), statistics.median(trivial)
-        print(f"| {algo} | {r:,.0f} | {t:,.0f} | {r / t:.2f} |", flush=True)
+            if algo == "ppo":
+                native.append(rate(algo, "native", steps, args.default_nets))
+        t = statistics.median(trivial)
+        for label, values in ((algo, real), (f"{algo}, native vector env", native)):
+            if values:
+                r = statistics.median(values)
+                rows.append({"algorithm": label, "env": round(r), "trivial": round(t), "ratio": round(r / t, 2)})
+                print(f"| {label} | {r:,.0f} | {t:,.0f} | {r / t:.2f} |", flush=True)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        with open(args.out / "train.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
 
 
 if __name__ == "__main__":

@@ -35,3 +35,24 @@ def test_a_marker_of_an_unknown_table_is_refused(tmp_path, capsys) -> None:
     with pytest.raises(SystemExit) as info:
         report.main(["--check", str(readme), "--results", str(ROOT / "docs/results")])
     assert info.value.code == 2 and "report:nope" in capsys.readouterr().err
+
+
+def test_an_empty_block_is_filled_and_leaves_the_text_after_it() -> None:
+    text = "a\n<!-- report:vector-speed -->\n<!-- /report -->\nb\n<!-- report:coiled-speed -->\n<!-- /report -->\nc\n"
+    out = report.render(text, ROOT / "docs/results")
+    assert out.count("<!-- /report -->") == 2 and "\nb\n" in out and out.endswith("<!-- /report -->\nc\n")
+    assert "| arms (6 links) |" in out and "| links | ms a control step |" in out
+    assert report.render(out, ROOT / "docs/results") == out
+
+
+def test_a_block_without_its_end_is_refused() -> None:
+    text = "<!-- report:vector-speed -->\nold\n<!-- report:coiled-speed -->\n<!-- /report -->\n"
+    with pytest.raises(ValueError, match="vector-speed"):
+        report.render(text, ROOT / "docs/results")
+
+
+def test_seed_statistics_are_rliable_s_and_repeat() -> None:
+    mean, iqm, low, high = report.seed_interval([0.7, 0.8, 0.9])
+    assert mean == pytest.approx(0.8) and iqm == pytest.approx(0.8)
+    assert 0.7 - 1e-9 <= low < mean < high <= 0.9 + 1e-9  # within the seeds, by resampling them
+    assert report.seed_interval([0.7, 0.8, 0.9]) == (mean, iqm, low, high)
