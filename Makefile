@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= all,test,ompl,ray
 
-.PHONY: demo test bench lint install clean report
+.PHONY: demo test bench lint install clean report docs dist
 
 $(STAMP): setup.cfg pyproject.toml
 	python3 -m venv $(VENV)
@@ -24,6 +24,7 @@ test: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 	$(PY) -m baselines.report --check
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --quiet --site-dir build/site
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
@@ -34,8 +35,14 @@ lint: $(STAMP)
 report: $(STAMP)
 	$(PY) -m baselines.report
 
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir build/site
+
+dist: $(STAMP)
+	scripts/wheel_check.sh $(PY)
+
 bench: $(STAMP)
 	$(PY) benchmarks/bench_planner.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build dist *.egg-info
