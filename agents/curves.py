@@ -1,20 +1,21 @@
-"""Learning curves: success rate against environment steps, from the zoo's ``evaluations.npz``.
+"""Learning curves: each recipe's success rate against environment steps, one panel per arm size.
 
-    python -m agents.curves [--out docs/learning_curves.png] [--results docs/results/evaluation.json]
+    python -m agents.curves [--out docs/learning_curves.png] [--results docs/results]
 
-One line per shipped rl-zoo3 run (``agents/trained/<algo>/<env>_<N>/evaluations.npz``) and
-per student fine-tuned by PPO (``agents/trained/<name>/evaluations.npz``), the final
-students of :mod:`agents.imitate` as horizontal dotted lines (their success on the
-evaluation seeds, from ``report.json``), and the ELM expert's success on the suite's
-``random`` scenes (6 links, from ``--results``) as a horizontal line.
+One line per recipe: the mean over its seeds (``docs/results/seeds/runs.json``) with the
+band of the seeds' range, or its one run (the entries of ``agents/agents.json`` and
+``agents-12/agents.json`` that name a ``recipe``). The curve of a run is its
+``evaluations.npz`` (the zoo's, or a fine-tuning's); the steps of a fine-tuning count the
+environment steps of the start it began from (the expert and DAgger episodes of a student,
+the PPO steps of a run it continued). The ELM expert's success on the suite's ``random``
+scenes of that arm is a horizontal line.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
-import re
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -22,103 +23,127 @@ import numpy as np
 from agents import TRAINED
 from baselines.results import check_out_folder
 
-__all__ = ["plot_curves", "main"]
+__all__ = ["plot_curves", "recipe_runs", "start_steps", "main"]
+
+#: The results folders whose ``agents.json`` name single-run recipes, and their arm.
+_SINGLE_RUNS = {"agents": 6, "agents-12": 12}
 
 
-def _expert_success(results: Path) -> float | None:
-    if not results.is_file():
+def start_steps(run: Path, depth: int = 0) -> int:
+    """Environment steps a fine-tuning run began from: those of the student it started from, and of that one's start.
+
+    A run continued from another (``--init``) adds that one's own steps (its PPO steps, or its
+    labelled steps where it only imitated) and that one's start; a run that cloned and
+    fine-tuned in one go starts from its labelled steps. Labelled steps are half the labels
+    with ``--mirror``, whose every label is also mirrored. A zoo run starts from nothing.
+    """
+    report = run / "report.json"
+    if not report.is_file() or depth > 8:
+        return 0
+    data = json.loads(report.read_text())
+    init = str(data.get("args", {}).get("init", "None"))
+    parent = run.parent / Path(init).parent.name  # a shipped student beside it
+    if init != "None" and parent != run and (parent / "report.json").is_file():
+        return (int(data.get("init_steps", 0)) or _own_steps(parent)) + start_steps(parent, depth + 1)
+    imitation = [stage for stage in data.get("stages", []) if not str(stage["stage"]).startswith("ppo")]
+    fine_tuned = (run / "evaluations.npz").is_file()  # else the labelled steps are the run's own, not its start
+    return _labelled_steps(data, imitation[-1]) if imitation and fine_tuned else 0
+
+
+def _own_steps(run: Path) -> int:
+    """The environment steps a student's own training took: its fine-tuning's, else its labelled steps."""
+    npz = run / "evaluations.npz"
+    if npz.is_file():
+        return int(np.load(npz)["timesteps"].max())
+    data = json.loads((run / "report.json").read_text())
+    return _labelled_steps(data, data["stages"][-1])
+
+
+def _labelled_steps(report: dict, stage: dict) -> int:
+    labels = int(stage["labels"])
+    return labels // 2 if str(report.get("args", {}).get("mirror")) == "True" else labels
+
+
+def _run_folder(label: str, root: Path) -> Path:
+    """The shipped run a suite label names: ``algo:name/zip`` is ``root/name``, ``algo:run`` ``root/algo/run``."""
+    algo, _, name = label.partition(":")
+    return root / name.split("/")[0] if "/" in name else root / algo / name
+
+
+def recipe_runs(results: Path, root: Path = TRAINED) -> dict[int, dict[str, list[Path]]]:
+    """The runs of each recipe, by arm size: the seeds' runs, then the single-run recipes not among them.
+
+    A seed's ``run`` is a path from the repository's top; a single run's is found from its
+    suite label under ``root``.
+    """
+    out: dict[int, dict[str, list[Path]]] = {}
+    seeds = results / "seeds" / "runs.json"
+    for r in json.loads(seeds.read_text()) if seeds.is_file() else []:
+        out.setdefault(int(r.get("n_links", 6)), {}).setdefault(r["recipe"], []).append(Path(r["run"]))
+    for folder, arm in _SINGLE_RUNS.items():
+        listing = results / folder / "agents.json"
+        for a in json.loads(listing.read_text()) if listing.is_file() else []:
+            if "recipe" in a and a["recipe"] not in out.get(arm, {}):
+                out.setdefault(arm, {})[a["recipe"]] = [_run_folder(a["label"], root)]
+    return out
+
+
+def _curve(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """Environment steps and success rate of a run's evaluations, or ``None`` where it has none."""
+    npz = run / "evaluations.npz"
+    if not npz.is_file():
         return None
-    rows = json.loads(results.read_text())
-    hits = [r for r in rows if r["policy"] == "elm" and r["n_links"] == 6 and r["scenario"] == "random"]
+    data = np.load(npz)
+    if "successes" not in data.files or data["successes"].size == 0:
+        return None
+    return start_steps(run) + data["timesteps"], data["successes"].mean(axis=1)
+
+
+def _mean_curve(
+    curves: Iterable[tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The seeds' mean, least and greatest success at the evaluation steps all of them reached."""
+    curves = list(curves)
+    steps = curves[0][0][: min(len(c[0]) for c in curves)]
+    values = np.stack([np.interp(steps, x, y) for x, y in curves])
+    return steps, values.mean(axis=0), values.min(axis=0), values.max(axis=0)
+
+
+def _expert_success(results: Path, arm: int) -> float | None:
+    path = results / "evaluation.json"
+    rows = json.loads(path.read_text()) if path.is_file() else []
+    hits = [r for r in rows if r["policy"] == "elm" and r["n_links"] == arm and r["scenario"] == "random"]
     return float(hits[0]["success_rate"]) if hits else None
 
 
-def _arm_of(run: Path) -> str:
-    """Number of links a zoo run trained on, from its ``config.yml`` (``?`` where it does not say).
-
-    ``env_kwargs`` without ``n_links`` (only other env flags given) mean the env's default, 6.
-    """
-    config = next(iter(run.glob("*/config.yml")), None)
-    text = config.read_text() if config is not None else ""
-    found = re.search(r"n_links:\s*(\d+)", text)
-    return found.group(1) if found else ("6" if "env_kwargs" in text else "?")
-
-
-def _observes(run: Path) -> str:
-    """``", observe_<blocks>"`` for each optional observation flag a zoo run turned on, else ``""``."""
-    config = next(iter(run.glob("*/config.yml")), None)
-    text = config.read_text() if config is not None else ""
-    flags = re.findall(r"(observe_\w+):\s*true", text)
-    return "".join(f", {flag}" for flag in flags)
-
-
-def _shielded(run: Path) -> str:
-    """``", behind the shield"`` for a run trained behind :class:`~baselines.shield.ShieldWrapper`, else ``""``."""
-    config = next(iter(run.glob("*/config.yml")), None)
-    report = run / "report.json"
-    zoo = config is not None and "ShieldWrapper" in config.read_text()
-    student = report.is_file() and json.loads(report.read_text()).get("args", {}).get("shield") == "True"
-    return ", behind the shield" if zoo or student else ""
-
-
-def _init_steps(student: Path, depth: int = 0) -> int:
-    """PPO steps a student's fine-tuning started from (``--init``), from its ``report.json``.
-
-    Where the ``--init`` zip is itself a shipped student's, that student's own start is
-    added, so a chain of continued runs lines up end to end.
-    """
-    report = student / "report.json"
-    if not report.is_file():
-        return 0
-    data = json.loads(report.read_text())
-    steps = int(data.get("init_steps", 0))
-    parent = student.parent / Path(str(data.get("args", {}).get("init", "None"))).parent.name
-    if steps and depth < 8 and parent != student and (parent / "report.json").is_file():
-        steps += _init_steps(parent, depth + 1)
-    return steps
-
-
-def _algo(student: Path) -> str:
-    """The algorithm a student's ``report.json`` names (``ppo`` where it names none)."""
-    report = student / "report.json"
-    return str(json.loads(report.read_text()).get("algo", "ppo")) if report.is_file() else "ppo"
-
-
-def plot_curves(out: Path, root: Path = TRAINED, results: Path = Path("docs/results/evaluation.json")) -> Path:
-    """Draw the curves of every run under ``root`` into ``out`` (a PNG)."""
+def plot_curves(out: Path, results: Path = Path("docs/results"), root: Path = TRAINED) -> Path:
+    """Draw every recipe's curve, one panel per arm size, into ``out`` (a PNG)."""
     from baselines._plotting import pyplot
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(11, 5))
-    for npz in sorted(root.glob("*/*/evaluations.npz")):
-        data = np.load(npz)
-        if "successes" not in data.files or data["successes"].size == 0:
-            continue
-        run = npz.parent
-        label = f"{run.parent.name} ({_arm_of(run)} links, {run.name}{_observes(run)}{_shielded(run)})"
-        ax.plot(data["timesteps"], data["successes"].mean(axis=1), marker="o", ms=3, label=label)
-    for npz in sorted(root.glob("*/evaluations.npz")):  # students fine-tuned by RL
-        data = np.load(npz)
-        if "successes" in data.files and data["successes"].size:
-            start, algo = _init_steps(npz.parent), _algo(npz.parent)
-            how = f"PPO continued from a student at {start:,} steps" if start else "PPO from the cloned student"
-            if algo != "ppo":
-                how = f"{algo.upper()} with expert transitions in its replay buffer"
-            label = f"{npz.parent.name} ({how}, fine-tuning steps{_shielded(npz.parent)})"
-            ax.plot(start + data["timesteps"], data["successes"].mean(axis=1), marker="s", ms=3, label=label)
-    styles = itertools.cycle((":", "-.", "--", (0, (1, 4)), (0, (5, 2, 1, 2))))
-    for style, report in zip(styles, sorted(root.glob("*/report.json"))):
-        last = json.loads(report.read_text())["stages"][-1]
-        label = f"{report.parent.name} ({last['demonstrations']} expert episodes, {last['labels']} labels)"
-        ax.axhline(last["success"], ls=style, color="tab:gray", label=label)
-    expert = _expert_success(results)
-    if expert is not None:
-        ax.axhline(expert, color="k", lw=1.5, label="ELM expert (6 links)")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("success rate (evaluation episodes)")
-    ax.set_ylim(0, 1.05)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    arms = recipe_runs(results, root)
+    if not arms:
+        raise ValueError(f"--results {results} names no recipe (seeds/runs.json, agents/agents.json)")
+    fig, axes = plt.subplots(1, len(arms), figsize=(6.5 * len(arms), 4.6), squeeze=False, sharey=True)
+    for ax, (arm, recipes) in zip(axes[0], sorted(arms.items())):
+        for recipe, runs in recipes.items():
+            curves = [c for c in map(_curve, runs) if c is not None]
+            if not curves:
+                continue
+            steps, mean, low, high = _mean_curve(curves)
+            seeds = f"{len(curves)} seeds" if len(curves) > 1 else "1 run"
+            (line,) = ax.plot(steps, mean, marker="o", ms=3, label=f"{recipe} ({seeds})")
+            if len(curves) > 1:
+                ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+        expert = _expert_success(results, arm)
+        if expert is not None:
+            ax.axhline(expert, color="k", lw=1.5, label="ELM expert")
+        ax.set_title(f"{arm} links")
+        ax.set_xlabel("environment steps (with the start a fine-tuning began from)")
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=7)
+    axes[0][0].set_ylabel("success rate (evaluation episodes)")
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -129,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
     """Command line."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("docs/learning_curves.png"))
-    parser.add_argument("--results", type=Path, default=Path("docs/results/evaluation.json"))
+    parser.add_argument("--results", type=Path, default=Path("docs/results"), help="the committed results folder")
     args = parser.parse_args(argv)
     try:
         check_out_folder(args.out.parent, "--out")
@@ -138,17 +163,19 @@ def main(argv: list[str] | None = None) -> None:
         _check_results(args.results)
     except ValueError as exc:
         parser.error(str(exc))
-    print(f"wrote {plot_curves(args.out, results=args.results)}")
+    print(f"wrote {plot_curves(args.out, args.results)}")
 
 
 def _check_results(path: Path) -> None:
-    """``--results`` is missing (no expert line) or the suite's ``evaluation.json``."""
-    if not path.exists():
-        return
+    """``--results`` is a folder whose ``evaluation.json``, where there is one, is the suite's."""
+    if not path.is_dir():
+        raise ValueError(f"--results {path} is not a folder of results (docs/results)")
+    summary = path / "evaluation.json"
     try:
-        json.loads(path.read_text())
+        if summary.exists():
+            json.loads(summary.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"--results {path} is not the suite's evaluation.json ({exc})") from exc
+        raise ValueError(f"--results {path}: evaluation.json is not the suite's ({exc})") from exc
 
 
 def cli() -> int:

@@ -158,43 +158,51 @@ def test_the_zoo_trains_behind_the_shield_from_its_hyperparameters(tmp_path) -> 
     assert "shield" in env.step(np.zeros(6, dtype=np.float32))[-1]
 
 
-def test_learning_curves_draw_every_run_and_name_the_shielded_ones(tmp_path) -> None:
-    from agents import curves
-
-    runs = (
-        ("HRMAvoid-v0_1", "n_links: 6\n"),
-        ("HRMAvoid-v0_2", "n_links: 6\nShieldWrapper\n"),
-        ("HRMAvoid-v0_3", "  - - env_kwargs\n    - observe_approach: true\n"),
-    )
-    for name, config in runs:
-        run = tmp_path / "tqc" / name
-        (run / "HRMAvoid-v0").mkdir(parents=True)
-        (run / "HRMAvoid-v0" / "config.yml").write_text(config)
-        np.savez(run / "evaluations.npz", timesteps=[10, 20], successes=[[0, 1], [1, 1]], results=[[0, 0], [0, 0]])
-    assert curves._shielded(tmp_path / "tqc" / "HRMAvoid-v0_1") == ""
-    assert curves._shielded(tmp_path / "tqc" / "HRMAvoid-v0_2") == ", behind the shield"
-    # Only an env flag on the command line: the zoo's env_kwargs then hold no arm, so the default one.
-    assert curves._arm_of(tmp_path / "tqc" / "HRMAvoid-v0_3") == "6"
-    assert curves._observes(tmp_path / "tqc" / "HRMAvoid-v0_3") == ", observe_approach"
-    assert curves._observes(tmp_path / "tqc" / "HRMAvoid-v0_1") == ""
-    out = curves.plot_curves(tmp_path / "curves.png", root=tmp_path, results=tmp_path / "none.json")
-    assert out.stat().st_size > 1000
-
-
-def test_a_chain_of_continued_students_lines_up_end_to_end(tmp_path) -> None:
+def test_learning_curves_draw_each_recipe_as_the_mean_of_its_seeds(tmp_path) -> None:
     import json
 
     from agents import curves
 
-    def student(name: str, init: str, steps: int) -> None:
-        (tmp_path / name).mkdir()
-        report = {"args": {"init": init}, "init_steps": steps, "stages": []}
-        (tmp_path / name / "report.json").write_text(json.dumps(report))
+    for name, successes in (("seed-1", [[0, 0], [1, 0]]), ("seed-2", [[1, 1], [1, 1], [1, 1]]), ("solo", [[0, 1]])):
+        run = tmp_path / "trained" / "tqc" / name
+        run.mkdir(parents=True)
+        np.savez(run / "evaluations.npz", timesteps=10 * np.arange(1, len(successes) + 1), successes=successes)
+    results = tmp_path / "results"
+    (results / "seeds").mkdir(parents=True)
+    (results / "agents").mkdir()
+    seeds = [{"recipe": "R", "run": str(tmp_path / "trained" / "tqc" / s)} for s in ("seed-1", "seed-2")]
+    (results / "seeds" / "runs.json").write_text(json.dumps(seeds))
+    single = [{"label": "tqc:solo", "recipe": "S"}, {"label": "tqc:seed-1", "recipe": "R"}, {"label": "elm"}]
+    (results / "agents" / "agents.json").write_text(json.dumps(single))
+    arms = curves.recipe_runs(results, tmp_path / "trained")
+    assert list(arms) == [6] and list(arms[6]) == ["R", "S"] and len(arms[6]["R"]) == 2
+    both = [c for c in map(curves._curve, arms[6]["R"]) if c is not None]
+    steps, mean, low, high = curves._mean_curve(both)
+    assert steps.tolist() == [10, 20] and mean.tolist() == [0.5, 0.75]  # up to the shorter run
+    assert low.tolist() == [0.0, 0.5] and high.tolist() == [1.0, 1.0]
+    out = curves.plot_curves(tmp_path / "curves.png", results, tmp_path / "trained")
+    assert out.stat().st_size > 1000
 
-    student("first", "None", 0)
-    student("second", "agents/trained/first/first.zip", 300)
-    student("third", "agents/trained/second/second.zip", 200)
-    assert [curves._init_steps(tmp_path / n) for n in ("first", "second", "third")] == [0, 300, 500]
+
+def test_a_fine_tuning_counts_the_steps_of_the_students_it_began_from(tmp_path) -> None:
+    import json
+
+    from agents import curves
+
+    def student(name: str, init: str, steps: int, labels: int, tuned: bool) -> None:
+        (tmp_path / name).mkdir()
+        stages = [{"stage": "dagger-1", "labels": labels}]
+        report = {"args": {"init": init, "mirror": "True"}, "init_steps": steps, "stages": stages}
+        (tmp_path / name / "report.json").write_text(json.dumps(report))
+        if tuned:
+            np.savez(tmp_path / name / "evaluations.npz", timesteps=[100, 300], successes=[[1], [1]])
+
+    student("imitated", "None", 0, 1000, tuned=False)  # 500 steps, each label mirrored
+    student("tuned", "agents/trained/imitated/imitated.zip", 0, 10, tuned=True)
+    student("continued", "agents/trained/tuned/tuned.zip", 300, 10, tuned=True)
+    student("cloned-and-tuned", "None", 0, 60, tuned=True)
+    steps = [curves.start_steps(tmp_path / n) for n in ("imitated", "tuned", "continued", "cloned-and-tuned")]
+    assert steps == [0, 500, 800, 30]
 
 
 def test_model_spec_names_what_does_not_fit() -> None:
