@@ -72,12 +72,16 @@ class PostureGraph:
     ) -> None:
         self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
 
-    def _layer(self, p: Points, waypoint: int) -> _Layer:
-        q, free = self.family.layer(float(p[0]), float(p[1]))
-        idx = np.flatnonzero(free)
+    def _layers(self, pts: Points) -> list[_Layer]:
+        """The free postures of every waypoint, solved and checked as one batch."""
+        q, within = self.family.layers(np.asarray(pts, dtype=np.float64).reshape(-1, 2))
+        count, size = within.shape
+        flat = np.ascontiguousarray(within).reshape(-1)
+        idx = np.flatnonzero(flat)
         if idx.size:
-            free[idx] = self.checker.postures_free(q[idx])[0]
-        return _Layer.empty(q, free, waypoint)
+            flat[idx] = self.checker.postures_free(q.reshape(flat.size, -1)[idx])[0]
+        free = flat.reshape(count, size)
+        return [_Layer.empty(q[i], free[i].copy(), i) for i in range(count)]
 
     def search(self, pts: Points, q0: Joints | None, max_skip: int) -> Search:
         """Postures through the waypoints ``pts`` ``(N, 2)``, from ``q0`` (checked free) if given.
@@ -88,8 +92,7 @@ class PostureGraph:
         """
         layers: list[_Layer] = []
         skipped = 0
-        for i, p in enumerate(pts):
-            layer = self._layer(p, i)
+        for i, (p, layer) in enumerate(zip(pts, self._layers(pts))):
             if not layers and q0 is None:
                 layer.reached[:] = layer.free
                 layer.cost[layer.free] = 0.0

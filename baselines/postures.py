@@ -12,7 +12,7 @@ import numpy as np
 from baselines import elm
 from hrm_gym.geometry import segment_circle_distance
 from hrm_gym.spec import ArmSpec
-from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
+from hrm_gym.type_aliases import FloatArray, Joints, Obstacles, Points
 
 __all__ = ["PostureFamily", "default_groups", "Grid"]
 
@@ -76,6 +76,12 @@ class PostureFamily:
         """Every posture of the layer grids reaching ``(x, y)`` ``(G, n)``, and which lie within the limits ``(G,)``."""
         sols = [grid.solve(x, y) for grid, _ in self.layer_grids]
         return np.concatenate([sol.q for sol in sols]), np.concatenate([sol.ok for sol in sols])
+
+    def layers(self, points: Points) -> tuple[Joints, np.ndarray]:
+        """:meth:`layer` of every point ``(P, 2)`` at once: postures ``(P, G, n)`` and within the limits ``(P, G)``."""
+        x, y = points[:, 0][:, None], points[:, 1][:, None]
+        sols = [grid.solve(x, y) for grid, _ in self.layer_grids]
+        return np.concatenate([sol.q for sol in sols], axis=1), np.concatenate([sol.ok for sol in sols], axis=1)
 
     def chord_clearance_bound(
         self, sol: elm.GridSolution, k: int, deviation: FloatArray, obstacles: Obstacles
