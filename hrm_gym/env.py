@@ -769,7 +769,7 @@ def _info_array(info: Any, key: str, batch: tuple[int, ...]) -> np.ndarray:
         if isinstance(info, dict):
             return np.asarray(info[key], dtype=np.float64)
         items = np.asarray(info, dtype=object).reshape(-1)
-        values = np.asarray([np.asarray(i[key], dtype=np.float64) for i in items])
+        values = np.asarray([i[key] for i in items], dtype=np.float64)
     except (KeyError, TypeError, IndexError) as exc:
         raise ValueError(
             f"compute_reward needs info[{key!r}] of each transition; with SB3's HerReplayBuffer pass "

@@ -228,3 +228,27 @@ def test_the_time_out_table_counts_every_episode() -> None:
     rows = time_outs.table(outcomes)
     assert sum(r["episodes"] for r in rows) == 3
     assert all(0 <= r["end at a joint limit"] <= r["episodes"] for r in rows)
+
+
+def test_the_lean_her_buffer_keeps_what_compute_reward_reads_and_copies_it_for_free() -> None:
+    import copy
+
+    import yaml
+
+    from agents.her import LeanHerReplayBuffer, lean_info
+
+    env = gym.make("HRMAvoidGoal-v0")
+    env.reset(seed=3)
+    infos = [env.step(env.action_space.sample())[-1] for _ in range(40)]
+    lean = [lean_info(i) for i in infos]
+    assert set(lean[0]) == {"TimeLimit.truncated", "previous_achieved_goal", "reward_control", "reward_collision"}
+    assert copy.deepcopy(lean[0]) is lean[0]
+    with pytest.raises(TypeError):
+        lean[0]["reward_control"] = 0.0
+    rng = np.random.default_rng(0)
+    achieved, desired = rng.uniform(-1, 1, (40, 2)), rng.uniform(-1, 1, (40, 2))  # relabelled goals
+    full = env.unwrapped.compute_reward(achieved, desired, np.array(infos, dtype=object))
+    assert np.array_equal(env.unwrapped.compute_reward(achieved, desired, np.array(lean, dtype=object)), full)
+    for algo in ("tqc", "sac", "td3"):
+        entry = yaml.safe_load((Path(train.__file__).parent / "hyperparams" / f"{algo}.yml").read_text())
+        assert eval(entry["HRMAvoidGoal-v0"]["replay_buffer_class"]) is LeanHerReplayBuffer  # as the zoo reads it

@@ -1,5 +1,6 @@
 # SAC on HRMAvoid (rl-zoo3 format); HER on the goal env. compute_reward reads the goal-free
-# terms and the previous achieved goal from info, so HER needs copy_info_dict=True.
+# terms and the previous achieved goal from info, so HER needs copy_info_dict=True; agents.her's
+# LeanHerReplayBuffer keeps only those of each info, so that copying them is cheap.
 HRMAvoid-v0: &sac-defaults
   n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
@@ -22,5 +23,5 @@ HRMAvoid-v0: &sac-defaults
 HRMAvoidGoal-v0:
   <<: *sac-defaults
   policy: 'MultiInputPolicy'
-  replay_buffer_class: HerReplayBuffer
+  replay_buffer_class: "__import__('agents.her').her.LeanHerReplayBuffer"
   replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4, copy_info_dict=True)"

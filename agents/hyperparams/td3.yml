@@ -1,4 +1,4 @@
-# TD3 on HRMAvoid (rl-zoo3 format); HER on the goal env (copy_info_dict=True, see sac.yml).
+# TD3 on HRMAvoid (rl-zoo3 format); HER on the goal env (copy_info_dict=True, agents.her's lean buffer, see sac.yml).
 HRMAvoid-v0: &td3-defaults
   n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
@@ -23,5 +23,5 @@ HRMAvoid-v0: &td3-defaults
 HRMAvoidGoal-v0:
   <<: *td3-defaults
   policy: 'MultiInputPolicy'
-  replay_buffer_class: HerReplayBuffer
+  replay_buffer_class: "__import__('agents.her').her.LeanHerReplayBuffer"
   replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4, copy_info_dict=True)"
