@@ -1,8 +1,13 @@
-"""``make demo``: the paper's experiments in the pymunk environment, and the suite's headline table."""
+"""``make demo``: the paper's experiments in the pymunk environment, and the suite's headline table.
+
+What the figures measure also goes to ``<out>/paper_figures.json``; a copy in
+``docs/results/`` is what the README's figure table is written from.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 from pathlib import Path
@@ -26,10 +31,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"Fig. 9  workspace: {plot_workspace(sample_workspace(spec), spec, args.out / 'fig9_workspace.png')}")
     path, rms = figures.fig13_circle(args.out)
     print(f"Fig. 13 circular trajectory under position control: RMS error {1e3 * rms:.1f} mm -> {path}")
-    path, clr, ok = figures.fig14_single(args.out)
-    print(f"Fig. 14 one obstacle: reached without contact={ok}, min clearance {1e3 * clr:.1f} mm -> {path}")
-    path, clr, ok = figures.fig15_multi(args.out)
-    print(f"Figs. 15-16 line-arc-line among three obstacles: ok={ok}, min clearance {1e3 * clr:.1f} mm -> {path}")
+    path, clr14, ok14 = figures.fig14_single(args.out)
+    print(f"Fig. 14 one obstacle: reached without contact={ok14}, min clearance {1e3 * clr14:.1f} mm -> {path}")
+    path, clr15, ok15 = figures.fig15_multi(args.out)
+    print(f"Figs. 15-16 line-arc-line among three obstacles: ok={ok15}, min clearance {1e3 * clr15:.1f} mm -> {path}")
+    measured = {"fig13_rms_mm": 1e3 * rms, "fig14_reached": bool(ok14), "fig14_clearance_mm": 1e3 * clr14}
+    measured.update(fig15_ok=bool(ok15), fig15_clearance_mm=1e3 * clr15)
+    (args.out / "paper_figures.json").write_text(json.dumps(measured, indent=2) + "\n")
     print(f"Animation: {figures.animation(args.out)}")
     names = ["elm", "dls-avoid", "fabrik", "random"]
     try:

@@ -138,9 +138,9 @@ def outside_scenes(root: Path) -> str:
 def leaderboard(root: Path) -> str:
     """The expert, the peers and each recipe on the 300 ``random`` scenes of 6 links.
 
-    A recipe trained over seeds (``docs/results/seeds/runs.json``) shows the mean over its seeds
-    with the 95 % interval (:func:`seed_interval`); one of a single run (``recipe`` in
-    ``agents/agents.json``) shows that run.
+    A recipe trained over seeds on the current simulation (``docs/results/seeds/runs.json``)
+    shows the mean over its seeds with the 95 % interval (:func:`seed_interval`); one of a single
+    earlier run (``recipe`` in ``agents/agents.json``, and not among the seeds') shows that run.
     """
     suite = [r for r in _rows(root / "evaluation.csv") if r["scenario"] == "random" and r["n_links"] == "6"]
     peers = {r["policy"]: r for r in suite}
@@ -159,8 +159,9 @@ def leaderboard(root: Path) -> str:
                 mean, _, low, high = seed_interval([float(rows[r["label"] + suffix][key]) for r in mine])
                 cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
         out.append(cells)
+    seeded = {r["recipe"] for r in runs}
     for a in json.loads((root / "agents" / "agents.json").read_text()):
-        if "recipe" in a:
+        if "recipe" in a and a["recipe"] not in seeded:
             r, s = agents[a["label"]], agents[a["label"] + "+shield"]
             short = re.search(r"`([^`]+)`", a["name"])
             out.append([
@@ -169,6 +170,25 @@ def leaderboard(root: Path) -> str:
             ])  # fmt: skip
     header = ["policy", "method", "seeds", "success [95 % CI]", "contact", "behind the shield: success", "contact"]
     return _table(header, out)
+
+
+def paper_figures(root: Path) -> str:
+    """The paper's figures as ``make demo`` draws them, with what ``paper_figures.json`` says they measured."""
+    m = json.loads((root / "paper_figures.json").read_text())
+    reached = "reached without contact" if m["fig14_reached"] else "not reached"
+    planned = "" if m["fig15_ok"] else " (the plan failed)"
+    out = [
+        ["![Fig. 9](docs/fig9_workspace.png)", "**Fig. 9**, the Monte Carlo workspace of the 6-link arm at +-85 deg "
+         "(50,000 configurations drawn within the limits)."],
+        ["![Fig. 13](docs/fig13_circle_track.png)", "**Fig. 13**, a circular end-effector trajectory, desired vs "
+         f"measured in pymunk under position control: RMS error {m['fig13_rms_mm']:.1f} mm once on the circle."],
+        ["![Fig. 14](docs/fig14_single_obstacle.png)", "**Fig. 14**, one obstacle, arm snapshots along the expert's "
+         f"avoiding motion: {reached}, minimum clearance {m['fig14_clearance_mm']:.1f} mm."],
+        ["![Figs. 15-16](docs/fig15_16_multi_obstacle.png)", "**Figs. 15-16**, three obstacles, the line-arc-line "
+         "path outside the inflated (dashed) circles, planned with `plan_path` and run in pymunk: minimum "
+         f"clearance {m['fig15_clearance_mm']:.1f} mm{planned}."],
+    ]  # fmt: skip
+    return _table(["", ""], out)
 
 
 def env_speed(root: Path) -> str:
@@ -207,6 +227,49 @@ def train_speed(root: Path) -> str:
         for r in _rows(root / "speed" / "train.csv")
     ]
     return _table(["algorithm", "HRMAvoid-v0 [steps/s]", "trivial env, same spaces [steps/s]", "ratio"], out)
+
+
+def her_speed(root: Path) -> str:
+    """``benchmarks/bench_train.py``: TQC with hindsight relabelling against TQC without, in steps/s."""
+    out = [[r["algorithm"], _num(r["steps_per_s"], 1), _num(r["ratio"], 2)] for r in _rows(root / "speed" / "her.csv")]
+    return _table(["algorithm", "env steps/s", "of TQC without HER"], out)
+
+
+def planner_speed(root: Path) -> str:
+    """``benchmarks/bench_planner.py``: ELM's solves, ``configure`` and ``plan_to`` on random scenes."""
+    rows = _rows(root / "speed" / "planner.csv")
+    solve = [r for r in rows if r["measure"] == "solve"]
+    configure = [r for r in rows if r["measure"] == "configure"]
+    plan = [r for r in rows if r["measure"] == "plan_to"]
+    arms = " / ".join(r["n_links"] for r in solve)
+    out = [
+        [f"`elm.solve`, n = {arms}", " / ".join(f"{float(r['elm_us']):.1f}" for r in solve) + " us"],
+        [f"`elm.solve_batch`, n = {arms}", " / ".join(f"{float(r['batch_m_per_s']):.1f}" for r in solve) + " M/s"],
+        [f"`peers.dls_ik` on the same targets, n = {arms}",
+         " / ".join(f"{float(r['dls_us']):.0f}" for r in solve) + " us, converging on "
+         + " / ".join(f"{float(r['dls_converged']):.0%}" for r in solve)],
+        [f"`configure`, {' / '.join(r['circles'] for r in configure)} circles",
+         " / ".join(f"{float(r['exact_ms']):.2f}" for r in configure) + " ms"],
+    ]  # fmt: skip
+    for r in plan:
+        share = f"{float(r['solved']):.0%}"
+        cell = f"median {float(r['median_ms']):.1f} ms, worst {float(r['worst_ms']):.1f} ms; solves {share}"
+        out.append([f"`plan_to`, {r['scenes']} random 5-circle scenes (6 links)", cell])
+    return _table(["measure", "figure"], out)
+
+
+def planner_hard(root: Path) -> str:
+    """``benchmarks/bench_planner.py``: ``plan_to`` against OMPL RRTConnect on the hard families."""
+    out = []
+    for r in _rows(root / "speed" / "planner-hard.csv"):
+        elm, ompl, queries = float(r["elm_median_ms"]), float(r["ompl_median_ms"]), r["queries"]
+        out.append([
+            r["n_links"], r["family"], f"{elm:.1f}", _num(r["elm_worst_over_median"], 1),
+            f"{r['elm_solved']}/{queries}",
+            _num(r["ompl_median_ms"], 1), f"{r['ompl_solved']}/{queries}", f"{ompl / elm:.2f}",
+        ])  # fmt: skip
+    header = ["arm", "family", "ELM median ms", "ELM worst / median", "ELM solved", "OMPL median ms", "OMPL solved"]
+    return _table([*header, "OMPL / ELM"], out)
 
 
 def seed_interval(scores: list[float]) -> tuple[float, float, float, float]:
@@ -281,10 +344,14 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "agents-6": agents_6,
     "agents-12": agents_12,
     "outside-scenes": outside_scenes,
+    "paper-figures": paper_figures,
     "env-speed": env_speed,
     "coiled-speed": coiled_speed,
     "vector-speed": vector_speed,
     "train-speed": train_speed,
+    "her-speed": her_speed,
+    "planner-speed": planner_speed,
+    "planner-hard": planner_hard,
     "recipes": recipes,
     "recipe-runs": recipe_runs,
 }

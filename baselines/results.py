@@ -29,6 +29,7 @@ __all__ = [
     "failure_counts",
     "write_summary",
     "atomic_write_text",
+    "write_csv_tables",
     "check_out_folder",
     "TIMING_COLUMNS",
 ]
@@ -172,6 +173,19 @@ def atomic_write_text(path: Path, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def write_csv_tables(folder: Path, tables: dict[str, list[dict[str, Any]]]) -> None:
+    """Each non-empty table (rows of one set of keys) as ``folder/<name>.csv``, written atomically."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, rows in tables.items():
+        if not rows:
+            continue
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(folder / f"{name}.csv", buffer.getvalue())
 
 
 def _mean(values: list[float]) -> float:

@@ -18,7 +18,6 @@ baselines.report`` makes the documentation's speed tables of them).
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from baselines.results import write_csv_tables
 from hrm_gym.env import unwrap
 from hrm_gym.physics import ArmSim, PhysicsConfig, time_bare_loop
 from hrm_gym.soak import arm_for
@@ -169,17 +169,7 @@ def main() -> None:
         )
     print(f"AsyncVectorEnv, 2 workers, n=6: {vector_rate(2, steps, 'async'):7.0f} steps/s")
     if args.out is not None:
-        write_tables(args.out, tables)
-
-
-def write_tables(folder: Path, tables: dict[str, list[dict[str, Any]]]) -> None:
-    """Each table as ``folder/<name>.csv``."""
-    folder.mkdir(parents=True, exist_ok=True)
-    for name, rows in tables.items():
-        with open(folder / f"{name}.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv_tables(args.out, tables)
 
 
 if __name__ == "__main__":

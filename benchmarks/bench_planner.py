@@ -1,12 +1,14 @@
 """Planner benchmark: prints medians and ratios, all measured in one run.
 
-    python benchmarks/bench_planner.py [--quick]
+    python benchmarks/bench_planner.py [--quick] [--out docs/results/speed]
 
 ELM solve latency and batch throughput for n = 6, 12, 30; damped least squares on the
 same targets and the ratio; ``configure`` with 0, 3 and 5 circles (with and without the
 chord broad phase); ``plan_to`` on random 5-circle scenes; and ``plan_to`` on the hard
 families at 6, 12, 30 and 64 links (the suite's arms), with OMPL RRTConnect (1 s budget,
-the OMPL peer's own query) on the same queries in the same run, and the ratio.
+the OMPL peer's own query) on the same queries in the same run, and the ratio. ``--out`` also
+writes them as ``planner.csv`` and ``planner-hard.csv`` there (``python -m baselines.report``
+makes the documentation's planner tables of them).
 """
 
 from __future__ import annotations
@@ -17,12 +19,15 @@ import statistics
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from baselines import elm
 from baselines.peers import dls_ik
 from baselines.planner import ELMPlanner
+from baselines.results import write_csv_tables
 from hrm_gym import ArmSpec
 from hrm_gym.scenarios import make_scene
 
@@ -50,7 +55,10 @@ def reachable_targets(spec: ArmSpec, count: int, seed: int = 0) -> np.ndarray:
     return pts[ok][:count]
 
 
-def bench_solve(n: int, quick: bool) -> None:
+Row = dict[str, Any]
+
+
+def bench_solve(n: int, quick: bool) -> Row:
     """Scalar and batched ELM against DLS on the same targets."""
     spec = arm(n)
     targets = reachable_targets(spec, 50 if quick else 200)
@@ -70,9 +78,11 @@ def bench_solve(n: int, quick: bool) -> None:
         f"n={n:2d}  elm.solve {m_elm:7.1f} us   solve_batch {rate / 1e6:5.2f} M solves/s   "
         f"dls_ik {m_dls:8.1f} us (converged {dls_ok:.0%})   dls/elm {m_dls / m_elm:6.1f}x"
     )
+    return {"measure": "solve", "n_links": n, "elm_us": round(m_elm, 1), "batch_m_per_s": round(rate / 1e6, 2),
+            "dls_us": round(m_dls, 1), "dls_converged": round(float(dls_ok), 2)}  # fmt: skip
 
 
-def bench_configure(n_circles: int, quick: bool) -> None:
+def bench_configure(n_circles: int, quick: bool) -> Row:
     """``configure`` on random scenes' targets, exact test only and with the broad phase."""
     spec = arm(6)
     res = {}
@@ -87,9 +97,11 @@ def bench_configure(n_circles: int, quick: bool) -> None:
         f"configure, {n_circles} circles: {res[False] / 1e3:6.3f} ms exact test   "
         f"{res[True] / 1e3:6.3f} ms with chord broad phase   (broad/exact {res[True] / res[False]:.2f}x)"
     )
+    return {"measure": "configure", "circles": n_circles, "exact_ms": round(res[False] / 1e3, 3),
+            "broad_ms": round(res[True] / 1e3, 3)}  # fmt: skip
 
 
-def bench_plan_to(quick: bool) -> None:
+def bench_plan_to(quick: bool) -> Row:
     """``plan_to`` from each random 5-circle scene's start to its target."""
     spec = arm(6)
     times, ok = [], []
@@ -105,15 +117,18 @@ def bench_plan_to(quick: bool) -> None:
         f"plan_to, 5 circles: median {statistics.median(times):6.1f} ms over all scenes, "
         f"{statistics.median(ok_times):6.1f} ms over solved ones; solved {np.mean(ok):.0%} of {len(ok)}"
     )
+    return {"measure": "plan_to", "median_ms": round(statistics.median(times), 2), "worst_ms": round(max(times), 2),
+            "solved": round(float(np.mean(ok)), 3), "scenes": len(ok)}  # fmt: skip
 
 
-def bench_hard(quick: bool) -> None:
+def bench_hard(quick: bool) -> list[Row]:
     """``plan_to`` against OMPL RRTConnect on the hard families, per arm: medians, worst and success."""
     from baselines.evaluate import ARMS, env_kwargs_for, make_env
     from baselines.peers import OMPLPolicy
     from hrm_gym.scenarios import HARD_FAMILIES, hard_scene
 
     seeds = range(100, 102 if quick else 105)
+    rows: list[Row] = []
     print("| arm | family | ELM median ms | ELM worst / median | ELM solved | OMPL median ms | OMPL solved |", end="")
     print(" OMPL / ELM |")
     print("|---|---|---|---|---|---|---|---|")
@@ -145,20 +160,29 @@ def bench_hard(quick: bool) -> None:
                 f"{m_ompl:.1f} | {sum(ok_ompl)}/{len(ok_ompl)} | {m_ompl / m_elm:.2f} |",
                 flush=True,
             )
+            rows.append(
+                {"n_links": n, "family": family, "elm_median_ms": round(m_elm, 1),
+                 "elm_worst_over_median": round(max(t_elm) / m_elm, 1), "elm_solved": sum(ok_elm),
+                 "ompl_median_ms": round(m_ompl, 1), "ompl_solved": sum(ok_ompl), "queries": len(ok_elm)}
+            )  # fmt: skip
         env.close()
+    return rows
 
 
 def main() -> None:
     """Run every benchmark and print one line each."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer samples, for a smoke run")
+    parser.add_argument("--out", type=Path, help="folder to write planner.csv and planner-hard.csv to")
     args = parser.parse_args()
-    for n in (6, 12, 30):
-        bench_solve(n, args.quick)
-    for k in (0, 3, 5):
-        bench_configure(k, args.quick)
-    bench_plan_to(args.quick)
-    bench_hard(args.quick)
+    measures = [bench_solve(n, args.quick) for n in (6, 12, 30)]
+    measures += [bench_configure(k, args.quick) for k in (0, 3, 5)]
+    measures.append(bench_plan_to(args.quick))
+    hard = bench_hard(args.quick)
+    if args.out is not None:
+        keys = list(dict.fromkeys(k for row in measures for k in row))
+        write_csv_tables(args.out, {"planner": [{k: row.get(k, "") for k in keys} for row in measures]})
+        write_csv_tables(args.out, {"planner-hard": hard})
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ times, and the medians are printed: on a shared machine one run of each is not e
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 import time
 from pathlib import Path
@@ -27,8 +26,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 import yaml
+from stable_baselines3 import HerReplayBuffer
 
 import hrm_gym  # noqa: F401  (registers the environments)
+from baselines.results import write_csv_tables
 from hrm_gym import MAX_EPISODE_STEPS
 
 
@@ -57,16 +58,16 @@ _ZOO_ONLY = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "moni
 _HYPERPARAMS = Path(__file__).resolve().parents[1] / "agents" / "hyperparams"
 
 
-def shipped(algo: str, default_nets: bool = False) -> dict[str, Any]:
-    """The ``HRMAvoid-v0`` entry of the shipped ``agents/hyperparams/<algo>.yml``, as plain values.
+def shipped(algo: str, default_nets: bool = False, env_id: str = "HRMAvoid-v0") -> dict[str, Any]:
+    """The ``env_id`` entry of the shipped ``agents/hyperparams/<algo>.yml``, as plain values.
 
-    String values the zoo evaluates (``policy_kwargs``, ``monitor_kwargs``) are evaluated
-    here the same way, with ``dict`` as the only name.
+    String values the zoo evaluates (``policy_kwargs``, ``monitor_kwargs``, the replay
+    buffer's class and arguments) are evaluated here the same way: our own shipped file.
     """
-    entry = dict(yaml.safe_load((_HYPERPARAMS / f"{algo}.yml").read_text())["HRMAvoid-v0"])
-    for key in ("policy_kwargs", "monitor_kwargs"):
+    entry = dict(yaml.safe_load((_HYPERPARAMS / f"{algo}.yml").read_text())[env_id])
+    for key in ("policy_kwargs", "monitor_kwargs", "replay_buffer_class", "replay_buffer_kwargs"):
         if isinstance(entry.get(key), str):
-            entry[key] = eval(entry[key], {"__builtins__": {}, "dict": dict})  # our own shipped file
+            entry[key] = eval(entry[key], {"dict": dict, "HerReplayBuffer": HerReplayBuffer})
     if default_nets:
         entry.pop("policy_kwargs", None)
     return entry
@@ -102,17 +103,39 @@ def rate(algo: str, make: Any, steps: int, default_nets: bool = False) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def her_rate(buffer: str, steps: int) -> float:
+    """Env steps per second of the shipped TQC, on ``HRMAvoid-v0`` (``buffer="none"``) or with HER on the goal env.
+
+    ``buffer="lean"`` is the shipped goal entry (``agents.her.LeanHerReplayBuffer``),
+    ``"sb3"`` the same with SB3's own ``HerReplayBuffer``, which deep-copies whole infos.
+    """
+    from sb3_contrib import TQC
+    from stable_baselines3.common.env_util import make_vec_env
+
+    env_id = "HRMAvoid-v0" if buffer == "none" else "HRMAvoidGoal-v0"
+    entry = shipped("tqc", env_id=env_id)
+    if buffer == "sb3":
+        entry["replay_buffer_class"] = HerReplayBuffer
+    venv = make_vec_env(env_id, n_envs=1, seed=0, monitor_kwargs=entry["monitor_kwargs"])
+    kwargs = {k: v for k, v in entry.items() if k not in _ZOO_ONLY}
+    model = TQC(entry["policy"], venv, seed=0, device="cpu", **kwargs)
+    t0 = time.perf_counter()
+    model.learn(steps)
+    return steps / (time.perf_counter() - t0)
+
+
 def main() -> None:
-    """Print both median rates and their ratio for PPO and SAC."""
+    """Print the median rates and their ratios: PPO and SAC against the trivial env, TQC with HER against without."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ppo-steps", type=int, default=20_000)
     parser.add_argument("--sac-steps", type=int, default=2_000)
+    parser.add_argument("--her-steps", type=int, default=3_000, help="TQC steps with and without HER (1,000 to start)")
     parser.add_argument("--repeats", type=int, default=3, help="turns of each env; medians are printed")
     parser.add_argument("--default-nets", action="store_true", help="SB3's default networks, not the shipped ones")
     parser.add_argument("--out", type=Path, help="folder to write train.csv to")
     args = parser.parse_args()
-    if args.repeats < 1 or args.ppo_steps < 1 or args.sac_steps < 1:
-        parser.error("--repeats, --ppo-steps and --sac-steps must be >= 1")
+    if args.repeats < 1 or args.ppo_steps < 1 or args.sac_steps < 1 or args.her_steps < 1:
+        parser.error("--repeats, --ppo-steps, --sac-steps and --her-steps must be >= 1")
     torch.set_num_threads(1)
     like = gym.make("HRMAvoid-v0")
     rows: list[dict[str, Any]] = []
@@ -133,12 +156,19 @@ def main() -> None:
                 r = statistics.median(values)
                 rows.append({"algorithm": label, "env": round(r), "trivial": round(t), "ratio": round(r / t, 2)})
                 print(f"| {label} | {r:,.0f} | {t:,.0f} | {r / t:.2f} |", flush=True)
+    her: dict[str, list[float]] = {"none": [], "sb3": [], "lean": []}
+    for _ in range(args.repeats):
+        for buffer, values in her.items():
+            values.append(her_rate(buffer, args.her_steps))
+    base = statistics.median(her["none"])
+    names = {"none": "TQC, HRMAvoid-v0", "sb3": "TQC + SB3's HerReplayBuffer", "lean": "TQC + LeanHerReplayBuffer"}
+    her_rows = []
+    for buffer, values in her.items():
+        r = statistics.median(values)
+        her_rows.append({"algorithm": names[buffer], "steps_per_s": round(r, 1), "ratio": round(r / base, 2)})
+        print(f"| {names[buffer]} | {r:,.1f} steps/s | of TQC without HER {r / base:.2f} |", flush=True)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        with open(args.out / "train.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv_tables(args.out, {"train": rows, "her": her_rows})
 
 
 if __name__ == "__main__":
