@@ -13,7 +13,7 @@ from hrm_gym.spec import ArmSpec
 from hrm_gym.task import MAX_EPISODE_STEPS
 
 __all__ = ["ArmSpec", "MAX_EPISODE_STEPS", "geometry", "kinematics"]
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 
 # The passive checker is off: a reset that raises on bad options (as it should) before the
