@@ -153,7 +153,7 @@ def leaderboard(root: Path) -> str:
     runs, rows = _seed_runs(root)
     for recipe in dict.fromkeys(r["recipe"] for r in runs):
         mine = [r for r in runs if r["recipe"] == recipe]
-        cells = [f"`{mine[0]['run'].rsplit('/', 1)[0]}/`", recipe, str(len(mine))]
+        cells = [", ".join(f"`{Path(r['run']).name}`" for r in mine), recipe, str(len(mine))]
         for suffix in ("", "+shield"):
             for key in ("success_rate", "collision_rate"):
                 mean, _, low, high = seed_interval([float(rows[r["label"] + suffix][key]) for r in mine])

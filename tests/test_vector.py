@@ -49,7 +49,8 @@ def test_every_arm_steps_as_a_single_env_of_the_same_seed(env_id: str, kwargs: d
         for mine, theirs in zip(got[:4], want[:4]):
             assert _same(mine, theirs)
         for key, value in want[4].items():
-            assert _same(got[4][key], value), key
+            if key.lstrip("_") != "TimeLimit.truncated":  # rl_zoo3, once imported, patches TimeLimit to add it
+                assert _same(got[4][key], value), key
         ends += int(np.sum(want[2] | want[3]))
     assert ends >= 6  # every arm was truncated at least twice, so autoresets were compared too
 
