@@ -151,13 +151,10 @@ def leaderboard(root: Path) -> str:
         for policy in PEERS
     ]  # fmt: skip
     runs, rows = _seed_runs(root)
-    for recipe in dict.fromkeys(r["recipe"] for r in runs):
-        mine = [r for r in runs if r["recipe"] == recipe]
+    for recipe, mine in _recipes_of(runs).items():
         cells = [", ".join(f"`{Path(r['run']).name}`" for r in mine), recipe, str(len(mine))]
         for suffix in ("", "+shield"):
-            for key in ("success_rate", "collision_rate"):
-                mean, _, low, high = seed_interval([float(rows[r["label"] + suffix][key]) for r in mine])
-                cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
+            cells += [_over_seeds(mine, rows, suffix, key)[0] for key in ("success_rate", "collision_rate")]
         out.append(cells)
     seeded = {r["recipe"] for r in runs}
     for a in json.loads((root / "agents" / "agents.json").read_text()):
@@ -304,20 +301,29 @@ def _seed_runs(root: Path) -> tuple[list[dict[str, Any]], dict[str, dict[str, st
     return runs, rows
 
 
+def _recipes_of(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """The seed runs of each recipe, in the order the recipes first appear."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for r in runs:
+        out.setdefault(r["recipe"], []).append(r)
+    return out
+
+
+def _over_seeds(mine: list[dict[str, Any]], rows: dict[str, dict[str, str]], suffix: str, key: str) -> list[str]:
+    """``key`` of the runs ``mine`` (their ``suffix`` rows) over the seeds: ``"mean [low, high]"`` and the IQM."""
+    mean, iqm, low, high = seed_interval([float(rows[r["label"] + suffix][key]) for r in mine])
+    return [f"{mean:.3f} [{low:.3f}, {high:.3f}]", f"{iqm:.3f}"]
+
+
 def recipes(root: Path) -> str:
     """Each recipe over its seeds on the 300 ``random`` scenes of 6 links: mean, 95 % interval, IQM."""
     runs, rows = _seed_runs(root)
     out = []
-    for recipe in dict.fromkeys(r["recipe"] for r in runs):
-        mine = [r for r in runs if r["recipe"] == recipe]
+    for recipe, mine in _recipes_of(runs).items():
         cells = [recipe, str(len(mine))]
         for suffix in ("", "+shield"):
-            success = [float(rows[r["label"] + suffix]["success_rate"]) for r in mine]
-            contact = [float(rows[r["label"] + suffix]["collision_rate"]) for r in mine]
-            mean, iqm, low, high = seed_interval(success)
-            cells += [f"{mean:.3f} [{low:.3f}, {high:.3f}]", f"{iqm:.3f}"]
-            mean, _, low, high = seed_interval(contact)
-            cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
+            cells += _over_seeds(mine, rows, suffix, "success_rate")
+            cells += _over_seeds(mine, rows, suffix, "collision_rate")[:1]
         out.append(cells)
     header = ["recipe", "seeds", "success: mean [95 % CI]", "IQM", "contact: mean [95 % CI]"]
     return _table([*header, "behind the shield: success", "IQM", "contact"], out)
