@@ -234,11 +234,19 @@ class ELMGrid:
         group: Links per equivalent link (must divide ``n``; not checked here).
         beta: Betas [rad], any shape broadcast against ``elbow``.
         elbow: Elbow signs (+-1).
+        sides: Which side of its chord each equivalent link's real links bulge to, ``m``
+            signs (+-1): equivalent link ``i`` takes ``sides[i] * beta``. Every chord keeps
+            its length, so the chain and its solution stay the same; only the joints differ.
+            ``None`` (the paper's posture) is all +1. Ignored for ``group == 1`` and ``m == 1``.
     """
 
-    def __init__(self, spec: ArmSpec, group: int, beta: ArrayLike, elbow: ArrayLike) -> None:
+    def __init__(
+        self, spec: ArmSpec, group: int, beta: ArrayLike, elbow: ArrayLike, sides: ArrayLike | None = None
+    ) -> None:
         n, k = spec.n_links, group
         self.spec, self.k, self.m = spec, k, n // k
+        #: Side signs ``(m,)`` of the equivalent links, or ``None`` for all +1.
+        self.sides = _check_sides(sides, self.m) if sides is not None and k > 1 and self.m > 1 else None
         beta = np.asarray(beta, dtype=np.float64)
         self.elbow = np.asarray(elbow, dtype=np.float64)
         self.beta = np.zeros_like(beta) if k == 1 else beta
@@ -282,13 +290,21 @@ class ELMGrid:
         between = 2.0 * beta - theta
         shape = np.broadcast_shapes(q0.shape, between.shape, np.shape(beta))
         q = np.empty(shape + (n,))
-        q[..., 1:] = (self._within if m > 1 else -2.0 * beta / max(k - 1, 1))[..., None]
-        if m > 1:
-            q[..., k::k] = between[..., None]
-        q[..., 0] = q0
         lim = spec.joint_limit + 1e-12
+        if self.sides is None:
+            q[..., 1:] = (self._within if m > 1 else -2.0 * beta / max(k - 1, 1))[..., None]
+            if m > 1:
+                q[..., k::k] = between[..., None]
+            between_ok = (m == 1) | (np.abs(between) <= lim)
+        else:
+            s = self.sides
+            q0 = wrap_angle(alpha + s[0] * beta)
+            q[..., 1:] = self._within[..., None] * np.repeat(s, k)[1:]
+            q[..., k::k] = beta[..., None] * (s[:-1] + s[1:]) - theta[..., None]
+            between_ok = np.abs(q[..., k::k]).max(axis=-1) <= lim
+        q[..., 0] = q0
         within_ok = self.within_ok if m > 1 else np.abs(2.0 * beta / max(k - 1, 1)) <= lim
-        limits_ok = within_ok & (np.abs(q0) <= lim) & ((m == 1) | (np.abs(between) <= lim))
+        limits_ok = within_ok & (np.abs(q0) <= lim) & between_ok
         code = np.where(limits_ok, _OK, _LIMIT).astype(np.int8)
         code = np.where(r <= reach * (1.0 + 1e-12), code, _OUT_OF_REACH)
         code = np.where(self.valid, code, _BAD_BETA)
@@ -296,6 +312,14 @@ class ELMGrid:
         return GridSolution(
             q, code == _OK, code, _fit(alpha, shape), _fit(theta, shape), _fit(beta, shape), _fit(length, shape)
         )
+
+
+def _check_sides(sides: ArrayLike, m: int) -> np.ndarray:
+    """``sides`` as ``m`` floats of +-1, or ``ValueError``."""
+    s = np.asarray(sides, dtype=np.float64)
+    if s.shape != (m,) or not np.all((s == 1.0) | (s == -1.0)):
+        raise ValueError(f"sides must be {m} signs (+1 or -1), one per equivalent link, got {np.shape(sides)}")
+    return s
 
 
 def _fit(a: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:

@@ -15,6 +15,7 @@ routes point-to-point planning tries (:mod:`baselines.routes`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,6 +102,11 @@ class ELMPlanner:
             (see ``benchmarks/bench_planner.py``).
         max_skip: Consecutive route waypoints that ``plan_to`` may leave out where no
             free posture reaches them (see :meth:`plan_path`).
+        sides: Side patterns per group size of the wider family (see
+            :func:`~baselines.postures.side_patterns`): where the paper's postures, every
+            real link bent to the same side of its equivalent link, give no plan or no
+            configuration, ``plan_to`` and ``configure`` search again with each equivalent
+            link bent to its own side. 1 searches the paper's postures only.
     """
 
     def __init__(
@@ -116,6 +122,7 @@ class ELMPlanner:
         route_clearance: float = 0.02,
         broad_phase: bool = False,
         max_skip: int = 10,
+        sides: int = 8,
     ) -> None:
         elm.check_spec(spec)
         margin = checks.number("margin", margin, low=0.0)
@@ -141,8 +148,14 @@ class ELMPlanner:
         self.margin, self.self_margin = self.checker.margin, self.checker.self_margin
         self._clearance_cap = 4.0 * self.margin
         self.groups = tuple(elm.check_group(spec, g) for g in (groups or default_groups(spec.n_links)))
+        sides = checks.integer("sides", sides, 1, 64)
         self.family = PostureFamily(spec, self.groups, n_beta)
-        self.graph = PostureGraph(self.family, self.checker, self._no_config_reason)
+        self.graph = PostureGraph(self.family, self.checker, self._no_config_reason, self._refined_onto)
+        self._narrow = (self.family, self.graph)
+        self._wide: tuple[PostureFamily, PostureGraph] | None = None
+        if sides > 1:
+            wide = PostureFamily(spec, self.groups, n_beta, sides)
+            self._wide = (wide, PostureGraph(wide, self.checker, self._no_config_reason, self._refined_onto))
 
     # ----------------------------------------------------------------- checks
     def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:
@@ -232,13 +245,27 @@ class ELMPlanner:
             A :class:`Plan` with one row, or no rows and ``ok=False`` with a reason.
         """
         prev = None if prev_q is None else as_joints(prev_q, self.spec, "prev_q")
+        return self._or_wider(lambda: self._configure(target, prev))
+
+    def _configure(self, target: ArrayLike, prev: Joints | None) -> Plan:
+        """:meth:`configure` with the current family."""
         q, clr = self.candidates(target)
-        if q.shape[0] == 0:
-            return self._plan([], False, self._no_config_reason(target))
-        best = self.select(q, clr, prev)
+        best = self.select(q, clr, prev) if q.shape[0] else np.zeros(0, dtype=np.intp)
         if best.size == 0:
             return self._plan([], False, self._no_config_reason(target))
         return self._plan([q[best[0]]], True, "")
+
+    def _or_wider(self, attempt: Callable[[], Plan]) -> Plan:
+        """``attempt()``, and where it fails, ``attempt()`` again with the wider family if there is one."""
+        plan = attempt()
+        if plan.ok or self._wide is None:
+            return plan
+        self.family, self.graph = self._wide
+        try:
+            wide = attempt()
+        finally:
+            self.family, self.graph = self._narrow
+        return wide if wide.ok else plan
 
     def _no_config_reason(self, target: ArrayLike) -> str:
         x, y = elm.as_target(target)
@@ -339,8 +366,27 @@ class ELMPlanner:
         once, with the plan along the first route as far as that goes (``reason`` says which
         waypoint stopped it and why).
         """
-        plan = self._plan_to(q_start, target)
+        q0 = as_joints(q_start, self.spec, "q_start")
+        if q0.ndim != 1 or not within_limits(q0, self.spec):
+            lim = self.spec.joint_limit
+            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
+        goal = paths.as_points(target, "target")[0]
+        refused = self._refusal(q0, goal)
+        if refused is not None:
+            return refused
+        plan = self._or_wider(lambda: self._plan_to(q0, goal))
         return self.shortcut(plan) if shortcut and plan.ok else plan
+
+    def _refusal(self, q0: Joints, goal: Points) -> Plan | None:
+        """The failed plan of a start in collision or inside the margin, or of a target out of reach; else ``None``."""
+        free, clr = self._config_free(q0[None])
+        if not free[0]:
+            return self._plan([q0], False, self._start_reason(float(clr[0])))
+        if math.hypot(*goal) > self.spec.reach:
+            return self._plan(
+                [q0], False, f"target ({goal[0]:.4g}, {goal[1]:.4g}) is beyond the arm's reach {self.spec.reach:g} m"
+            )
+        return None
 
     def shortcut(self, plan: Plan, candidates: int = 8) -> Plan:
         """Shorten a joint trajectory by straight joint moves that skip ahead where they are free.
@@ -364,20 +410,8 @@ class ELMPlanner:
             rows.extend(self._interpolate(q[a], q[b]))
         return self._plan(rows, True, "")
 
-    def _plan_to(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
-        """:meth:`plan_to` before shortcutting."""
-        q0 = as_joints(q_start, self.spec, "q_start")
-        if q0.ndim != 1 or not within_limits(q0, self.spec):
-            lim = self.spec.joint_limit
-            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
-        goal = paths.as_points(target, "target")[0]
-        free, clr = self._config_free(q0[None])
-        if not free[0]:
-            return self._plan([q0], False, self._start_reason(float(clr[0])))
-        if math.hypot(*goal) > self.spec.reach:
-            return self._plan(
-                [q0], False, f"target ({goal[0]:.4g}, {goal[1]:.4g}) is beyond the arm's reach {self.spec.reach:g} m"
-            )
+    def _plan_to(self, q0: Joints, goal: Points) -> Plan:
+        """:meth:`plan_to` of a free start and a target within reach with the current family, before shortcutting."""
         start = chain_points(q0, self.spec.link_length)[-1]
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         if not self._reachable(goal):
@@ -452,6 +486,13 @@ class ELMPlanner:
         if keep.any():
             keep[keep] = self.checker.postures_free(refined[keep])[0]
         return refined[keep]
+
+    def _refined_onto(self, q: Joints, point: Points) -> Joints | None:
+        """``q`` moved onto ``point`` and away from the circles in the null space (``None`` where it misses it)."""
+        influence = self.margin + 0.5 * self.spec.link_width + self.route_clearance
+        refined = refine_posture(q, point, self.spec, self.obstacles, influence)
+        miss = float(np.hypot(*(chain_points(refined, self.spec.link_length)[-1] - point)))
+        return refined if miss <= 1e-3 * self.spec.reach else None
 
     def _reachable(self, goal: Points) -> bool:
         """Whether any searched posture reaching ``goal`` is free of circles and of itself."""

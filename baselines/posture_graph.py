@@ -20,6 +20,9 @@ from hrm_gym.type_aliases import FloatArray, Joints, Points
 
 __all__ = ["PostureGraph", "Search"]
 
+#: Times one search may leave the family for a refined posture, and the postures refined each time.
+_BRIDGES, _BRIDGE_SEEDS = 2, 3
+
 
 @dataclass(frozen=True)
 class Search:
@@ -68,9 +71,14 @@ class PostureGraph:
     """
 
     def __init__(
-        self, family: PostureFamily, checker: CollisionChecker, no_config_reason: Callable[[Points], str]
+        self,
+        family: PostureFamily,
+        checker: CollisionChecker,
+        no_config_reason: Callable[[Points], str],
+        refine: Callable[[Joints, Points], Joints | None] | None = None,
     ) -> None:
         self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
+        self._refine = refine
 
     def _layers(self, pts: Points) -> list[_Layer]:
         """The free postures of every waypoint, solved and checked as one batch."""
@@ -83,12 +91,14 @@ class PostureGraph:
         free = flat.reshape(count, size)
         return [_Layer.empty(q[i], free[i].copy(), i) for i in range(count)]
 
-    def search(self, pts: Points, q0: Joints | None, max_skip: int) -> Search:
+    def search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int = _BRIDGES) -> Search:
         """Postures through the waypoints ``pts`` ``(N, 2)``, from ``q0`` (checked free) if given.
 
         Up to ``max_skip`` consecutive intermediate waypoints may be left out where no free
-        posture is reachable; the last never is. A failed search keeps the keyframes to
-        the last waypoint it reached.
+        posture is reachable; the last never is. Where a waypoint is still not reached and the
+        graph has a ``refine`` function, up to ``bridges`` times a search a posture of the last
+        reached waypoint is moved onto it off the family (:meth:`_bridge`) and the search goes on
+        from there. A failed search keeps the keyframes to the last waypoint it reached.
         """
         layers: list[_Layer] = []
         skipped = 0
@@ -109,12 +119,50 @@ class PostureGraph:
                 if skipped < max_skip and i < len(pts) - 1:
                     skipped += 1
                     continue
+                if layers and bridges > 0 and self._refine is not None:
+                    bridged = self._bridge(self._refine, layers, pts, i, q0, max_skip, bridges - 1)
+                    if bridged is not None:
+                        return bridged
                 why = "every free posture needs a colliding motion" if layer.free.any() else self._no_config_reason(p)
                 partial = self._trace(layers, layers[-1].best()) if layers else []
                 return Search(self._with_start(partial, q0), False, f"waypoint {i}: {why}")
             skipped = 0
             layers.append(layer)
         return Search(self._with_start(self._trace(layers, layers[-1].best()), q0), True, "")
+
+    def _bridge(
+        self,
+        refine: Callable[[Joints, Points], Joints | None],
+        layers: list[_Layer],
+        pts: Points,
+        i: int,
+        q0: Joints | None,
+        max_skip: int,
+        bridges: int,
+    ) -> Search | None:
+        """The search on from waypoint ``i`` through a refined posture of the last reached layer, or ``None``.
+
+        The reached postures of least cost (at most :data:`_BRIDGE_SEEDS`) are each refined onto
+        ``pts[i]`` by ``refine``; the first refined posture that is free and reached by a free straight motion
+        starts a search of the remaining waypoints, and the first such search that succeeds is kept.
+        """
+        prev = layers[-1]
+        order = np.flatnonzero(prev.reached)
+        order = order[np.argsort(prev.cost[order], kind="stable")][:_BRIDGE_SEEDS]
+        for h in order:
+            q_b = refine(prev.q[h], pts[i])
+            if q_b is None or not self.checker.postures_free(q_b[None])[0][0]:
+                continue
+            if not self.checker.motions_free(prev.q[h][None], q_b[None])[0]:
+                continue
+            head = self._trace(layers, int(h)) + [(q_b, i)]
+            if i == len(pts) - 1:
+                return Search(self._with_start(head, q0), True, "")
+            rest = self.search(pts[i + 1 :], q_b, max_skip, bridges)
+            if rest.ok:
+                tail = [(q, w + i + 1 if w >= 0 else -1) for q, w in rest.keyframes[1:]]
+                return Search(self._with_start(head + tail, q0), True, "")
+        return None
 
     def _continue(self, prev: _Layer, layer: _Layer) -> None:
         """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""

@@ -20,6 +20,29 @@ __all__ = ["PostureFamily", "default_groups", "Grid"]
 Grid = tuple[elm.ELMGrid, FloatArray]
 
 
+def side_patterns(m: int, count: int) -> list[tuple[float, ...]]:
+    """Up to ``count`` patterns of sides for ``m`` equivalent links, the paper's (all +1) first.
+
+    The first equivalent link is always +1 (its mirror is the same pattern with ``-beta``,
+    which the grid holds). Then: alternating sides, one part bent either way (split after
+    the first ``j`` links), and one link flipped, the splits and flips spread along the chain.
+    """
+    if m < 2 or count <= 1:
+        return [(1.0,) * max(m, 1)]
+    out: list[tuple[float, ...]] = [(1.0,) * m, tuple(1.0 if i % 2 == 0 else -1.0 for i in range(m))]
+    for j in _spread(m - 1, m - 1):
+        out.append(tuple(1.0 if i <= j else -1.0 for i in range(m)))
+        out.append(tuple(-1.0 if i == j + 1 else 1.0 for i in range(m)))
+    unique = list(dict.fromkeys(out))
+    return unique[:count]
+
+
+def _spread(size: int, count: int) -> list[int]:
+    """``count`` indices of ``range(size)``, the middle first, then spread outwards."""
+    order = sorted(range(size), key=lambda i: (abs(2 * i + 1 - size), i))
+    return order[:count]
+
+
 def default_groups(n: int) -> tuple[int, ...]:
     """Group sizes to search, the paper's 2 and 3 first, then every other divisor of ``n``."""
     divisors = [d for d in range(1, n + 1) if n % d == 0]
@@ -37,20 +60,23 @@ class PostureFamily:
         n_beta: Values of ``beta`` per group, over its whole range.
     """
 
-    def __init__(self, spec: ArmSpec, groups: tuple[int, ...], n_beta: int) -> None:
+    def __init__(self, spec: ArmSpec, groups: tuple[int, ...], n_beta: int, sides: int = 1) -> None:
         self.spec, self.groups = spec, groups
         primary = [k for k in groups[:2] if k in (2, 3)] or list(groups[:1])
-        grids = {k: self._beta_grid(k, n_beta) for k in groups}
-        tiers = [[grids[k] for k in primary], [grids[k] for k in groups if k not in primary]]
+        grids = {
+            k: [self._beta_grid(k, n_beta, pattern) for pattern in side_patterns(spec.n_links // k, sides)]
+            for k in groups
+        }
+        tiers = [[g for k in primary for g in grids[k]], [g for k in groups if k not in primary for g in grids[k]]]
         #: Grids searched for one configuration: the second tier only where the first has no free posture.
         self.tiers: list[list[Grid]] = [t for t in tiers if t]
         #: Grids of a path's waypoints, every group size at once.
-        self.layer_grids: list[Grid] = [grids[k] for k in groups]
+        self.layer_grids: list[Grid] = [g for k in groups for g in grids[k]]
         #: For every posture of the concatenated layer grids: the next beta either way and the other elbow.
         self.neighbours: list[np.ndarray] = self._grid_neighbours(self.layer_grids)
 
-    def _beta_grid(self, k: int, n_beta: int) -> Grid:
-        """The prepared solver for every (beta, elbow) pair of group ``k``, and each chord deviation."""
+    def _beta_grid(self, k: int, n_beta: int, sides: tuple[float, ...]) -> Grid:
+        """The prepared solver for every (beta, elbow) pair of group ``k`` and ``sides``, and each chord deviation."""
         m = self.spec.n_links // k
         if k == 1 or m == 1:
             betas = np.zeros(1)
@@ -58,7 +84,7 @@ class PostureFamily:
             bmax = elm.beta_range(self.spec, k) * (1.0 - 1e-9)
             betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
         beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
-        return elm.ELMGrid(self.spec, k, beta, elbow), elm.chord_deviation(self.spec, k, beta)
+        return elm.ELMGrid(self.spec, k, beta, elbow, sides), elm.chord_deviation(self.spec, k, beta)
 
     @staticmethod
     def _grid_neighbours(grids: list[Grid]) -> list[np.ndarray]:

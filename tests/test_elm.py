@@ -132,3 +132,38 @@ def test_group_sizes_one_and_n(spec: ArmSpec) -> None:
 def test_bad_input(spec: ArmSpec, call, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         call(spec)
+
+
+@pytest.mark.parametrize(("n", "k"), [(6, 2), (6, 3), (12, 3), (12, 4), (30, 2)])
+def test_sides_bend_each_equivalent_link_its_own_way_and_still_reach(n: int, k: int) -> None:
+    spec = _arm(n)
+    m = n // k
+    beta, elbow = np.linspace(-0.9, 0.9, 7), np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
+    target = np.array([[0.31], [0.12]]), np.array([[0.18], [-0.22]])
+    paper = elm.ELMGrid(spec, k, beta, elbow).solve(*target)
+    for sides in (np.where(np.arange(m) % 2 == 0, 1.0, -1.0), np.r_[np.ones(m - 1), -1.0]):
+        sol = elm.ELMGrid(spec, k, beta, elbow, sides).solve(*target)
+        reached = sol.code == 0
+        assert reached.any()
+        ee = np.array([forward(q, spec)[-1] for q in sol.q[reached]])
+        goal = np.column_stack([np.broadcast_to(t, reached.shape)[reached] for t in target])
+        np.testing.assert_allclose(ee, goal, atol=1e-9)
+        # The same chords (alpha, theta, length) as the paper's posture; the real links on their own side.
+        np.testing.assert_array_equal(sol.theta, paper.theta)
+        np.testing.assert_array_equal(sol.alpha, paper.alpha)
+        within = sol.q[..., 1:k]  # inside the first group: the same side as the paper's
+        np.testing.assert_allclose(within, paper.q[..., 1:k])
+        flipped = int(np.flatnonzero(sides < 0)[0])
+        np.testing.assert_allclose(sol.q[..., flipped * k + 1], -paper.q[..., flipped * k + 1])
+        assert np.all(within_limits(sol.q[sol.ok], spec))
+    same = elm.ELMGrid(spec, k, beta, elbow, np.ones(m)).solve(*target)
+    np.testing.assert_array_equal(same.q, paper.q)
+    np.testing.assert_array_equal(same.ok, paper.ok)
+
+
+def test_sides_must_be_one_sign_per_equivalent_link() -> None:
+    spec = _arm(6)
+    with pytest.raises(ValueError, match="sides must be 3 signs"):
+        elm.ELMGrid(spec, 2, 0.3, 1.0, [1.0, -1.0])
+    with pytest.raises(ValueError, match="sides must be 3 signs"):
+        elm.ELMGrid(spec, 2, 0.3, 1.0, [1.0, 0.5, -1.0])

@@ -107,6 +107,7 @@ def test_start_in_collision_is_reported(spec: ArmSpec) -> None:
         ({"max_joint_step": 0.0}, "max_joint_step"),
         ({"n_beta": 0}, "n_beta"),
         ({"groups": (4,)}, "group"),
+        ({"sides": 0}, "sides"),
         ({"obstacles": [[0.1, 0.1, -1.0]]}, "obstacles"),
     ],
 )
@@ -240,7 +241,8 @@ def test_plan_to_fails_fast_where_no_posture_reaching_the_target_is_free(monkeyp
     q0 = np.array([1.2, -0.3, -0.3, -0.3, 0.0, 0.0])
     plan = planner.plan_to(q0, (0.58, 0.0))
     assert not plan.ok and "no ELM configuration" in plan.reason
-    assert len(calls) <= 2  # the approach to refined postures, then the route as far as it goes
+    # With each family (the paper's, then the wider): the approach to refined postures, then the route.
+    assert len(calls) <= 4
     np.testing.assert_array_equal(plan.q[0], q0)
 
 
@@ -269,3 +271,57 @@ def test_plan_to_reaches_a_target_no_posture_of_the_family_reaches_free() -> Non
     assert plan.ok
     assert np.linalg.norm(plan.ee[-1] - scene.target) < 1e-3
     assert all(_densely_clear(planner, a, b) for a, b in zip(plan.q[:-1], plan.q[1:]))
+
+
+#: Two scenes of another generator (6 links, 6-7 circles of 2-7 cm) that the paper's postures alone do not solve.
+_BRIDGED = (
+    [[0.3434, 0.3051, 0.0511], [-0.2829, 0.2533, 0.0506], [-0.1036, 0.4553, 0.0693], [0.252, -0.157, 0.0417],
+     [0.1308, -0.1744, 0.0376], [0.1173, 0.4683, 0.0629], [-0.1599, 0.2726, 0.036]],
+    [-0.0013, -0.0427, -0.1376, 0.0861, -0.067, -0.1336],
+    [-0.1415, -0.029],
+)  # fmt: skip
+_SIDED = (
+    [[-0.0952, 0.362, 0.0563], [-0.181, 0.3444, 0.0492], [-0.2346, 0.243, 0.0366], [-0.0396, -0.4483, 0.0446],
+     [0.2944, 0.2133, 0.0367], [0.2622, 0.158, 0.0284]],
+    [0.0012, 0.0769, 0.1021, -0.1363, 0.1489, -0.0525],
+    [0.0539, 0.354],
+)  # fmt: skip
+
+
+def _without_bridges(planner: ELMPlanner) -> ELMPlanner:
+    planner.graph._refine = None
+    if planner._wide is not None:
+        planner._wide[1]._refine = None
+    return planner
+
+
+def test_side_patterns_start_with_the_papers_and_keep_the_first_link() -> None:
+    from baselines.postures import side_patterns
+
+    assert side_patterns(3, 1) == [(1.0, 1.0, 1.0)]
+    for m in (2, 3, 6, 15):
+        patterns = side_patterns(m, 8)
+        assert patterns[0] == (1.0,) * m and len(set(patterns)) == len(patterns) <= 8
+        assert all(p[0] == 1.0 and len(p) == m for p in patterns)
+    assert len(side_patterns(3, 99)) == 4  # every pattern of three links with the first on +1
+
+
+def test_wider_family_solves_where_every_link_bent_one_way_does_not() -> None:
+    spec = ArmSpec()
+    obstacles, q0, target = (np.array(a) for a in _SIDED)
+    paper = _without_bridges(ELMPlanner(spec, obstacles, margin=0.02, sides=1)).plan_to(q0, target)
+    wide = _without_bridges(ELMPlanner(spec, obstacles, margin=0.02, sides=8)).plan_to(q0, target)
+    assert not paper.ok and wide.ok
+    assert np.linalg.norm(wide.ee[-1] - target) < 1e-3
+    assert_plan_collision_free(wide.q, spec, obstacles)
+    assert wide.min_clearance >= 0.02 - 0.25 * spec.link_width
+
+
+def test_a_search_bridges_a_waypoint_with_a_refined_posture() -> None:
+    spec = ArmSpec()
+    obstacles, q0, target = (np.array(a) for a in _BRIDGED)
+    plain = _without_bridges(ELMPlanner(spec, obstacles, margin=0.02, sides=1)).plan_to(q0, target)
+    bridged = ELMPlanner(spec, obstacles, margin=0.02, sides=1).plan_to(q0, target)
+    assert not plain.ok and bridged.ok
+    assert np.linalg.norm(bridged.ee[-1] - target) < 1e-3
+    assert_plan_collision_free(bridged.q, spec, obstacles)
