@@ -52,6 +52,7 @@ from hrm_gym.spec import ArmSpec
 __all__ = [
     "Episode",
     "ARMS",
+    "HARD_ARMS",
     "failure_reason",
     "POLICY_NAMES",
     "PolicySpec",
@@ -71,15 +72,18 @@ ARMS: dict[int, dict[str, Any]] = {
     6: {"n_links": 6, "link_length": 0.1, "link_width": 0.02},
     12: {"n_links": 12, "link_length": 0.05, "link_width": 0.012},
     30: {"n_links": 30, "link_length": 0.02, "link_width": 0.006},
+    40: {"n_links": 40, "link_length": 0.015, "link_width": 0.0045},
     64: {"n_links": 64, "link_length": 0.009375, "link_width": 0.003},
 }
 FIXED_SCENES = ("paper-single", "paper-multi", "narrow", "circle-track")
 #: Suites of ``random`` and fixed scenes (6 and 12 links): ``random`` seeds per arm.
 SUITES = {"default": (300, 100), "small": (20, 10), "tiny": (3, 1)}
-#: Suites of the hard families (6, 12, 30 and 64 links): seeds per family and arm.
+#: Suites of the hard families (6, 12, 30, 40 and 64 links): seeds per family and arm.
 HARD_SUITES = {"hard": 8, "hard-small": 1}
-#: Circles the environment of a hard-suite episode observes (clutter has up to 10).
-HARD_MAX_OBSTACLES = 10
+#: The arms of the hard suite.
+HARD_ARMS = (6, 12, 30, 40, 64)
+#: Circles the environment of a hard-suite episode observes (dense clutter has up to 12).
+HARD_MAX_OBSTACLES = 12
 #: The suite's own policies (``ompl-<planner>`` too, for the planners in :data:`OMPL_PLANNERS`).
 POLICY_NAMES = ("elm", "dls-avoid", "fabrik", "ompl", "random")
 OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT", "prm": "PRM", "kpiece1": "KPIECE1"}
@@ -109,15 +113,12 @@ def suite(name: str = "default") -> list[Episode]:
 
     ``default``, ``small``, ``tiny``: ``random`` seeds and every fixed scene, for n = 6
     and 12. ``hard``, ``hard-small``: seeds of every hard family
-    (:data:`hrm_gym.scenarios.HARD_FAMILIES`) for n = 6, 12, 30 and 64; every such scene
-    carries a witness motion that certifies it solvable within the episode.
+    (:data:`hrm_gym.scenarios.HARD_FAMILIES`) for every arm of :data:`HARD_ARMS`; every such
+    scene carries a witness motion that certifies it solvable within the episode.
     """
     if name in HARD_SUITES:
         return [
-            Episode(family, seed, n)
-            for n in (6, 12, 30, 64)
-            for family in HARD_FAMILIES
-            for seed in range(HARD_SUITES[name])
+            Episode(family, seed, n) for n in HARD_ARMS for family in HARD_FAMILIES for seed in range(HARD_SUITES[name])
         ]
     if name not in SUITES:
         raise ValueError(f"suite must be one of {suite_names()}, got {name!r}")

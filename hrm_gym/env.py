@@ -115,7 +115,7 @@ class HRMAvoidEnv(gym.Env):
     circles, or ``n_obstacles``; start and target collision-free and reachable by
     construction), ``paper-single``, ``paper-multi``, ``circle-track`` (the target moves
     along a circle, one point per step), ``narrow``, and the hard families ``clutter``,
-    ``gap``, ``wrap``, ``behind`` (up to ``max_obstacles`` circles; every scene carries a
+    ``gap``, ``wrap``, ``behind``, ``curled``, ``dense`` (up to ``max_obstacles`` circles; every scene carries a
     certified collision-free witness motion, see :func:`hrm_gym.scenarios.hard_scene`).
     ``reset(options=...)`` takes
     ``"scenario"``, or a scene of your own: ``"obstacles"`` ``(K, 3)``, ``"target"``

@@ -226,8 +226,12 @@ def random_scene(
 
 
 #: The hard families: clutter (6-10 circles), narrow gaps (pairs of circles a witness
-#: threads), wrap-around (a circle between the start and the target), behind the base.
-HARD_FAMILIES = ("clutter", "gap", "wrap", "behind")
+#: threads), wrap-around (a circle between the start and the target), behind the base;
+#: curled starts (anywhere within the limits, 1-5 circles of 1-8 cm, targets from 15 % to
+#: 95 % of the reach) and dense clutter (7-12 circles of 1-8 cm, the same targets).
+HARD_FAMILIES = ("clutter", "gap", "wrap", "behind", "curled", "dense")
+#: Families whose targets lie anywhere from 15 % to 95 % of the reach, with circles of 1-8 cm.
+_WIDE_FAMILIES = ("curled", "dense")
 #: Control steps a witness may take at ``max_delta = 0.05`` rad a step (of the 150 an episode has).
 _WITNESS_STEPS = 100
 _WITNESS_STEP = 0.05
@@ -286,12 +290,33 @@ def _witness_steps(keyframes: Joints) -> int:
     return int(sum(math.ceil(np.abs(b - a).max() / _WITNESS_STEP) for a, b in zip(keyframes[:-1], keyframes[1:])))
 
 
-def _random_circles(spec: ArmSpec, rng: np.random.Generator, count: int) -> Obstacles:
-    """``count`` candidate circles of 2-7 cm (per 0.6 m of reach) between 25 % and 90 % of the reach."""
+def _curled_posture(spec: ArmSpec, rng: np.random.Generator) -> Joints:
+    """A posture drawn anywhere within the limits (for more than 12 links, within 12 / n of them)."""
+    return rng.uniform(-1.0, 1.0, spec.n_links) * spec.joint_limit * min(1.0, 12.0 / spec.n_links)
+
+
+def _spread_goal_posture(spec: ArmSpec, rng: np.random.Generator) -> Joints:
+    """A posture drawn as :func:`_curled_posture`, its end effector near a distance drawn from 15-95 % of the reach.
+
+    Of 64 such postures, the one nearest the drawn distance: uniform joint angles alone
+    seldom put the end effector near the base.
+    """
+    want = rng.uniform(0.15, 0.95) * spec.reach
+    pool = np.stack([_curled_posture(spec, rng) for _ in range(64)])
+    dist = np.hypot(*chain_points(pool, spec.link_length)[:, -1].T)
+    return pool[int(np.argmin(np.abs(dist - want)))]
+
+
+def _random_circles(spec: ArmSpec, rng: np.random.Generator, count: int, wide: bool = False) -> Obstacles:
+    """``count`` candidate circles of 2-7 cm (per 0.6 m of reach) between 25 % and 90 % of the reach.
+
+    With ``wide``: of 1-8 cm, between 15 % and 95 % of the reach.
+    """
     scale = spec.reach / _REF_REACH
-    dist = rng.uniform(0.25, 0.9, count) * spec.reach
+    (near, far), (small, large) = ((0.15, 0.95), (0.01, 0.08)) if wide else ((0.25, 0.9), (0.02, 0.07))
+    dist = rng.uniform(near, far, count) * spec.reach
     ang = rng.uniform(-math.pi, math.pi, count)
-    return np.column_stack((dist * np.cos(ang), dist * np.sin(ang), rng.uniform(0.02, 0.07, count) * scale))
+    return np.column_stack((dist * np.cos(ang), dist * np.sin(ang), rng.uniform(small, large, count) * scale))
 
 
 def _add_circles(circles: list[np.ndarray], cand: Obstacles, ok: np.ndarray, limit: int) -> None:
@@ -344,17 +369,18 @@ def _gap_pairs(spec: ArmSpec, rng: np.random.Generator, witness: Joints, clear: 
     return [np.array([[*centres[i[k]], radii[i[k]]], [*centres[j[k]], radii[j[k]]]]) for k in order]
 
 
-def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter", max_obstacles: int = 10) -> Scene:
+def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter", max_obstacles: int = 12) -> Scene:
     """A scene of one of :data:`HARD_FAMILIES`, solvable by construction, with its witness.
 
     The start is a posture of small joint angles; the target is the end effector of a
     random goal posture (curled to one side for ``behind``, whose target lies behind the
     base), at least 30 % of the reach from the start's end effector. The witness is a
     straight joint motion from the start through a random middle posture (for ``wrap``
-    and ``clutter`` curled in half the time, so that it can leave the straight line) to
-    the goal posture, free of self-collision, taking at most 100 control steps
-    of 0.05 rad; every circle keeps 3 cm (per 0.6 m of reach) from all of it, so a motion
-    of at least 1.5 cm clearance exists (:func:`certificate_clearance` checks it densely).
+    ``clutter`` and ``dense`` curled in half the time, so that it can leave the straight line)
+    to the goal posture, free of self-collision, taking at most 100 control steps of 0.05 rad;
+    every circle keeps 3 cm (per 0.6 m of reach) from its postures 3 cm of link travel apart
+    (2 cm from postures 1 cm apart in ``curled`` and ``dense``), so a motion of at least 1.5 cm
+    clearance exists (:func:`certificate_clearance` checks it densely).
 
     Families: ``clutter``, 6-10 circles of 2-7 cm between 25 % and 90 % of the reach, the
     first across the straight joint move; ``gap``, one or two pairs of circles that the witness
@@ -362,7 +388,12 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
     surfaces at most 22 cm apart), and 2-4 more; ``wrap``, a circle
     of 4-7 cm across the straight end-effector line, in its half nearer the target, so
     that the arm must reach round it, and 1-3 more; ``behind``, a target behind the base
-    (``x < -0.1`` of the reach) and 1-4 circles. Half the circles drawn after the
+    (``x < -0.1`` of the reach) and 1-4 circles; ``curled``, a start drawn anywhere within the
+    limits (within ``12 / n`` of them beyond 12 links), a target of a posture drawn the same
+    way between 15 % and 95 % of the reach (near the base, where the arm must curl, and
+    behind it), and 1-5 circles of 1-8 cm between 15 % and 95 % of the reach; ``dense``, the
+    same targets from a start of small angles among 7-12 such circles (at most
+    ``max_obstacles``). Half the circles drawn after the
     defining ones are drawn near the straight end-effector line, the route a method
     that ignores circles takes, and in ``clutter`` one circle cuts that line.
     At most ``max_obstacles`` circles.
@@ -374,30 +405,40 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
     if family not in HARD_FAMILIES:
         raise ValueError(f"family must be one of {list(HARD_FAMILIES)}, got {family!r}")
     scale = spec.reach / _REF_REACH
-    clear = 0.03 * scale
+    wide = family in _WIDE_FAMILIES
+    # The wide families keep 2 cm from a witness sampled every 1 cm of link travel (so at least
+    # 1.5 cm from all of it); the others 3 cm from one sampled every 3 cm.
+    clear, step = (0.02 * scale, 0.01 * scale) if wide else (0.03 * scale, 0.03 * scale)
     for _ in range(400):
-        q0 = _start_posture(spec, rng)
-        q_goal = _random_posture(spec, rng, behind=family == "behind")
+        q0 = _curled_posture(spec, rng) if family == "curled" else _start_posture(spec, rng)
+        q_goal = _spread_goal_posture(spec, rng) if wide else _random_posture(spec, rng, behind=family == "behind")
         q_mid = _random_posture(spec, rng, behind=False)
-        if family in ("wrap", "clutter") and rng.uniform() < 0.5:
+        if family in ("wrap", "clutter", "dense") and rng.uniform() < 0.5:
             q_mid = _random_posture(spec, rng, behind=True)  # curled in, so the witness leaves the line
             q_mid[0] = rng.uniform(-1.0, 1.0) * spec.joint_limit
         target = chain_points(q_goal, spec.link_length)[-1]
         start_ee = chain_points(q0, spec.link_length)[-1]
-        if np.hypot(*target) < 0.25 * spec.reach or np.linalg.norm(target - start_ee) < 0.3 * spec.reach:
+        near, far = (0.15, 0.95) if wide else (0.25, 1.0)
+        if not near * spec.reach <= np.hypot(*target) <= far * spec.reach:
+            continue
+        if np.linalg.norm(target - start_ee) < 0.3 * spec.reach:
             continue
         if family == "behind" and target[0] > -0.1 * spec.reach:
             continue
         keyframes = np.stack((q0, q_mid, q_goal))
         if _witness_steps(keyframes) > _WITNESS_STEPS:
             continue
-        witness = np.vstack((_straight_motion(q0, q_mid, spec, clear), _straight_motion(q_mid, q_goal, spec, clear)))
+        witness = np.vstack((_straight_motion(q0, q_mid, spec, step), _straight_motion(q_mid, q_goal, spec, step)))
         if not _self_clear(witness, spec, 0.5 * spec.link_width):
             continue
         circles = _family_circles(spec, rng, family, witness, q0, q_goal, target, start_ee, clear, max_obstacles)
         if circles is not None:
             return Scene(family, as_obstacles(circles), q0, target, witness=keyframes)
     raise RuntimeError(f"could not draw a {family!r} scene for this arm")
+
+
+#: The fewest circles a scene of these families has (fewer where ``max_obstacles`` is smaller).
+_FAMILY_MIN = {"clutter": 6, "dense": 7}
 
 
 def _family_circles(
@@ -414,45 +455,21 @@ def _family_circles(
 ) -> list[np.ndarray] | None:
     """The circles of one family around a witness, or ``None`` where its defining circles do not fit."""
     scale = spec.reach / _REF_REACH
-    circles: list[np.ndarray] = []
-    if family == "clutter":
-        want = min(int(rng.integers(6, 11)), max_obstacles)
-        direct = _straight_motion(q0, q_goal, spec, clear)
-        pts = chain_points(direct[rng.integers(0, len(direct), _CHUNK)], spec.link_length)
-        rows, links = np.arange(_CHUNK), rng.integers(0, spec.n_links, _CHUNK)
-        cand = np.column_stack((pts[rows, links], rng.uniform(0.02, 0.07, _CHUNK) * scale))
-        _add_circles(circles, cand, _candidates_ok(cand, witness, target, spec, clear), 1)
-        extra = 0
-    elif family == "gap":
-        want = min(int(rng.integers(1, 3)), max_obstacles // 2)
-        for pair in _gap_pairs(spec, rng, witness, clear):
-            if len(circles) >= 2 * want:
-                break
-            ok = _candidates_ok(pair, witness, target, spec, 0.999 * clear)
-            if ok.all() and (not circles or _apart(np.asarray(circles), pair)):
-                circles.extend(pair)
-        if len(circles) < 2:
-            return None
-        want, extra = len(circles), int(rng.integers(2, 5))
-    elif family == "wrap":
-        blocker = _line_blocker(spec, rng, witness, start_ee, target, clear, (0.05, 0.5))
-        if blocker is None:
-            return None
-        circles.append(blocker)
-        want, extra = 1, int(rng.integers(1, 4))
-    else:  # behind
-        want, extra = 0, int(rng.integers(1, 5))
-    limit = min(want + extra if family != "clutter" else want, max_obstacles)
+    defining = _defining_circles(spec, rng, family, witness, q0, q_goal, target, start_ee, clear, max_obstacles)
+    if defining is None:
+        return None
+    circles, limit = defining
+    wide = family in _WIDE_FAMILIES
     for _ in range(1000 // _CHUNK):
         if len(circles) >= limit:
             break
         # Half the candidates near the straight end-effector line, the route that ignores circles.
-        cand = _random_circles(spec, rng, _CHUNK)
+        cand = _random_circles(spec, rng, _CHUNK, wide)
         near = rng.uniform(size=_CHUNK) < 0.5
         u = rng.uniform(0.2, 0.9, (_CHUNK, 1))
         cand[near, :2] = (start_ee + u * (target - start_ee) + rng.normal(0.0, 0.04 * scale, (_CHUNK, 2)))[near]
         _add_circles(circles, cand, _candidates_ok(cand, witness, target, spec, clear), limit)
-    if family == "clutter" and len(circles) < min(6, max_obstacles):
+    if len(circles) < min(_FAMILY_MIN.get(family, 0), max_obstacles):
         return None
     if family == "clutter" and not _blocks_line(np.asarray(circles), start_ee, target):
         # No straight way either: one of the circles must cut the straight end-effector line.
@@ -463,6 +480,52 @@ def _family_circles(
             return None
         circles.append(blocker)
     return circles
+
+
+def _defining_circles(
+    spec: ArmSpec,
+    rng: np.random.Generator,
+    family: str,
+    witness: Joints,
+    q0: Joints,
+    q_goal: Joints,
+    target: Points,
+    start_ee: Points,
+    clear: float,
+    max_obstacles: int,
+) -> tuple[list[np.ndarray], int] | None:
+    """The circles that define a family's scene and how many circles it has in all, or ``None``."""
+    scale = spec.reach / _REF_REACH
+    circles: list[np.ndarray] = []
+    if family == "clutter":
+        want = min(int(rng.integers(6, 11)), max_obstacles)
+        direct = _straight_motion(q0, q_goal, spec, clear)
+        pts = chain_points(direct[rng.integers(0, len(direct), _CHUNK)], spec.link_length)
+        rows, links = np.arange(_CHUNK), rng.integers(0, spec.n_links, _CHUNK)
+        cand = np.column_stack((pts[rows, links], rng.uniform(0.02, 0.07, _CHUNK) * scale))
+        _add_circles(circles, cand, _candidates_ok(cand, witness, target, spec, clear), 1)
+        return circles, want
+    if family == "gap":
+        want = min(int(rng.integers(1, 3)), max_obstacles // 2)
+        for pair in _gap_pairs(spec, rng, witness, clear):
+            if len(circles) >= 2 * want:
+                break
+            ok = _candidates_ok(pair, witness, target, spec, 0.999 * clear)
+            if ok.all() and (not circles or _apart(np.asarray(circles), pair)):
+                circles.extend(pair)
+        if len(circles) < 2:
+            return None
+        return circles, min(len(circles) + int(rng.integers(2, 5)), max_obstacles)
+    if family == "wrap":
+        blocker = _line_blocker(spec, rng, witness, start_ee, target, clear, (0.05, 0.5))
+        if blocker is None:
+            return None
+        return [blocker], min(1 + int(rng.integers(1, 4)), max_obstacles)
+    if family == "curled":
+        return circles, min(int(rng.integers(1, 6)), max_obstacles)
+    if family == "dense":
+        return circles, min(int(rng.integers(7, 13)), max_obstacles)
+    return circles, min(int(rng.integers(1, 5)), max_obstacles)  # behind
 
 
 def _blocks_line(circles: Obstacles, start: Points, end: Points) -> bool:

@@ -38,8 +38,20 @@ def _assert_family(scene, spec: ArmSpec) -> None:
     elif scene.name == "wrap":
         d = segment_circle_distance(start[None], scene.target[None], scene.obstacles)[0]
         assert (d < 0).any()  # the straight end-effector line runs into a circle
-    else:
+    elif scene.name == "behind":
         assert scene.target[0] < -0.1 * spec.reach
+    else:
+        assert 1 <= len(scene.obstacles) <= 5 if scene.name == "curled" else len(scene.obstacles) >= 7
+        assert 0.15 * spec.reach <= np.hypot(*scene.target) <= 0.95 * spec.reach
+        scale = spec.reach / 0.6
+        assert np.all((scene.obstacles[:, 2] >= 0.01 * scale - 1e-12) & (scene.obstacles[:, 2] <= 0.08 * scale))
+
+
+def test_curled_starts_and_near_targets_are_drawn() -> None:
+    spec = _arm(6)
+    scenes = [hard_scene(spec, np.random.default_rng(seed), "curled") for seed in range(12)]
+    assert max(np.abs(s.q0).max() for s in scenes) > 0.8 * spec.joint_limit  # not the small-angle starts
+    assert min(np.hypot(*s.target) for s in scenes) < 0.4 * spec.reach  # targets near the base, the arm curled
 
 
 @pytest.mark.parametrize("n_links", [6, 12])
@@ -48,7 +60,7 @@ def test_hard_scenes_are_certified_and_of_their_family(family: str, n_links: int
     spec = _arm(n_links)
     for seed in range(3):
         scene = hard_scene(spec, np.random.default_rng(seed), family)
-        assert scene.name == family and len(scene.obstacles) <= 10
+        assert scene.name == family and len(scene.obstacles) <= 12
         _assert_certified(scene, spec)
         _assert_family(scene, spec)
 
