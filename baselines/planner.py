@@ -25,7 +25,7 @@ from baselines import elm, routes
 from baselines.collision import CollisionChecker
 from baselines.nullspace import refine_posture
 from baselines.posture_graph import PostureGraph
-from baselines.postures import PostureFamily, default_groups
+from baselines.postures import PostureFamily, default_groups, posture_family
 from hrm_gym import checks, paths
 from hrm_gym.geometry import (
     as_obstacles,
@@ -149,12 +149,12 @@ class ELMPlanner:
         self._clearance_cap = 4.0 * self.margin
         self.groups = tuple(elm.check_group(spec, g) for g in (groups or default_groups(spec.n_links)))
         sides = checks.integer("sides", sides, 1, 64)
-        self.family = PostureFamily(spec, self.groups, n_beta)
+        self.family = posture_family(spec, self.groups, n_beta)
         self.graph = PostureGraph(self.family, self.checker, self._no_config_reason, self._refined_onto)
         self._narrow = (self.family, self.graph)
         self._wide: tuple[PostureFamily, PostureGraph] | None = None
         if sides > 1:
-            wide = PostureFamily(spec, self.groups, n_beta, sides)
+            wide = posture_family(spec, self.groups, n_beta, sides)
             self._wide = (wide, PostureGraph(wide, self.checker, self._no_config_reason, self._refined_onto))
 
     # ----------------------------------------------------------------- checks

@@ -7,6 +7,8 @@ planner checks them with its collision checker; this module only builds and solv
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from baselines import elm
@@ -14,7 +16,7 @@ from hrm_gym.geometry import segment_circle_distance
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles, Points
 
-__all__ = ["PostureFamily", "default_groups", "Grid"]
+__all__ = ["PostureFamily", "posture_family", "side_patterns", "default_groups", "Grid"]
 
 #: A prepared grid of one group size and the chord deviation of each of its postures.
 Grid = tuple[elm.ELMGrid, FloatArray]
@@ -126,3 +128,9 @@ class PostureFamily:
         np.cumsum(steps, axis=1, out=verts[:, 1:])
         d = segment_circle_distance(verts[:, :-1], verts[:, 1:], obstacles).min(axis=(1, 2))
         return d - deviation[ok] - 0.5 * self.spec.link_width
+
+
+@lru_cache(maxsize=64)
+def posture_family(spec: ArmSpec, groups: tuple[int, ...], n_beta: int, sides: int = 1) -> PostureFamily:
+    """The :class:`PostureFamily` of these arguments, built once per process (it does not depend on the circles)."""
+    return PostureFamily(spec, groups, n_beta, sides)
