@@ -167,45 +167,37 @@ class PostureGraph:
     def _continue(self, prev: _Layer, layer: _Layer) -> None:
         """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""
         same = np.flatnonzero(prev.reached & layer.free)
-        ok = self.checker.motions_free(prev.q[same], layer.q[same])
-        for g in same[ok]:
+        g = same[self.checker.motions_free(prev.q[same], layer.q[same])]
+        if g.size:
             layer.reached[g], layer.parent[g] = True, g
-            layer.cost[g] = prev.cost[g] + np.abs(layer.q[g] - prev.q[g]).sum()
-        if layer.reached.any():
+            layer.cost[g] = prev.cost[g] + np.abs(layer.q[g] - prev.q[g]).sum(axis=1)
             return
-        src_a, dst_a = self._neighbour_pairs(np.flatnonzero(prev.reached), layer.free)
-        if not src_a.size:
+        src, dst = self.family.neighbour_pairs(np.flatnonzero(prev.reached), layer.free)
+        if not src.size:
             return
-        ok = self.checker.motions_free(prev.q[src_a], layer.q[dst_a])
-        for h, g in zip(src_a[ok], dst_a[ok]):
-            c = prev.cost[h] + np.abs(layer.q[g] - prev.q[h]).sum()
-            if c < layer.cost[g]:
-                layer.reached[g], layer.parent[g], layer.cost[g] = True, h, c
+        ok = self.checker.motions_free(prev.q[src], layer.q[dst])
+        src, dst = src[ok], dst[ok]
+        cost = prev.cost[src] + np.abs(layer.q[dst] - prev.q[src]).sum(axis=1)
+        # Per posture, the pair of least cost (the first of equal ones).
+        order = np.lexsort((np.arange(dst.size), cost, dst))
+        first = order[np.unique(dst[order], return_index=True)[1]]
+        layer.reached[dst[first]], layer.parent[dst[first]], layer.cost[dst[first]] = True, src[first], cost[first]
 
     def _expand(self, layer: _Layer) -> None:
         """Reach more free postures of one layer by posture changes (next beta, other elbow), in place."""
         frontier = np.flatnonzero(layer.reached)
         while frontier.size:
-            src_a, dst_a = self._neighbour_pairs(frontier, layer.free & ~layer.reached)
-            if not src_a.size:
+            src, dst = self.family.neighbour_pairs(frontier, layer.free & ~layer.reached)
+            if not src.size:
                 return
-            passed = self.checker.motions_free(layer.q[src_a], layer.q[dst_a])
-            new = []
-            for h, g, ok in zip(src_a, dst_a, passed):
-                if ok and not layer.reached[g]:
-                    layer.reached[g] = True
-                    layer.parent[g] = -2 - h
-                    layer.cost[g] = layer.cost[h] + np.abs(layer.q[g] - layer.q[h]).sum()
-                    new.append(g)
-            frontier = np.asarray(new, dtype=np.intp)
-
-    def _neighbour_pairs(self, sources: np.ndarray, open_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every (source, neighbour) pair of postures whose neighbour ``open_`` allows, as two index arrays."""
-        pairs = [(h, g) for h in sources for g in self.family.neighbours[h] if open_[g]]
-        if not pairs:
-            return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
-        src, dst = np.asarray(pairs, dtype=np.intp).T
-        return src, dst
+            passed = self.checker.motions_free(layer.q[src], layer.q[dst])
+            src, dst = src[passed], dst[passed]
+            # Each newly reached posture from its first passed pair, in the order they were found.
+            first = np.sort(np.unique(dst, return_index=True)[1])
+            src, dst = src[first], dst[first]
+            layer.reached[dst], layer.parent[dst] = True, -2 - src
+            layer.cost[dst] = layer.cost[src] + np.abs(layer.q[dst] - layer.q[src]).sum(axis=1)
+            frontier = dst
 
     @staticmethod
     def _trace(layers: list[_Layer], best: int) -> list[tuple[Joints, int]]:

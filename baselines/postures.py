@@ -74,8 +74,9 @@ class PostureFamily:
         self.tiers: list[list[Grid]] = [t for t in tiers if t]
         #: Grids of a path's waypoints, every group size at once.
         self.layer_grids: list[Grid] = [g for k in groups for g in grids[k]]
-        #: For every posture of the concatenated layer grids: the next beta either way and the other elbow.
-        self.neighbours: list[np.ndarray] = self._grid_neighbours(self.layer_grids)
+        #: For every posture ``g`` of the concatenated layer grids, its neighbours (the next beta
+        #: either way and the other elbow) are ``neighbour_index[neighbour_start[g]:neighbour_start[g + 1]]``.
+        self.neighbour_start, self.neighbour_index = self._grid_neighbours(self.layer_grids)
 
     def _beta_grid(self, k: int, n_beta: int, sides: tuple[float, ...]) -> Grid:
         """The prepared solver for every (beta, elbow) pair of group ``k`` and ``sides``, and each chord deviation."""
@@ -89,16 +90,28 @@ class PostureFamily:
         return elm.ELMGrid(self.spec, k, beta, elbow, sides), elm.chord_deviation(self.spec, k, beta)
 
     @staticmethod
-    def _grid_neighbours(grids: list[Grid]) -> list[np.ndarray]:
-        out: list[np.ndarray] = []
+    def _grid_neighbours(grids: list[Grid]) -> tuple[np.ndarray, np.ndarray]:
+        """The neighbours of every posture of the concatenated grids, as start offsets ``(G + 1,)`` and indices."""
+        index: list[int] = []
+        start = [0]
         offset = 0
         for grid, _ in grids:
             size = grid.beta.size
             for g in range(size):
-                near = [g - 2, g + 2, g ^ 1]
-                out.append(np.array([offset + h for h in near if 0 <= h < size], dtype=np.intp))
+                index.extend(offset + h for h in (g - 2, g + 2, g ^ 1) if 0 <= h < size)
+                start.append(len(index))
             offset += size
-        return out
+        return np.asarray(start, dtype=np.intp), np.asarray(index, dtype=np.intp)
+
+    def neighbour_pairs(self, sources: np.ndarray, open_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every (source, neighbour) pair of postures whose neighbour ``open_`` allows, in the order of ``sources``."""
+        lo, hi = self.neighbour_start[sources], self.neighbour_start[sources + 1]
+        counts = hi - lo
+        src = np.repeat(sources, counts)
+        within = np.arange(src.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        dst = self.neighbour_index[np.repeat(lo, counts) + within]
+        keep = open_[dst]
+        return src[keep], dst[keep]
 
     def layer(self, x: float, y: float) -> tuple[Joints, np.ndarray]:
         """Every posture of the layer grids reaching ``(x, y)`` ``(G, n)``, and which lie within the limits ``(G,)``."""

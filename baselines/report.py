@@ -15,6 +15,7 @@ import csv
 import json
 import math
 import re
+import statistics
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -75,13 +76,39 @@ def hard_suite(root: Path) -> str:
     out = []
     for policy in PEERS:
         mine = [e for e in episodes if e["policy"] == policy]
-        cells = []
-        for n in arms:
-            arm = [e for e in mine if int(e["n_links"]) == n]
-            cells.append(f"{sum(e['success'] == 'True' for e in arm) / len(arm):.2f}")
-        contact = sum(e["collision"] == "True" for e in mine) / len(mine)
-        out.append([policy, *cells, f"{contact:.2f}"])
+        cells = [_share([e for e in mine if int(e["n_links"]) == n], "success") for n in arms]
+        out.append([policy, *cells, _share(mine, "collision")])
     return _table(["policy", *(f"{n} links" for n in arms), "contact (all)"], out)
+
+
+def hard_families(root: Path) -> str:
+    """Success by hard family over all arms, and over every family, of every peer on the hard suite."""
+    episodes = _rows(root / "hard" / "episodes.csv")
+    families = list(dict.fromkeys(e["scenario"] for e in episodes))
+    out = []
+    for policy in PEERS:
+        mine = [e for e in episodes if e["policy"] == policy]
+        cells = [_share([e for e in mine if e["scenario"] == f], "success") for f in families]
+        out.append([policy, *cells, _share(mine, "success")])
+    return _table(["policy", *(f"`{f}`" for f in families), "all"], out)
+
+
+def hard_times(root: Path) -> str:
+    """Median planning time per plan of ELM and of OMPL on the hard suite, per arm, and their ratio."""
+    episodes = _rows(root / "hard" / "episodes.csv")
+    out = []
+    for n in sorted({int(e["n_links"]) for e in episodes}):
+        medians = []
+        for policy in ("elm", "ompl"):
+            times = [float(e["planning_ms"]) for e in episodes if e["policy"] == policy and int(e["n_links"]) == n]
+            medians.append(statistics.median(t for t in times if not math.isnan(t)))
+        out.append([str(n), f"{medians[0]:.1f}", f"{medians[1]:.1f}", f"{medians[1] / medians[0]:.1f}"])
+    return _table(["links", "ELM median planning [ms]", "OMPL median planning [ms]", "OMPL / ELM"], out)
+
+
+def _share(rows: list[dict[str, str]], key: str) -> str:
+    """The share of ``rows`` whose ``key`` is True, two decimals."""
+    return f"{sum(r[key] == 'True' for r in rows) / len(rows):.2f}"
 
 
 def _agent_rows(folder: Path, cells: Callable[[dict[str, str], dict[str, str]], list[str]]) -> list[list[str]]:
@@ -347,6 +374,8 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "leaderboard": leaderboard,
     "default-suite": default_suite,
     "hard-suite": hard_suite,
+    "hard-families": hard_families,
+    "hard-times": hard_times,
     "agents-6": agents_6,
     "agents-12": agents_12,
     "outside-scenes": outside_scenes,
