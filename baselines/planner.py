@@ -107,6 +107,9 @@ class ELMPlanner:
             real link bent to the same side of its equivalent link, give no plan or no
             configuration, ``plan_to`` and ``configure`` search again with each equivalent
             link bent to its own side. 1 searches the paper's postures only.
+        bridges: Times one search through waypoints may go on from a posture refined onto
+            a waypoint in the null space where it reaches no posture of the family there
+            (see :mod:`baselines.posture_graph`); 0 never leaves the family.
     """
 
     def __init__(
@@ -123,6 +126,7 @@ class ELMPlanner:
         broad_phase: bool = False,
         max_skip: int = 10,
         sides: int = 8,
+        bridges: int = 2,
     ) -> None:
         elm.check_spec(spec)
         margin = checks.number("margin", margin, low=0.0)
@@ -149,13 +153,18 @@ class ELMPlanner:
         self._clearance_cap = 4.0 * self.margin
         self.groups = tuple(elm.check_group(spec, g) for g in (groups or default_groups(spec.n_links)))
         sides = checks.integer("sides", sides, 1, 64)
+        bridges = checks.integer("bridges", bridges, 0, 16)
         self.family = posture_family(spec, self.groups, n_beta)
-        self.graph = PostureGraph(self.family, self.checker, self._no_config_reason, self._refined_onto)
+        self.graph = self._graph(self.family, bridges)
         self._narrow = (self.family, self.graph)
         self._wide: tuple[PostureFamily, PostureGraph] | None = None
         if sides > 1:
             wide = posture_family(spec, self.groups, n_beta, sides)
-            self._wide = (wide, PostureGraph(wide, self.checker, self._no_config_reason, self._refined_onto))
+            self._wide = (wide, self._graph(wide, bridges))
+
+    def _graph(self, family: PostureFamily, bridges: int) -> PostureGraph:
+        """The search of a posture family with this planner's checks and refinement."""
+        return PostureGraph(family, self.checker, self._no_config_reason, self._refined_onto, bridges)
 
     # ----------------------------------------------------------------- checks
     def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:

@@ -20,8 +20,8 @@ from hrm_gym.type_aliases import FloatArray, Joints, Points
 
 __all__ = ["PostureGraph", "Search"]
 
-#: Times one search may leave the family for a refined posture, and the postures refined each time.
-_BRIDGES, _BRIDGE_SEEDS = 2, 3
+#: Postures of the last reached waypoint refined each time a search leaves the family.
+_BRIDGE_SEEDS = 3
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,9 @@ class PostureGraph:
         family: The postures of each waypoint.
         checker: The collision checker.
         no_config_reason: Why no free posture reaches a point.
+        refine: A posture moved onto a point off the family, or ``None`` where that fails;
+            ``None`` for a search that never leaves the family.
+        bridges: Times one search may leave the family for a refined posture.
     """
 
     def __init__(
@@ -76,9 +79,10 @@ class PostureGraph:
         checker: CollisionChecker,
         no_config_reason: Callable[[Points], str],
         refine: Callable[[Joints, Points], Joints | None] | None = None,
+        bridges: int = 2,
     ) -> None:
         self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
-        self._refine = refine
+        self._refine, self.bridges = refine, bridges
 
     def _layers(self, pts: Points) -> list[_Layer]:
         """The free postures of every waypoint, solved and checked as one batch."""
@@ -91,15 +95,16 @@ class PostureGraph:
         free = flat.reshape(count, size)
         return [_Layer.empty(q[i], free[i].copy(), i) for i in range(count)]
 
-    def search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int = _BRIDGES) -> Search:
+    def search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int | None = None) -> Search:
         """Postures through the waypoints ``pts`` ``(N, 2)``, from ``q0`` (checked free) if given.
 
         Up to ``max_skip`` consecutive intermediate waypoints may be left out where no free
         posture is reachable; the last never is. Where a waypoint is still not reached and the
-        graph has a ``refine`` function, up to ``bridges`` times a search a posture of the last
+        graph has a ``refine`` function, up to ``bridges`` (default :attr:`bridges`) times a posture of the last
         reached waypoint is moved onto it off the family (:meth:`_bridge`) and the search goes on
         from there. A failed search keeps the keyframes to the last waypoint it reached.
         """
+        bridges = self.bridges if bridges is None else bridges
         layers: list[_Layer] = []
         skipped = 0
         for i, (p, layer) in enumerate(zip(pts, self._layers(pts))):

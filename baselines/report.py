@@ -162,6 +162,18 @@ def outside_scenes(root: Path) -> str:
     return _table([*header, "OMPL contacts", "solved by any", "ELM / any"], out)
 
 
+def planner_ablation(root: Path) -> str:
+    """``benchmarks/planner_ablation.py``: planning alone with each widening of the planner, and OMPL."""
+    out = []
+    for r in _rows(root / "outside" / "ablation.csv"):
+        scenes = r["scenes"]
+        solved = [f"{r[f'{k}_solved']} / {scenes}" for k in ("paper", "sides", "bridges", "both", "ompl")]
+        times = [r["paper_median_ms"], r["both_median_ms"], r["ompl_median_ms"]]
+        out.append([r["family"], r["n_links"], *solved, *times])
+    header = ["scenes", "links", "paper's postures", "+ sides", "+ bridges", "both (default)", "OMPL"]
+    return _table([*header, "median ms: paper's", "both", "OMPL"], out)
+
+
 def leaderboard(root: Path) -> str:
     """The expert, the peers and each recipe on the 300 ``random`` scenes of 6 links.
 
@@ -379,6 +391,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "agents-6": agents_6,
     "agents-12": agents_12,
     "outside-scenes": outside_scenes,
+    "planner-ablation": planner_ablation,
     "paper-figures": paper_figures,
     "env-speed": env_speed,
     "coiled-speed": coiled_speed,

@@ -108,6 +108,7 @@ def test_start_in_collision_is_reported(spec: ArmSpec) -> None:
         ({"n_beta": 0}, "n_beta"),
         ({"groups": (4,)}, "group"),
         ({"sides": 0}, "sides"),
+        ({"bridges": -1}, "bridges"),
         ({"obstacles": [[0.1, 0.1, -1.0]]}, "obstacles"),
     ],
 )
@@ -288,13 +289,6 @@ _SIDED = (
 )  # fmt: skip
 
 
-def _without_bridges(planner: ELMPlanner) -> ELMPlanner:
-    planner.graph._refine = None
-    if planner._wide is not None:
-        planner._wide[1]._refine = None
-    return planner
-
-
 def test_side_patterns_start_with_the_papers_and_keep_the_first_link() -> None:
     from baselines.postures import side_patterns
 
@@ -309,8 +303,8 @@ def test_side_patterns_start_with_the_papers_and_keep_the_first_link() -> None:
 def test_wider_family_solves_where_every_link_bent_one_way_does_not() -> None:
     spec = ArmSpec()
     obstacles, q0, target = (np.array(a) for a in _SIDED)
-    paper = _without_bridges(ELMPlanner(spec, obstacles, margin=0.02, sides=1)).plan_to(q0, target)
-    wide = _without_bridges(ELMPlanner(spec, obstacles, margin=0.02, sides=8)).plan_to(q0, target)
+    paper = ELMPlanner(spec, obstacles, margin=0.02, sides=1, bridges=0).plan_to(q0, target)
+    wide = ELMPlanner(spec, obstacles, margin=0.02, sides=8, bridges=0).plan_to(q0, target)
     assert not paper.ok and wide.ok
     assert np.linalg.norm(wide.ee[-1] - target) < 1e-3
     assert_plan_collision_free(wide.q, spec, obstacles)
@@ -320,7 +314,7 @@ def test_wider_family_solves_where_every_link_bent_one_way_does_not() -> None:
 def test_a_search_bridges_a_waypoint_with_a_refined_posture() -> None:
     spec = ArmSpec()
     obstacles, q0, target = (np.array(a) for a in _BRIDGED)
-    plain = _without_bridges(ELMPlanner(spec, obstacles, margin=0.02, sides=1)).plan_to(q0, target)
+    plain = ELMPlanner(spec, obstacles, margin=0.02, sides=1, bridges=0).plan_to(q0, target)
     bridged = ELMPlanner(spec, obstacles, margin=0.02, sides=1).plan_to(q0, target)
     assert not plain.ok and bridged.ok
     assert np.linalg.norm(bridged.ee[-1] - target) < 1e-3
