@@ -61,6 +61,7 @@ def plot_claim(results: list[EpisodeResult], out: Path) -> tuple[Path, Path]:
     plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)
     groups = by_policy_and_arm(results)
+    families = ", ".join(dict.fromkeys(r.scenario for r in results))
     paths = (out / "claim_success.png", out / "claim_time.png")
     for path, ylabel, value, log in (
         (paths[0], "success rate (certified solvable scenes)", lambda e: sum(r.success for r in e) / len(e), False),
@@ -82,7 +83,7 @@ def plot_claim(results: list[EpisodeResult], out: Path) -> tuple[Path, Path]:
             ax.set_ylim(-0.02, 1.02)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-        ax.set_title("hard suite: clutter, gap, wrap, behind")
+        ax.set_title(f"hard suite: {families}", fontsize=9)
         fig.tight_layout()
         fig.savefig(path)
         plt.close(fig)

@@ -5,7 +5,7 @@
     python -m baselines.evaluate --suite default --ray            # a local Ray on every core
     python -m baselines.evaluate --suite default --ray auto       # the running Ray cluster
     python -m baselines.evaluate --suite default --resume         # skip what episodes.csv holds
-    python -m baselines.evaluate --suite hard --policies elm ompl fabrik random   # 6, 12, 30, 64 links
+    python -m baselines.evaluate --suite hard --policies elm ompl fabrik random   # 6, 12, 30, 40, 64 links
     python -m baselines.evaluate --suite small --policies fabrik --model ppo:RUN --shield   # each also shielded
     python -m baselines.evaluate --suite small --policies fabrik --shield --shield-margin 0.008   # as fabrik+shield@8mm
 
