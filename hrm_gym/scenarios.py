@@ -229,9 +229,11 @@ def random_scene(
 #: threads), wrap-around (a circle between the start and the target), behind the base;
 #: curled starts (anywhere within the limits, 1-5 circles of 1-8 cm, targets from 15 % to
 #: 95 % of the reach) and dense clutter (7-12 circles of 1-8 cm, the same targets).
-HARD_FAMILIES = ("clutter", "gap", "wrap", "behind", "curled", "dense")
+HARD_FAMILIES = ("clutter", "gap", "wrap", "behind", "curled", "dense", "scatter")
 #: Families whose targets lie anywhere from 15 % to 95 % of the reach, with circles of 1-8 cm.
-_WIDE_FAMILIES = ("curled", "dense")
+_WIDE_FAMILIES = ("curled", "dense", "scatter")
+#: Middle postures a ``scatter`` scene tries for its witness.
+_SCATTER_TRIES = 64
 #: Control steps a witness may take at ``max_delta = 0.05`` rad a step (of the 150 an episode has).
 _WITNESS_STEPS = 100
 _WITNESS_STEP = 0.05
@@ -393,7 +395,10 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
     way between 15 % and 95 % of the reach (near the base, where the arm must curl, and
     behind it), and 1-5 circles of 1-8 cm between 15 % and 95 % of the reach; ``dense``, the
     same targets from a start of small angles among 7-12 such circles (at most
-    ``max_obstacles``). Half the circles drawn after the
+    ``max_obstacles``); ``scatter``, the circles first (1-12 of 1-8 cm anywhere between 15 % and
+    95 % of the reach, clear of a small-angle or curled start), then a goal posture whose straight
+    joint motion they block, and a witness searched among them (:func:`_scatter_scene`).
+    Half the circles drawn after the
     defining ones are drawn near the straight end-effector line, the route a method
     that ignores circles takes, and in ``clutter`` one circle cuts that line.
     At most ``max_obstacles`` circles.
@@ -404,6 +409,8 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
     """
     if family not in HARD_FAMILIES:
         raise ValueError(f"family must be one of {list(HARD_FAMILIES)}, got {family!r}")
+    if family == "scatter":
+        return _scatter_scene(spec, rng, max_obstacles)
     scale = spec.reach / _REF_REACH
     wide = family in _WIDE_FAMILIES
     # The wide families keep 2 cm from a witness sampled every 1 cm of link travel (so at least
@@ -435,6 +442,67 @@ def hard_scene(spec: ArmSpec, rng: np.random.Generator, family: str = "clutter",
         if circles is not None:
             return Scene(family, as_obstacles(circles), q0, target, witness=keyframes)
     raise RuntimeError(f"could not draw a {family!r} scene for this arm")
+
+
+def _scatter_scene(spec: ArmSpec, rng: np.random.Generator, max_obstacles: int) -> Scene:
+    """A ``scatter`` scene: the circles first, anywhere; then a witness searched among them.
+
+    The start is a small-angle or a curled posture (half each); 1-12 circles of 1-8 cm between
+    15 % and 95 % of the reach keep 5 cm from it; the target is the end effector of a free goal
+    posture (:func:`_spread_goal_posture`) whose straight joint motion from the start is blocked.
+    The witness goes from the start through one of :data:`_SCATTER_TRIES` random middle postures
+    to the goal, keeping 2.5 cm from every circle at postures 2 cm of link travel apart (so at
+    least 1.5 cm from all of it).
+    """
+    scale = spec.reach / _REF_REACH
+    clear, step = 0.025 * scale, 0.02 * scale
+    for _ in range(400):
+        q0 = _curled_posture(spec, rng) if rng.uniform() < 0.5 else _start_posture(spec, rng)
+        if not _self_clear(q0[None], spec, 0.5 * spec.link_width):
+            continue
+        circles: list[np.ndarray] = []
+        want = min(int(rng.integers(1, 13)), max_obstacles)
+        for _ in range(1000 // _CHUNK):
+            if len(circles) >= want:
+                break
+            cand = _random_circles(spec, rng, _CHUNK, wide=True)
+            ok = np.hypot(cand[:, 0], cand[:, 1]) - cand[:, 2] > 2.0 * clear
+            ok[ok] = circles_clear(q0[None], spec, cand[ok], 2.0 * clear)
+            _add_circles(circles, cand, ok, want)
+        obstacles = as_obstacles(np.asarray(circles).reshape(-1, 3))
+        keyframes = _scatter_witness(spec, rng, q0, obstacles, clear, step)
+        if keyframes is not None:
+            return Scene("scatter", obstacles, q0, chain_points(keyframes[-1], spec.link_length)[-1], witness=keyframes)
+    raise RuntimeError("could not draw a 'scatter' scene for this arm")
+
+
+def _scatter_witness(
+    spec: ArmSpec, rng: np.random.Generator, q0: Joints, obstacles: Obstacles, clear: float, step: float
+) -> Joints | None:
+    """Keyframes ``(3, n)`` from ``q0`` through a middle posture to a goal posture among the circles, or ``None``."""
+    q_goal = _spread_goal_posture(spec, rng)
+    target = chain_points(q_goal, spec.link_length)[-1]
+    start_ee = chain_points(q0, spec.link_length)[-1]
+    if np.linalg.norm(target - start_ee) < 0.3 * spec.reach or not 0.15 <= np.hypot(*target) / spec.reach <= 0.95:
+        return None
+    if not _motion_clear(q_goal[None], spec, obstacles, 2.0 * clear):
+        return None
+    if _motion_clear(_straight_motion(q0, q_goal, spec, step), spec, obstacles, clear):
+        return None  # the straight joint motion is free: not a hard scene
+    for _ in range(_SCATTER_TRIES):
+        q_mid = _curled_posture(spec, rng) if rng.uniform() < 0.5 else _random_posture(spec, rng, behind=False)
+        keyframes = np.stack((q0, q_mid, q_goal))
+        if _witness_steps(keyframes) > _WITNESS_STEPS:
+            continue
+        witness = np.vstack((_straight_motion(q0, q_mid, spec, step), _straight_motion(q_mid, q_goal, spec, step)))
+        if _motion_clear(witness, spec, obstacles, clear) and _self_clear(witness, spec, 0.5 * spec.link_width):
+            return keyframes
+    return None
+
+
+def _motion_clear(q: Joints, spec: ArmSpec, obstacles: Obstacles, margin: float) -> bool:
+    """Whether every posture ``(T, n)`` keeps ``margin`` from every circle."""
+    return obstacles.shape[0] == 0 or bool(circles_clear(q, spec, obstacles, margin).all())
 
 
 #: The fewest circles a scene of these families has (fewer where ``max_obstacles`` is smaller).

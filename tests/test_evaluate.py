@@ -250,9 +250,9 @@ def test_a_chunk_whose_worker_dies_is_run_again(tmp_path) -> None:
 
 def test_hard_suite_covers_every_family_and_arm() -> None:
     episodes = evaluate.suite("hard")
-    families = ("clutter", "gap", "wrap", "behind", "curled", "dense")
+    families = ("clutter", "gap", "wrap", "behind", "curled", "dense", "scatter")
     assert {(e.scenario, e.n_links) for e in episodes} == {(f, n) for f in families for n in (6, 12, 30, 40, 64)}
-    assert len(episodes) == 6 * 5 * evaluate.HARD_SUITES["hard"]
+    assert len(episodes) == 7 * 5 * evaluate.HARD_SUITES["hard"]
 
 
 def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
@@ -260,7 +260,7 @@ def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
         ["--suite", "hard-small", "--n-links", "6", "--policies", "fabrik", "random", "--out", str(tmp_path)]
     )
     assert {(r["policy"], r["scenario"]) for r in rows} == {
-        (p, f) for p in ("fabrik", "random") for f in ("clutter", "gap", "wrap", "behind", "curled", "dense")
+        (p, f) for p in ("fabrik", "random") for f in ("clutter", "gap", "wrap", "behind", "curled", "dense", "scatter")
     }
     assert all(r["episodes"] == 1 for r in rows)
     from baselines import claim
@@ -269,7 +269,7 @@ def test_cli_runs_the_small_hard_suite(tmp_path) -> None:
     for name in ("claim_success.png", "claim_time.png"):
         assert (tmp_path / "fig" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = claim.claim_table(read_episodes(tmp_path / "episodes.csv"))
-    assert "| fabrik | 6 | 6 |" in table and "| random | 6 | 6 |" in table
+    assert "| fabrik | 6 | 7 |" in table and "| random | 6 | 7 |" in table
 
 
 @pytest.mark.parametrize("flags", [("observe_links",), ("observe_approach",), ("observe_links", "observe_approach")])

@@ -7,7 +7,7 @@ import pytest
 
 from baselines.evaluate import ARMS
 from hrm_gym import ArmSpec
-from hrm_gym.geometry import segment_circle_distance
+from hrm_gym.geometry import clearance, segment_circle_distance
 from hrm_gym.kinematics import chain_points, within_limits
 from hrm_gym.scenarios import HARD_FAMILIES, certificate_clearance, hard_scene, make_scene
 
@@ -40,8 +40,13 @@ def _assert_family(scene, spec: ArmSpec) -> None:
         assert (d < 0).any()  # the straight end-effector line runs into a circle
     elif scene.name == "behind":
         assert scene.target[0] < -0.1 * spec.reach
+    elif scene.name == "scatter":
+        assert 1 <= len(scene.obstacles) <= 12
+        direct = np.linspace(scene.q0, scene.witness[-1], 400)
+        assert clearance(direct, spec, scene.obstacles).min() < 0.025 * spec.reach / 0.6  # the straight move is blocked
     else:
         assert 1 <= len(scene.obstacles) <= 5 if scene.name == "curled" else len(scene.obstacles) >= 7
+    if scene.name in ("curled", "dense", "scatter"):
         assert 0.15 * spec.reach <= np.hypot(*scene.target) <= 0.95 * spec.reach
         scale = spec.reach / 0.6
         assert np.all((scene.obstacles[:, 2] >= 0.01 * scale - 1e-12) & (scene.obstacles[:, 2] <= 0.08 * scale))
