@@ -68,14 +68,15 @@ def check_command_line(argv: list[str]) -> None:
     Raises:
         ValueError: Naming the flag.
     """
-    algo, custom = _algorithm(argv), _given(argv, "-conf", "--conf-file")
+    algo = _algorithm(argv)
     for flag in ("-n", "--n-timesteps"):
         if _given(argv, flag):
             text = _value(argv, flag, "")
             if not text.lstrip("-").isdigit() or int(text) < 1:
                 raise ValueError(f"{flag} must be a number of steps >= 1, got {text!r}")
     env_id = _value(argv, "--env", "HRMAvoid-v0")
-    kwargs = {} if custom else _yaml_env_kwargs(algo, env_id)
+    conf = _conf(argv, algo)
+    kwargs = _yaml_env_kwargs(conf, env_id) if conf.is_file() else {}
     kwargs.update(parse_kwargs(_items(argv, "--env-kwargs")))
     check_env(env_id, kwargs)
 
@@ -88,12 +89,34 @@ def _algorithm(argv: list[str]) -> str:
     return algo
 
 
-def _yaml_env_kwargs(algo: str, env_id: str) -> dict[str, Any]:
-    """The ``env_kwargs`` of ``env_id`` in the shipped YAML of ``algo`` (none for an env it does not list)."""
+def _conf(argv: list[str], algo: str) -> Path:
+    """The hyperparameter file the run reads: ``-conf``'s, else the shipped one of ``algo``."""
+    for flag in ("-conf", "--conf-file"):
+        if _given(argv, flag):
+            return Path(_value(argv, flag, ""))
+    return HYPERPARAMS / f"{algo}.yml"
+
+
+def _yaml_env_kwargs(conf: Path, env_id: str) -> dict[str, Any]:
+    """The ``env_kwargs`` of ``env_id`` in the YAML ``conf`` (none for an env it does not list, or a Python conf)."""
     import yaml
 
-    entry = yaml.safe_load((HYPERPARAMS / f"{algo}.yml").read_text()).get(env_id) or {}
+    if conf.suffix not in (".yml", ".yaml"):
+        return {}
+    entry = (yaml.safe_load(conf.read_text()) or {}).get(env_id) or {}
     return dict(entry.get("env_kwargs") or {})
+
+
+def _eval_env_kwargs(argv: list[str], algo: str) -> list[str]:
+    """``--eval-env-kwargs`` with the YAML's ``env_kwargs``, where the command line gives neither flag.
+
+    The zoo passes a YAML's ``env_kwargs`` to the training env only: without this, a run whose
+    YAML sets the task (no circles, a shorter episode) would be evaluated on the default env.
+    """
+    if _given(argv, "--env-kwargs", "--eval-env-kwargs") or not _conf(argv, algo).is_file():
+        return []
+    kwargs = _yaml_env_kwargs(_conf(argv, algo), _value(argv, "--env", "HRMAvoid-v0"))
+    return ["--eval-env-kwargs", *(f"{k}:{v!r}" for k, v in kwargs.items())] if kwargs else []
 
 
 def zoo_arguments(argv: list[str]) -> list[str]:
@@ -115,7 +138,7 @@ def zoo_arguments(argv: list[str]) -> list[str]:
     for flags, extra in defaults:
         if not _given(args, *flags):
             args += extra
-    return args
+    return args + _eval_env_kwargs(args, algo)
 
 
 def main(argv: list[str] | None = None) -> None:
