@@ -162,6 +162,26 @@ def outside_scenes(root: Path) -> str:
     return _table([*header, "OMPL contacts", "solved by any", "ELM / any"], out)
 
 
+def her_runs(root: Path) -> str:
+    """The goal-conditioned runs of ``her/runs.json``: evaluation success at every evaluation of each run.
+
+    Each run's ``evaluations.npz`` (the zoo's) lies in ``her/<name>/``.
+    """
+    import numpy as np
+
+    runs = json.loads((root / "her" / "runs.json").read_text())
+    curves: dict[str, dict[int, float]] = {}
+    for r in runs:
+        evaluations = np.load(root / "her" / r["name"] / "evaluations.npz")
+        curves[r["name"]] = dict(zip(evaluations["timesteps"].tolist(), evaluations["successes"].mean(axis=1).tolist()))
+    steps = sorted({t for curve in curves.values() for t in curve})
+    out = []
+    for r in runs:
+        curve = curves[r["name"]]
+        out.append([r["setting"], str(r["seed"]), *(f"{curve[t]:.2f}" if t in curve else "-" for t in steps)])
+    return _table(["setting", "seed", *(f"{t:,} steps" for t in steps)], out)
+
+
 def planner_ablation(root: Path) -> str:
     """``benchmarks/planner_ablation.py``: planning alone with each widening of the planner, and OMPL."""
     out = []
@@ -392,6 +412,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "agents-12": agents_12,
     "outside-scenes": outside_scenes,
     "planner-ablation": planner_ablation,
+    "her-runs": her_runs,
     "paper-figures": paper_figures,
     "env-speed": env_speed,
     "coiled-speed": coiled_speed,

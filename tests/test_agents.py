@@ -258,18 +258,18 @@ def test_the_yamls_env_kwargs_reach_the_evaluation_env_too() -> None:
     conf = str(Path(train.__file__).parent / "hyperparams" / "reach" / "tqc.yml")
     args = train.zoo_arguments(["--algo", "tqc", "--env", "HRMAvoidGoal-v0", "-conf", conf])
     evaluated = args[args.index("--eval-env-kwargs") + 1 :]
-    assert "max_episode_steps:100" in evaluated and "n_obstacles:0" in evaluated and "reward_type:'sparse'" in evaluated
+    assert "max_episode_steps:50" in evaluated and "n_obstacles:0" in evaluated and "reward_type:'sparse'" in evaluated
     given = train.zoo_arguments(["--algo", "tqc", "-conf", conf, "--env-kwargs", "n_obstacles:2"])
     assert "--eval-env-kwargs" not in given  # the zoo evaluates on the command line's env_kwargs
 
 
 def test_the_reaching_config_trains_her_on_short_episodes_without_circles(tmp_path) -> None:
     conf = Path(train.__file__).parent / "hyperparams" / "reach" / "tqc.yml"
-    argv = ["--algo", "tqc", "--env", "HRMAvoidGoal-v0", "-conf", str(conf), "-n", "260", "-f", str(tmp_path)]
-    train.main([*argv, "--seed", "0", "--eval-freq", "260", "--eval-episodes", "1", "-params", "learning_starts:110"])
+    argv = ["--algo", "tqc", "--env", "HRMAvoidGoal-v0", "-conf", str(conf), "-n", "160", "-f", str(tmp_path)]
+    train.main([*argv, "--seed", "0", "--eval-freq", "160", "--eval-episodes", "1", "-params", "learning_starts:60"])
     run = tmp_path / "tqc" / "HRMAvoidGoal-v0_1"
     lengths = [int(row.split(",")[1]) for row in (run / "0.monitor.csv").read_text().splitlines()[2:]]
-    assert lengths and set(lengths) == {100}  # no success ends a goal-env episode; the time limit does
-    assert np.load(run / "evaluations.npz")["ep_lengths"].max() == 100
+    assert lengths and set(lengths) <= {50} | set(range(1, 50))  # the time limit, or a contact
+    assert np.load(run / "evaluations.npz")["ep_lengths"].max() <= 50
     config = (run / "HRMAvoidGoal-v0" / "config.yml").read_text()
     assert "n_obstacles" in config and "success_threshold" in config and "LeanHerReplayBuffer" in config

@@ -1,10 +1,9 @@
 # TQC + HER on plain reaching (rl-zoo3 format): HRMAvoidGoal-v0 with no circle, Fetch's and
 # panda-gym's sparse reward (-1 a step until the end effector is within 5 cm of the goal, 0 after)
-# and 100-step episodes. Train with
+# and 50-step episodes (panda-gym's). Train with
 #   python -m agents.train --algo tqc --env HRMAvoidGoal-v0 -conf agents/hyperparams/reach/tqc.yml
-# gamma 0.95 (a horizon of about 20 steps) and tau 0.05 are rl-baselines3-zoo's for FetchReach and
-# PandaReach; with the benchmark's 150 steps or gamma 0.99 the relabelled goals lie beyond the
-# discount's horizon and HER learns far slower (docs/agents.md).
+# gamma 0.95 is rl-baselines3-zoo's for FetchReach and PandaReach; with the benchmark's 150 steps
+# or gamma 0.99 HER learns far slower here (the runs are in docs/agents.md).
 HRMAvoidGoal-v0:
   n_timesteps: 30000
   policy: 'MultiInputPolicy'
@@ -13,7 +12,7 @@ HRMAvoidGoal-v0:
   batch_size: 256
   learning_starts: 1000
   gamma: 0.95
-  tau: 0.05
+  tau: 0.02
   train_freq: 8
   gradient_steps: 8
   policy_kwargs: "dict(net_arch=[256, 256], n_critics=2)"
@@ -28,6 +27,6 @@ HRMAvoidGoal-v0:
     w_time: 1.0
     w_success: 0.0
     success_threshold: 0.05
-    max_episode_steps: 100
+    max_episode_steps: 50
   monitor_kwargs: "dict(info_keywords=('is_success', 'contacts'))"
   callback: agents.callbacks.ContactRateCallback
