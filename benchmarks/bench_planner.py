@@ -5,7 +5,7 @@
 ELM solve latency and batch throughput for n = 6, 12, 30; damped least squares on the
 same targets and the ratio; ``configure`` with 0, 3 and 5 circles (with and without the
 chord broad phase); ``plan_to`` on random 5-circle scenes; and ``plan_to`` on the hard
-families at 6, 12, 30 and 64 links (the suite's arms), with OMPL RRTConnect (1 s budget,
+families at 6, 12, 30, 40 and 64 links (the suite's arms), with OMPL RRTConnect (1 s budget,
 the OMPL peer's own query) on the same queries in the same run, and the ratio. ``--out`` also
 writes them as ``planner.csv`` and ``planner-hard.csv`` there (``python -m baselines.report``
 makes the documentation's planner tables of them).
