@@ -10,6 +10,7 @@ import heapq
 import math
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from hrm_gym.geometry import as_obstacles, point_segment_distance
@@ -145,38 +146,60 @@ def line_arc_line(start: ArrayLike, goal: ArrayLike, centre: ArrayLike, radius: 
     return np.vstack((s, arc(c, radius, a0, a1), g))
 
 
-def _segment_clear(a: np.ndarray, b: np.ndarray, circles: Obstacles, tol: float = 1e-9) -> bool:
+def _segments_clear(a: np.ndarray, b: np.ndarray, circles: Obstacles, tol: float = 1e-9) -> np.ndarray:
+    """Whether each segment ``a[e]``-``b[e]`` ``(E, 2)`` keeps out of every circle, ``(E,)``."""
     if circles.shape[0] == 0:
-        return True
-    d = point_segment_distance(circles[:, :2], a, b) - circles[:, 2]
-    return bool(np.all(d >= -tol))
+        return np.ones(a.shape[0], dtype=bool)
+    d = point_segment_distance(circles[None, :, :2], a[:, None], b[:, None]) - circles[:, 2]
+    return np.all(d >= -tol, axis=1)
 
 
-def _arc_clear(c: np.ndarray, r: float, a0: float, a1: float, circles: Obstacles, own: int) -> bool:
-    pts = arc(c, r, a0, a1)
-    others = np.delete(circles, own, axis=0)
-    if others.shape[0] == 0:
-        return True
-    d = np.linalg.norm(pts[:, None, :] - others[None, :, :2], axis=2) - others[:, 2]
-    return bool(np.all(d >= -1e-9))
+def _arcs_clear(obs: Obstacles, own: np.ndarray, a0: np.ndarray, a1: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether each arc of circle ``own[e]`` from ``a0[e]`` to ``a1[e] > a0[e]`` keeps out of the other circles.
+
+    Exact: the point of a circle nearest another centre lies in the direction of that
+    centre, so an arc's distance to it is reached there when the arc covers that
+    direction, and at an end of the arc otherwise.
+    """
+    c, r = obs[own, None, :2], obs[own, None, 2]
+    offset = obs[None, :, :2] - c
+    centre_distance = np.hypot(offset[..., 0], offset[..., 1])
+    towards = np.arctan2(offset[..., 1], offset[..., 0])
+    covered = np.mod(towards - a0[:, None], 2.0 * math.pi) <= (a1 - a0)[:, None]
+    ends = [
+        np.hypot(r * np.cos(a)[:, None] - offset[..., 0], r * np.sin(a)[:, None] - offset[..., 1]) for a in (a0, a1)
+    ]
+    nearest = np.where(covered, np.abs(centre_distance - r), np.minimum(*ends))
+    clear = nearest - obs[None, :, 2] >= -tol
+    clear[np.arange(own.shape[0]), own] = True
+    return np.all(clear, axis=1)
 
 
-def _circle_tangent_angles(ci: np.ndarray, cj: np.ndarray) -> list[tuple[float, float]]:
-    """Angle pairs ``(on i, on j)`` of the external and internal tangents between two circles."""
-    (xi, yi, ri), (xj, yj, rj) = ci, cj
-    dx, dy = xj - xi, yj - yi
-    d = math.hypot(dx, dy)
-    base = math.atan2(dy, dx)
-    pairs = []
-    if d > abs(ri - rj):
-        phi = math.acos((ri - rj) / d)
-        for sgn in (1, -1):
-            pairs.append((base + sgn * phi, base + sgn * phi))
-    if d > ri + rj:
-        phi = math.acos((ri + rj) / d)
-        for sgn in (1, -1):
-            pairs.append((base + sgn * phi, base + sgn * phi + math.pi))
-    return pairs
+def _point_tangents(p: np.ndarray, obs: Obstacles) -> tuple[np.ndarray, np.ndarray]:
+    """Circle index and angle (around its centre) of the tangent points from ``p`` to each circle it lies outside."""
+    d = np.hypot(p[0] - obs[:, 0], p[1] - obs[:, 1])
+    outside = np.flatnonzero(d > obs[:, 2])
+    base = np.arctan2(p[1] - obs[outside, 1], p[0] - obs[outside, 0])
+    phi = np.arccos(obs[outside, 2] / d[outside])
+    return np.repeat(outside, 2), np.stack((base + phi, base - phi), axis=1).ravel()
+
+
+def _pair_tangents(obs: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The external and internal tangents between every two circles: circle and angle at each end."""
+    i, j = np.triu_indices(obs.shape[0], 1)
+    dx, dy = obs[j, 0] - obs[i, 0], obs[j, 1] - obs[i, 1]
+    d = np.hypot(dx, dy)
+    base = np.arctan2(dy, dx)
+    ri, rj = obs[i, 2], obs[j, 2]
+    external = d > np.abs(ri - rj)
+    internal = d > ri + rj
+    phi_e = np.arccos(np.clip((ri - rj) / np.where(external, d, 1.0), -1.0, 1.0))
+    phi_i = np.arccos(np.clip((ri + rj) / np.where(internal, d, 1.0), -1.0, 1.0))
+    on_i = np.stack((base + phi_e, base - phi_e, base + phi_i, base - phi_i), axis=1)
+    on_j = on_i + np.array([0.0, 0.0, math.pi, math.pi])
+    keep = np.stack((external, external, internal, internal), axis=1)
+    rows = np.nonzero(keep)
+    return i[rows[0]], on_i[rows], j[rows[0]], on_j[rows]
 
 
 def tangent_route(start: ArrayLike, goal: ArrayLike, circles: ArrayLike | None) -> Points | None:
@@ -195,93 +218,107 @@ def tangent_route(start: ArrayLike, goal: ArrayLike, circles: ArrayLike | None) 
         np.any(np.hypot(*(s - obs[:, :2]).T) < obs[:, 2]) or np.any(np.hypot(*(g - obs[:, :2]).T) < obs[:, 2])
     ):
         return None
-    if _segment_clear(s, g, obs):
+    if _segments_clear(s[None], g[None], obs)[0]:
         return line(s, g)
-    # Nodes: 0 = start, 1 = goal, then tangent points (circle index, angle).
-    coords: list[np.ndarray] = [s, g]
-    on_circle: dict[int, list[tuple[float, int]]] = {i: [] for i in range(obs.shape[0])}
-    edges: dict[int, list[tuple[int, float]]] = {0: [], 1: []}
-
-    def add_node(i: int, a: float) -> int:
-        idx = len(coords)
-        c = obs[i]
-        coords.append(np.array([c[0] + c[2] * math.cos(a), c[1] + c[2] * math.sin(a)]))
-        on_circle[i].append((a % (2.0 * math.pi), idx))
-        edges[idx] = []
-        return idx
-
-    def connect(u: int, v: int) -> None:
-        if _segment_clear(coords[u], coords[v], obs):
-            w = float(np.linalg.norm(coords[u] - coords[v]))
-            edges[u].append((v, w))
-            edges[v].append((u, w))
-
-    for i in range(obs.shape[0]):
-        for end in (0, 1):
-            for a in _tangent_angles(coords[end], obs[i, :2], obs[i, 2]):
-                connect(end, add_node(i, a))
-        for j in range(i + 1, obs.shape[0]):
-            for ai, aj in _circle_tangent_angles(obs[i], obs[j]):
-                u, v = add_node(i, ai), add_node(j, aj)
-                connect(u, v)
-    arcs = _arc_edges(obs, on_circle, edges)
-    order = _shortest_path(edges, 0, 1)
+    graph = _TangentGraph(s, g, obs)
+    order = _shortest_path(graph.points.shape[0], graph.tail, graph.head, graph.weight, 0, 1)
     if order is None:
         return None
-    pieces = [coords[0][None]]
+    pieces = [s[None]]
     for u, v in zip(order[:-1], order[1:]):
-        if (u, v) in arcs:
-            i, a0, a1 = arcs[(u, v)]
-            pieces.append(arc(obs[i, :2], obs[i, 2], a0, a1)[1:])
-        else:
-            pieces.append(coords[v][None])
+        i, a0, a1 = graph.arc_between(u, v)
+        pieces.append(arc(obs[i, :2], obs[i, 2], a0, a1)[1:] if i >= 0 else graph.points[v][None])
     return np.vstack(pieces)
 
 
-_Edges = dict[int, list[tuple[int, float]]]
+class _TangentGraph:
+    """The tangent graph of a start, a goal and circles: node 0 the start, 1 the goal, then tangent points.
+
+    Its edges (``tail``, ``head``, ``weight``, undirected) are the free tangent segments
+    and the free arcs between consecutive tangent points of a circle; an arc's circle and
+    angles are kept by edge (``arc_circle`` is -1 for a segment).
+    """
+
+    def __init__(self, s: np.ndarray, g: np.ndarray, obs: Obstacles) -> None:
+        start_circle, start_angle = _point_tangents(s, obs)
+        goal_circle, goal_angle = _point_tangents(g, obs)
+        pi, ai, pj, aj = _pair_tangents(obs)
+        circle = np.concatenate((start_circle, goal_circle, pi, pj))
+        angle = np.concatenate((start_angle, goal_angle, ai, aj))
+        node = 2 + np.arange(circle.shape[0])
+        n_s, n_g, n_p = start_circle.shape[0], goal_circle.shape[0], pi.shape[0]
+        tail = np.concatenate((np.zeros(n_s, int), np.ones(n_g, int), node[n_s + n_g : n_s + n_g + n_p]))
+        head = np.concatenate((node[: n_s + n_g], node[n_s + n_g + n_p :]))
+        unit = np.stack((np.cos(angle), np.sin(angle)), axis=1)
+        self.points = np.vstack((s, g, obs[circle, :2] + obs[circle, 2:3] * unit))
+        free = _segments_clear(self.points[tail], self.points[head], obs)
+        tail, head = tail[free], head[free]
+        length = np.linalg.norm(self.points[tail] - self.points[head], axis=1)
+        arc_tail, arc_head, circle, a0, a1 = _free_arcs(obs, circle, np.mod(angle, 2.0 * math.pi), node)
+        self.tail = np.concatenate((tail, arc_tail))
+        self.head = np.concatenate((head, arc_head))
+        self.weight = np.concatenate((length, obs[circle, 2] * (a1 - a0)))
+        self.arc_circle = np.concatenate((np.full(tail.shape[0], -1), circle))
+        self.arc_angles = np.concatenate((np.zeros((tail.shape[0], 2)), np.stack((a0, a1), axis=1)))
+
+    def arc_between(self, u: int, v: int) -> tuple[int, float, float]:
+        """Circle and angles from ``u`` to ``v`` of the shortest edge joining them; circle -1 for a segment."""
+        forward = (self.tail == u) & (self.head == v)
+        edges = np.flatnonzero(forward | ((self.tail == v) & (self.head == u)))
+        e = int(edges[np.argmin(self.weight[edges])])
+        a0, a1 = self.arc_angles[e]
+        return (int(self.arc_circle[e]), float(a0), float(a1)) if forward[e] else (int(self.arc_circle[e]), a1, a0)
 
 
-def _arc_edges(
-    obs: np.ndarray, on_circle: dict[int, list[tuple[float, int]]], edges: _Edges
-) -> dict[tuple[int, int], tuple[int, float, float]]:
-    """Join consecutive tangent points on each circle by their free arcs; the arcs by node pair."""
-    arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
-    for i, nodes in on_circle.items():
-        nodes.sort()
-        r = obs[i, 2]
-        for idx in range(len(nodes)):
-            (a0, u), (a1, v) = nodes[idx], nodes[(idx + 1) % len(nodes)]
-            if a1 <= a0:
-                a1 += 2.0 * math.pi
-            if u == v or not _arc_clear(obs[i, :2], r, a0, a1, obs, i):
-                continue
-            w = r * (a1 - a0)
-            edges[u].append((v, w))
-            edges[v].append((u, w))
-            arcs[(u, v)] = (i, a0, a1)
-            arcs[(v, u)] = (i, a1, a0)
-    return arcs
+def _free_arcs(
+    obs: Obstacles, circle: np.ndarray, angle: np.ndarray, node: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The free arcs between consecutive tangent points of each circle: end nodes, circle, angles (``a1 > a0``)."""
+    order = np.lexsort((angle, circle))
+    circle, angle, node = circle[order], angle[order], node[order]
+    begins = np.flatnonzero(np.r_[True, circle[1:] != circle[:-1]])
+    nxt = np.arange(circle.shape[0]) + 1
+    nxt[np.r_[begins[1:], circle.shape[0]] - 1] = begins
+    a0, a1 = angle, angle[nxt]
+    a1 = np.where(a1 <= a0, a1 + 2.0 * math.pi, a1)
+    keep = np.flatnonzero(node != node[nxt])
+    keep = keep[_arcs_clear(obs, circle[keep], a0[keep], a1[keep])]
+    return node[keep], node[nxt[keep]], circle[keep], a0[keep], a1[keep]
 
 
-def _shortest_path(edges: _Edges, source: int, sink: int) -> list[int] | None:
-    """Nodes of the shortest path from ``source`` to ``sink`` (Dijkstra), or ``None``."""
-    dist = {source: 0.0}
-    prev: dict[int, int] = {}
+def _shortest_path(
+    count: int, tail: np.ndarray, head: np.ndarray, weight: np.ndarray, source: int, sink: int
+) -> list[int] | None:
+    """Nodes of the shortest path from ``source`` to ``sink`` over undirected edges (Dijkstra), or ``None``."""
+    both = np.concatenate((tail, head)), np.concatenate((head, tail))
+    order = np.argsort(both[0], kind="stable")
+    start = np.searchsorted(both[0][order], np.arange(count + 1))
+    prev = _dijkstra(start, both[1][order], np.concatenate((weight, weight))[order], source, sink)
+    if prev[sink] < 0:
+        return None
+    path = [sink]
+    while path[-1] != source:
+        path.append(int(prev[path[-1]]))
+    return path[::-1]
+
+
+@njit(cache=True)
+def _dijkstra(start: np.ndarray, neighbour: np.ndarray, weight: np.ndarray, source: int, sink: int) -> np.ndarray:
+    """Predecessors on shortest paths from ``source`` over a CSR graph, until ``sink`` is settled; -1 if unreached."""
+    count = start.shape[0] - 1
+    dist = np.full(count, np.inf)
+    prev = np.full(count, -1, dtype=np.int64)
+    dist[source] = 0.0
     heap = [(0.0, source)]
     while heap:
         d, u = heapq.heappop(heap)
         if u == sink:
             break
-        if d > dist.get(u, math.inf):
+        if d > dist[u]:
             continue
-        for v, w in edges[u]:
-            nd = d + w
-            if nd < dist.get(v, math.inf):
+        for k in range(start[u], start[u + 1]):
+            v, nd = neighbour[k], d + weight[k]
+            if nd < dist[v]:
                 dist[v], prev[v] = nd, u
                 heapq.heappush(heap, (nd, v))
-    if sink not in prev:
-        return None
-    order = [sink]
-    while order[-1] != source:
-        order.append(prev[order[-1]])
-    return order[::-1]
+    return prev

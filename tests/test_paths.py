@@ -56,6 +56,31 @@ def test_tangent_route_avoids_several_circles(rng: np.random.Generator) -> None:
     assert routes >= 15, "most draws leave a way around the circles"
 
 
+def test_arc_check_is_exact(rng: np.random.Generator) -> None:
+    """The arc test agrees with dense sampling of the arc, including arcs that only graze a circle."""
+    checked = blocked = 0
+    for _ in range(400):
+        obs = np.column_stack((rng.uniform(-0.3, 0.3, (3, 2)), rng.uniform(0.02, 0.15, 3)))
+        a0 = rng.uniform(0.0, 2.0 * math.pi)
+        a1 = a0 + rng.uniform(0.05, 2.0 * math.pi)
+        dense = obs[0, :2] + obs[0, 2] * np.stack([np.cos(t := np.linspace(a0, a1, 20001)), np.sin(t)], axis=1)
+        margin = (np.linalg.norm(dense[:, None] - obs[None, 1:, :2], axis=2) - obs[1:, 2]).min()
+        if abs(margin) < 1e-6:
+            continue
+        checked += 1
+        blocked += margin < 0
+        assert paths._arcs_clear(obs, np.array([0]), np.array([a0]), np.array([a1]))[0] == (margin > 0)
+    assert checked > 300 and 50 < blocked < checked - 50
+
+
+def test_tangent_route_is_shortest_around_one_circle() -> None:
+    """Around one circle the route is the paper's line-arc-line path on the shorter side."""
+    centre, r = np.array([0.5, 0.02]), 0.1
+    route = paths.tangent_route([0.5, -0.2], [0.5, 0.2], [[*centre, r]])
+    shorter = min(paths.path_length(paths.line_arc_line([0.5, -0.2], [0.5, 0.2], centre, r, s)) for s in (1, -1))
+    assert paths.path_length(route) == pytest.approx(shorter, rel=1e-9)
+
+
 def test_tangent_route_none_when_goal_inside() -> None:
     assert paths.tangent_route([0, 0], [0.5, 0.0], [[0.5, 0.0, 0.1]]) is None
 
