@@ -132,6 +132,115 @@ def _relative_travel(turn: FloatArray, moment: FloatArray, l0: float, i: int, j:
     return l0 * ((j + 1) * (turn[j] - turn[i]) - (moment[j] - moment[i]))
 
 
+#: Links per block of :func:`_blocks`: a block's bound settles all its links against a circle
+#: or another block at once.
+_BLOCK = 8
+
+
+@njit(cache=True, inline="always")
+def _blocks(pts: FloatArray, centre: FloatArray, radius: FloatArray) -> int:
+    """Circles bounding each block of :data:`_BLOCK` links into ``centre`` and ``radius``; the number of blocks.
+
+    A block's links lie in the convex hull of its joint points, so within the circle
+    about the middle of its end joints that holds all of them.
+    """
+    n = pts.shape[0] - 1
+    count = (n + _BLOCK - 1) // _BLOCK
+    for b in range(count):
+        lo, hi = b * _BLOCK, min(n, (b + 1) * _BLOCK)
+        cx, cy = 0.5 * (pts[lo, 0] + pts[hi, 0]), 0.5 * (pts[lo, 1] + pts[hi, 1])
+        r = 0.0
+        for k in range(lo, hi + 1):
+            ex, ey = pts[k, 0] - cx, pts[k, 1] - cy
+            r = max(r, ex * ex + ey * ey)
+        centre[b, 0], centre[b, 1], radius[b] = cx, cy, math.sqrt(r)
+    return count
+
+
+@njit(cache=True, inline="always")
+def _obstacle_step(
+    pts: FloatArray,
+    tau: FloatArray,
+    circles: FloatArray,
+    width: float,
+    margin: float,
+    best: float,
+    centre: FloatArray,
+    radius: FloatArray,
+    count: int,
+) -> float:
+    """The obstacle part of :func:`_step`: ``best`` lowered by each link's room to the circles, or -1.
+
+    With more than one block (``count``), a block whose bounding circle keeps every link clear and whose farthest-travelling
+    link could not lower ``best`` is passed over (``tau`` grows along the chain).
+    """
+    n = pts.shape[0] - 1
+    for k in range(circles.shape[0]):
+        for b in range(count):
+            lo, hi = b * _BLOCK, min(n, (b + 1) * _BLOCK)
+            if count > 1:
+                ex, ey = circles[k, 0] - centre[b, 0], circles[k, 1] - centre[b, 1]
+                low = math.sqrt(ex * ex + ey * ey) - radius[b] - circles[k, 2] - 0.5 * width
+                if low >= margin and (tau[hi - 1] <= 0.0 or (low - margin + 0.25 * width) / tau[hi - 1] >= best):
+                    continue
+            for i in range(lo, hi):
+                d = _point_segment(circles[k, 0], circles[k, 1], pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1])
+                c = d - circles[k, 2] - 0.5 * width
+                if c < margin:
+                    return -1.0
+                if tau[i] > 0.0:
+                    best = min(best, (c - margin + 0.25 * width) / tau[i])
+    return best
+
+
+@njit(cache=True, inline="always")
+def _self_step(
+    pts: FloatArray,
+    turn: FloatArray,
+    moment: FloatArray,
+    width: float,
+    l0: float,
+    self_margin: float,
+    min_gap: int,
+    best: float,
+    centre: FloatArray,
+    radius: FloatArray,
+    count: int,
+) -> float:
+    """The self part of :func:`_step`: ``best`` lowered by each pair of links' room, or -1.
+
+    Pairs of blocks two or more apart are passed over where their bounding circles keep
+    every pair apart and the pair that moves most relative to the other (the first link of
+    one block, the last of the other) could not lower ``best``.
+    """
+    n = pts.shape[0] - 1
+    for b1 in range(count):
+        lo1, hi1 = b1 * _BLOCK, min(n, (b1 + 1) * _BLOCK)
+        for b2 in range(b1, count):
+            lo2, hi2 = b2 * _BLOCK, min(n, (b2 + 1) * _BLOCK)
+            if hi2 - 1 < lo1 + 2 + min_gap:
+                continue
+            if b2 >= b1 + 2:
+                ex, ey = centre[b1, 0] - centre[b2, 0], centre[b1, 1] - centre[b2, 1]
+                low = math.sqrt(ex * ex + ey * ey) - radius[b1] - radius[b2] - width
+                rel = _relative_travel(turn, moment, l0, lo1, hi2 - 1)
+                if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
+                    continue
+            for i in range(lo1, hi1):
+                for j in range(max(lo2, i + 2 + min_gap), hi2):
+                    rel = _relative_travel(turn, moment, l0, i, j)
+                    ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+                    low = math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width
+                    if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
+                        continue
+                    d = _segment_segment(pts, i, j) - width
+                    if d < self_margin:
+                        return -1.0
+                    if rel > 0.0:
+                        best = min(best, (d - self_margin + 0.5 * width) / rel)
+    return best
+
+
 @njit(cache=True)
 def _step(
     pts: FloatArray,
@@ -145,36 +254,22 @@ def _step(
     self_margin: float,
     min_gap: int,
     limit: float,
+    centre: FloatArray,
+    radius: FloatArray,
 ) -> float:
     """Largest fraction of the motion from this sample that keeps every link safe, capped at ``limit``.
 
     Negative when the sample itself breaks a margin. Link ``i`` keeps at least
     ``margin - w / 4`` while it travels no more than its clearance beyond that; two links
-    stay apart while one travels less than their distance relative to the other.
+    stay apart while one travels less than their distance relative to the other. The
+    result is the smallest of these bounds; blocks of links whose bounds cannot be the
+    smallest are passed over (``centre`` and ``radius`` are work space of one row per block).
     """
-    n = pts.shape[0] - 1
-    best = limit
-    for i in range(n):
-        for k in range(circles.shape[0]):
-            d = _point_segment(circles[k, 0], circles[k, 1], pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1])
-            c = d - circles[k, 2] - 0.5 * width
-            if c < margin:
-                return -1.0
-            if tau[i] > 0.0:
-                best = min(best, (c - margin + 0.25 * width) / tau[i])
-    for i in range(n):
-        for j in range(i + 2 + min_gap, n):
-            rel = _relative_travel(turn, moment, l0, i, j)
-            ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
-            low = math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width
-            if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
-                continue
-            d = _segment_segment(pts, i, j) - width
-            if d < self_margin:
-                return -1.0
-            if rel > 0.0:
-                best = min(best, (d - self_margin + 0.5 * width) / rel)
-    return best
+    count = _blocks(pts, centre, radius) if pts.shape[0] > _BLOCK + 1 else 1
+    best = _obstacle_step(pts, tau, circles, width, margin, limit, centre, radius, count)
+    if best < 0.0:
+        return best
+    return _self_step(pts, turn, moment, width, l0, self_margin, min_gap, best, centre, radius, count)
 
 
 @njit(cache=True)
@@ -203,6 +298,8 @@ def motions_free(
     tau = np.empty(n)
     turn = np.empty(n)
     moment = np.empty(n)
+    centre = np.empty((n // _BLOCK + 1, 2))
+    radius = np.empty(n // _BLOCK + 1)
     ok = np.ones(count, dtype=np.bool_)
     for p in range(count):
         if travel[p] <= 0.0:
@@ -214,7 +311,9 @@ def motions_free(
             for i in range(n):
                 q[i] = q_from[p, i] + t * dq[p, i]
             _chain(q, l0, pts)
-            step = _step(pts, tau, turn, moment, circles, width, l0, margin, self_margin, gap[p], 1.0 - t)
+            step = _step(
+                pts, tau, turn, moment, circles, width, l0, margin, self_margin, gap[p], 1.0 - t, centre, radius
+            )
             if step < 0.0:
                 ok[p] = False
                 break
