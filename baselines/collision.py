@@ -17,9 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
-from hrm_gym.collide import certified_gaps, motions_free, postures_clearance
+from hrm_gym.collide import certified_gaps, motions_pass, postures_clearance
 from hrm_gym.geometry import as_obstacles, clearance
-from hrm_gym.kinematics import as_joints, max_point_travel
+from hrm_gym.kinematics import as_joints
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import BoolArray, FloatArray, Joints
 
@@ -101,17 +101,5 @@ class CollisionChecker:
             raise ValueError(f"q_from and q_to must both be (P, {self.spec.n_links}), got {a.shape} and {b.shape}")
         if a.shape[0] == 0:
             return np.zeros(0, dtype=bool)
-        dq = b - a
-        travel = np.ascontiguousarray(max_point_travel(dq, self.spec))
         spec = self.spec
-        return motions_free(
-            a,
-            dq,
-            travel,
-            self.certified_gap(a, b),
-            spec.link_length,
-            spec.link_width,
-            self.obstacles,
-            self.margin,
-            self.self_margin,
-        )
+        return motions_pass(a, b, spec.link_length, spec.link_width, self.obstacles, self.margin, self.self_margin)

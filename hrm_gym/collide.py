@@ -20,7 +20,14 @@ from numba import njit
 
 from hrm_gym.type_aliases import FloatArray
 
-__all__ = ["postures_clearance", "motions_free", "certified_gaps", "motion_may_touch", "peak_point_speed"]
+__all__ = [
+    "postures_clearance",
+    "motions_free",
+    "motions_pass",
+    "certified_gaps",
+    "motion_may_touch",
+    "peak_point_speed",
+]
 
 
 @njit(cache=True)
@@ -171,8 +178,9 @@ def _obstacle_step(
 ) -> float:
     """The obstacle part of :func:`_step`: ``best`` lowered by each link's room to the circles, or -1.
 
-    With more than one block (``count``), a block whose bounding circle keeps every link clear and whose farthest-travelling
-    link could not lower ``best`` is passed over (``tau`` grows along the chain).
+    With more than one block (``count``), a block whose bounding circle keeps every link
+    clear and whose farthest-travelling link could not lower ``best`` is passed over
+    (``tau`` grows along the chain).
     """
     n = pts.shape[0] - 1
     for k in range(circles.shape[0]):
@@ -321,6 +329,32 @@ def motions_free(
                 break
             t = min(1.0, t + max(guard, step))
     return ok
+
+
+@njit(cache=True)
+def motions_pass(
+    q_from: FloatArray,
+    q_to: FloatArray,
+    l0: float,
+    width: float,
+    circles: FloatArray,
+    margin: float,
+    self_margin: float,
+) -> np.ndarray:
+    """:func:`motions_free` of the straight motions from ``q_from`` to ``q_to`` ``(P, n)``, in one call.
+
+    Each motion's travel bound is :func:`hrm_gym.kinematics.max_point_travel` (each joint's
+    turn times the length of the chain beyond it) and its certified gap
+    :func:`certified_gaps` for ``self_margin`` plus the link width.
+    """
+    count, n = q_from.shape
+    dq = q_to - q_from
+    travel = np.zeros(count)
+    for p in range(count):
+        for i in range(n):
+            travel[p] += abs(dq[p, i]) * (l0 * (n - i))
+    gap = certified_gaps(q_from, q_to, l0, self_margin + width)
+    return motions_free(q_from, dq, travel, gap, l0, width, circles, margin, self_margin)
 
 
 @njit(cache=True)
