@@ -21,7 +21,7 @@ from hrm_gym.collide import certified_gaps, motions_pass, postures_clearance
 from hrm_gym.geometry import as_obstacles, clearance
 from hrm_gym.kinematics import as_joints
 from hrm_gym.spec import ArmSpec
-from hrm_gym.type_aliases import BoolArray, FloatArray, Joints
+from hrm_gym.type_aliases import BoolArray, FloatArray, Joints, Obstacles
 
 __all__ = ["CollisionChecker"]
 
@@ -101,5 +101,8 @@ class CollisionChecker:
             raise ValueError(f"q_from and q_to must both be (P, {self.spec.n_links}), got {a.shape} and {b.shape}")
         if a.shape[0] == 0:
             return np.zeros(0, dtype=bool)
-        spec = self.spec
-        return motions_pass(a, b, spec.link_length, spec.link_width, self.obstacles, self.margin, self.self_margin)
+        return motions_pass(a, b, *self.motion_params())
+
+    def motion_params(self) -> tuple[float, float, Obstacles, float, float]:
+        """The arguments of :func:`hrm_gym.collide.motions_pass` after the motions (link sizes, circles, margins)."""
+        return self.spec.link_length, self.spec.link_width, self.obstacles, self.margin, self.self_margin

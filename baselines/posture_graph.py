@@ -13,9 +13,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from baselines.collision import CollisionChecker
 from baselines.postures import PostureFamily
+from hrm_gym.collide import motions_pass
 from hrm_gym.type_aliases import FloatArray, Joints, Points
 
 __all__ = ["PostureGraph", "Search"]
@@ -189,20 +191,25 @@ class PostureGraph:
         layer.reached[dst[first]], layer.parent[dst[first]], layer.cost[dst[first]] = True, src[first], cost[first]
 
     def _expand(self, layer: _Layer) -> None:
-        """Reach more free postures of one layer by posture changes (next beta, other elbow), in place."""
-        frontier = np.flatnonzero(layer.reached)
-        while frontier.size:
-            src, dst = self.family.neighbour_pairs(frontier, layer.free & ~layer.reached)
-            if not src.size:
-                return
-            passed = self.checker.motions_free(layer.q[src], layer.q[dst])
-            src, dst = src[passed], dst[passed]
-            # Each newly reached posture from its first passed pair, in the order they were found.
-            first = np.sort(np.unique(dst, return_index=True)[1])
-            src, dst = src[first], dst[first]
-            layer.reached[dst], layer.parent[dst] = True, -2 - src
-            layer.cost[dst] = layer.cost[src] + np.abs(layer.q[dst] - layer.q[src]).sum(axis=1)
-            frontier = dst
+        """Reach more free postures of one layer by posture changes (next beta, other elbow), in place.
+
+        Breadth first from the reached postures: each newly reached posture from its first
+        passed pair, in the order they were found (:func:`_flood`); the costs are then added
+        round by round, since a round's sources are the last round's postures.
+        """
+        family = self.family
+        src, dst, rounds = _flood(
+            layer.q,
+            layer.free,
+            layer.reached,
+            family.neighbour_start,
+            family.neighbour_index,
+            *self.checker.motion_params(),
+        )
+        layer.reached[dst], layer.parent[dst] = True, -2 - src
+        for lo, hi in zip(rounds[:-1], rounds[1:]):
+            s, d = src[lo:hi], dst[lo:hi]
+            layer.cost[d] = layer.cost[s] + np.abs(layer.q[d] - layer.q[s]).sum(axis=1)
 
     @staticmethod
     def _trace(layers: list[_Layer], best: int) -> list[tuple[Joints, int]]:
@@ -222,3 +229,55 @@ class PostureGraph:
     @staticmethod
     def _with_start(keyframes: list[tuple[Joints, int]], q0: Joints | None) -> list[tuple[Joints, int]]:
         return keyframes if q0 is None else [(q0, -1), *keyframes]
+
+
+@njit(cache=True)
+def _flood(
+    q: FloatArray,
+    free: np.ndarray,
+    reached: np.ndarray,
+    start: np.ndarray,
+    index: np.ndarray,
+    l0: float,
+    width: float,
+    circles: FloatArray,
+    margin: float,
+    self_margin: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The postures of one layer reached from ``reached`` by checked posture changes, breadth first.
+
+    Each round checks every pair of a frontier posture (in order) and a neighbour
+    (``index[start[g]:start[g + 1]]``) that is free and not yet reached, and reaches each
+    neighbour from its first passed pair. Returns the pairs that reached a posture
+    (``src``, ``dst``) in that order, and where each round's pairs begin and end.
+    """
+    done = reached.copy()
+    frontier = np.flatnonzero(done)
+    src_all, dst_all = np.empty(0, np.int64), np.empty(0, np.int64)
+    rounds = [0]
+    while frontier.size:
+        count = 0
+        for g in frontier:
+            for e in range(start[g], start[g + 1]):
+                count += free[index[e]] and not done[index[e]]
+        if count == 0:
+            break
+        src, dst = np.empty(count, np.int64), np.empty(count, np.int64)
+        k = 0
+        for g in frontier:
+            for e in range(start[g], start[g + 1]):
+                h = index[e]
+                if free[h] and not done[h]:
+                    src[k], dst[k] = g, h
+                    k += 1
+        passed = motions_pass(q[src], q[dst], l0, width, circles, margin, self_margin)
+        first = np.zeros(count, np.bool_)
+        for p in range(count):
+            if passed[p] and not done[dst[p]]:
+                done[dst[p]] = True
+                first[p] = True
+        src_all = np.concatenate((src_all, src[first]))
+        dst_all = np.concatenate((dst_all, dst[first]))
+        rounds.append(src_all.size)
+        frontier = dst[first]
+    return src_all, dst_all, np.array(rounds)
