@@ -90,7 +90,7 @@ OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT",
 #: What the label of a shielded policy ends with.
 SHIELD_SUFFIX = "+shield"
 #: Env flags that add optional observation blocks; a model is scored with the ones it was trained on.
-OBSERVATION_FLAGS = ("observe_links", "observe_approach")
+OBSERVATION_FLAGS = ("observe_links", "observe_approach", "observe_command")
 SB3_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "sac", "td3", "tqc", "trpo", "crossq")
 
 

@@ -80,6 +80,11 @@ class HRMAvoidEnv(gym.Env):
     with no circle) and ``link_direction`` (``2 n``: the unit vector from each link's
     nearest point towards that circle's centre, zeros with no circle).
 
+    With ``observe_command=True`` (position control; ``HRMAvoidGoal-v0`` too) a block
+    ``command_ee`` (``2``) follows: the end effector of the servo targets' posture / R.
+    The links lag their servo targets (by up to 0.2 rad a joint at full speed), so the
+    end effector goes on moving after the commands stop; this is where it is going.
+
     With ``observe_approach=True`` (not in ``HRMAvoidGoal-v0``) two blocks come last,
     also functions of the blocks above: ``approach`` (``2``: ``g / (|g| + s)`` for ``g``
     = target - end effector [m], ``s`` = 5 success thresholds, 10 cm by default, so that
@@ -147,7 +152,7 @@ class HRMAvoidEnv(gym.Env):
     control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
     w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
     success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
-    observe_links=False, observe_approach=False, dt=None, substeps=None, max_torque=None,
+    observe_links=False, observe_approach=False, observe_command=False, dt=None, substeps=None, max_torque=None,
     servo_gain=5.0, servo_integral=None, max_speed=1.0, link_mass=None, gravity=0.0,
     render_mode=None)``. Lengths in metres, angles in radians, times in seconds;
     ``gravity`` acts along -y (a vertical plane);
@@ -191,6 +196,7 @@ class HRMAvoidEnv(gym.Env):
         terminate_on_success: bool = True,
         observe_links: bool = False,
         observe_approach: bool = False,
+        observe_command: bool = False,
         dt: float | None = None,
         substeps: int | None = None,
         max_torque: float | None = None,
@@ -218,6 +224,7 @@ class HRMAvoidEnv(gym.Env):
             reward,
             observe_links,
             observe_approach,
+            observe_command,
         )
         self.physics = PhysicsConfig.for_arm(
             self.spec_arm,
@@ -239,6 +246,7 @@ class HRMAvoidEnv(gym.Env):
             servo=self.control == "position",
             links=observe_links,
             approach=self.task.observe_approach,
+            command=self.task.observe_command,
         )
         #: The approach blocks' scale [m], fixed at construction (a threshold curriculum leaves it).
         self.approach_scale = APPROACH_SCALE * self.task.reward.success_threshold
@@ -554,6 +562,9 @@ class HRMAvoidEnv(gym.Env):
         sl = self.layout.slices
         if "joints" in sl:
             self._link_blocks(buf)
+        if "command_ee" in sl:
+            assert self._sim is not None
+            buf[sl["command_ee"]] = chain_points(self._sim.targets, self.spec_arm.link_length)[-1] / self.spec_arm.reach
         if "approach" in sl:
             self._approach_blocks(buf)
         return buf
@@ -654,6 +665,7 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
             servo=self.control == "position",
             goal=True,
             links=self.task.observe_links,
+            command=self.task.observe_command,
         )
         goal = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = spaces.Dict(

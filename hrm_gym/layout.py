@@ -78,7 +78,10 @@ class ObservationLayout:
     [m] and the scale ``s`` = :data:`APPROACH_SCALE` success thresholds, so that its
     length grows fastest near the target (0.17 at 2 cm, 0.5 at 10 cm for the default
     2 cm threshold); ``command`` ``(2,)`` (position control only), the same of target -
-    the end effector of the servo targets' posture, where the servos are taking it.
+    the end effector of the servo targets' posture, where the servos are taking it. With
+    ``command`` (position control only, the goal env too), a block between them:
+    ``command_ee`` ``(2,)``, that end effector x, y / R (a function of ``servo``; the arm
+    lags its servo targets, so this is where it is going rather than where it is).
 
     Args:
         n_links: Number of joints.
@@ -88,6 +91,7 @@ class ObservationLayout:
             ``delta``, which live in ``desired_goal``.
         links: Whether the link geometry blocks are part of it.
         approach: Whether the approach blocks are part of it.
+        command: Whether the ``command_ee`` block is part of it (needs ``servo``).
     """
 
     def __init__(
@@ -98,6 +102,7 @@ class ObservationLayout:
         goal: bool = False,
         links: bool = False,
         approach: bool = False,
+        command: bool = False,
     ) -> None:
         if goal and approach:
             raise ValueError("approach blocks hold the target, so the goal env's observation cannot have them")
@@ -131,6 +136,10 @@ class ObservationLayout:
             fields.append(
                 _field("link_direction", "link i towards its nearest circle: unit x, y", 2 * n, -1.0, 1.0, _POINT)
             )
+        if command:
+            if not servo:
+                raise ValueError("command needs servo: the command_ee block is the end effector of the servo targets")
+            fields.append(_field("command_ee", "end effector of the servo targets x, y / R", 2, -1.0, 1.0, _POINT))
         if approach:
             doc = "(target - {}) / (its length + APPROACH_SCALE success thresholds), x, y"
             fields.append(_field("approach", doc.format("end effector"), 2, -1.0, 1.0, _POINT))

@@ -38,6 +38,9 @@ class TaskConfig:
         observe_approach: Whether the observation also holds the approach blocks (the
             way to the target, and the way from where the servos are taking the end
             effector, both at a resolution that grows near the target).
+        observe_command: Whether the observation also holds the ``command_ee`` block (the
+            end effector of the servo targets' posture, where the servos are taking it;
+            position control only).
     """
 
     scenario: str = "random"
@@ -50,6 +53,7 @@ class TaskConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     observe_links: bool = False
     observe_approach: bool = False
+    observe_command: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenario", checks.choice("scenario", self.scenario, SCENARIOS))
@@ -60,7 +64,16 @@ class TaskConfig:
         object.__setattr__(self, "control", checks.choice("control", self.control, CONTROL_MODES))
         # Beyond 0.5 rad a step the servo's sampled error outruns what one step can follow.
         object.__setattr__(self, "max_delta", checks.number("max_delta", self.max_delta, 0.0, 0.5, low_open=True))
-        for name in ("terminate_on_collision", "terminate_on_success", "observe_links", "observe_approach"):
+        flags = (
+            "terminate_on_collision",
+            "terminate_on_success",
+            "observe_links",
+            "observe_approach",
+            "observe_command",
+        )
+        for name in flags:
             object.__setattr__(self, name, checks.flag(name, getattr(self, name)))
+        if self.observe_command and self.control != "position":
+            raise ValueError("observe_command needs control='position': velocity control has no servo targets")
         if not isinstance(self.reward, RewardConfig):
             raise ValueError(f"reward must be a RewardConfig, got {type(self.reward).__name__}")

@@ -166,7 +166,34 @@ def test_approach_blocks_are_refused_where_the_goal_is_relabelled() -> None:
         gym.make("HRMAvoid-v0", observe_approach=1)
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"control": "velocity"}, {"observe_links": True}, {"observe_approach": True}])
+@pytest.mark.parametrize("env_id", ["HRMAvoid-v0", "HRMAvoidGoal-v0"])
+def test_command_block_is_where_the_servos_take_the_end_effector(env_id: str) -> None:
+    """observe_command: the end effector of the servo targets' posture, which the lagging arm then reaches."""
+    env = gym.make(env_id, observe_command=True, n_obstacles=0)
+    base = env.unwrapped
+    obs, _ = env.reset(seed=5)
+    flat = obs["observation"] if isinstance(obs, dict) else obs
+    layout = base.layout
+    assert "command_ee" in layout.names and layout.space().contains(flat)
+    for _ in range(8):
+        obs, *_ = env.step(np.ones(base.spec_arm.n_links, dtype=np.float32))
+    flat = obs["observation"] if isinstance(obs, dict) else obs
+    command = layout.decode(flat)["command_ee"] * base.spec_arm.reach
+    np.testing.assert_allclose(command, forward(base._sim.targets, base.spec_arm)[-1], atol=1e-6)
+    lead = np.linalg.norm(command - base.joint_points[-1])
+    for _ in range(30):  # no more commands: the arm settles where the block said
+        env.step(np.zeros(base.spec_arm.n_links, dtype=np.float32))
+    assert np.linalg.norm(base.joint_points[-1] - command) < 0.2 * lead
+
+
+def test_command_block_needs_position_control() -> None:
+    with pytest.raises(ValueError, match="observe_command"):
+        gym.make("HRMAvoid-v0", observe_command=True, control="velocity")
+    with pytest.raises(ValueError, match="observe_command"):
+        gym.make("HRMAvoid-v0", observe_command="yes")
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"control": "velocity"}, {"observe_links": True}, {"observe_approach": True}, {"observe_command": True}])
 def test_the_mirrored_scene_under_negated_actions_is_the_mirror_image(kwargs) -> None:
     """layout.mirror: the env is symmetric about the x-axis, step for step."""
     env = gym.make("HRMAvoid-v0", n_obstacles=3, **kwargs)
