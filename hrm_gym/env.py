@@ -82,7 +82,7 @@ class HRMAvoidEnv(gym.Env):
 
     With ``observe_command=True`` (position control; ``HRMAvoidGoal-v0`` too) a block
     ``command_ee`` (``2``) follows: the end effector of the servo targets' posture / R.
-    The links lag their servo targets (by up to 0.2 rad a joint at full speed), so the
+    The links lag their servo targets (about 0.14 rad a joint after a few steps at full speed), so the
     end effector goes on moving after the commands stop; this is where it is going.
 
     With ``observe_approach=True`` (not in ``HRMAvoidGoal-v0``) two blocks come last,
