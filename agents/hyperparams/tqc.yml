@@ -20,8 +20,13 @@ HRMAvoid-v0: &tqc-defaults
   monitor_kwargs: "dict(info_keywords=('is_success', 'contacts'))"
   callback: agents.callbacks.ContactRateCallback
 
+# gamma 0.95 (rl-baselines3-zoo's for FetchReach and PandaReach): with 0.99 TQC + HER stayed near 0
+# after 30,000 steps on the random scenes, with 0.95 it passes TQC alone (docs/results/her/runs.json).
+# The goal env does not end an episode on success (a relabelled goal must not inherit the end of
+# the stored one); evaluate by episode with --eval-env-kwargs terminate_on_success:True.
 HRMAvoidGoal-v0:
   <<: *tqc-defaults
   policy: 'MultiInputPolicy'
+  gamma: 0.95
   replay_buffer_class: "__import__('agents.her').her.LeanHerReplayBuffer"
   replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4, copy_info_dict=True)"

@@ -1,6 +1,7 @@
 # TQC + HER on plain reaching (rl-zoo3 format): HRMAvoidGoal-v0 with no circle, Fetch's and
 # panda-gym's sparse reward (-1 a step until the end effector is within 5 cm of the goal, 0 after)
-# and 50-step episodes (panda-gym's). Train with
+# and 50-step episodes (panda-gym's), with the end effector of the servo targets in the observation
+# (observe_command: the arm lags its commands, so that is where it is going). Train with
 #   python -m agents.train --algo tqc --env HRMAvoidGoal-v0 -conf agents/hyperparams/reach/tqc.yml
 # gamma 0.95 is rl-baselines3-zoo's for FetchReach and PandaReach; with the benchmark's 150 steps
 # or gamma 0.99 HER learns far slower here (the runs are in docs/agents.md).
@@ -28,5 +29,6 @@ HRMAvoidGoal-v0:
     w_success: 0.0
     success_threshold: 0.05
     max_episode_steps: 50
+    observe_command: True
   monitor_kwargs: "dict(info_keywords=('is_success', 'contacts'))"
   callback: agents.callbacks.ContactRateCallback
