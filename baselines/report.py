@@ -120,6 +120,16 @@ def _agent_rows(folder: Path, cells: Callable[[dict[str, str], dict[str, str]], 
 
 def agents_6(root: Path) -> str:
     """The shipped agents on the 300 ``random`` scenes of 6 links, bare and behind the shield."""
+    return _six_link_agents(root / "agents")
+
+
+def her_suite(root: Path) -> str:
+    """The goal-conditioned agents on the 300 ``random`` scenes of 6 links, bare and behind the shield."""
+    return _six_link_agents(root / "her" / "suite")
+
+
+def _six_link_agents(folder: Path) -> str:
+    """The agents of ``folder/agents.json`` on the suite's ``random`` scenes of 6 links."""
 
     def cells(r: dict[str, str], s: dict[str, str]) -> list[str]:
         return [
@@ -130,7 +140,7 @@ def agents_6(root: Path) -> str:
 
     header = ["policy", "training", "success", "contact", "steps to goal", "decision per step, mean [ms]"]
     header += ["behind the shield: success", "contact", "steps changed", "decision [ms]"]
-    return _table(header, _agent_rows(root / "agents", cells))
+    return _table(header, _agent_rows(folder, cells))
 
 
 def agents_12(root: Path) -> str:
@@ -162,14 +172,15 @@ def outside_scenes(root: Path) -> str:
     return _table([*header, "OMPL contacts", "solved by any", "ELM / any"], out)
 
 
-def her_runs(root: Path) -> str:
-    """The goal-conditioned runs of ``her/runs.json``: evaluation success at every evaluation of each run.
+def _her_table(root: Path, task: str) -> str:
+    """The runs of ``her/runs.json`` on ``task``: evaluation success at every evaluation of each run.
 
-    Each run's ``evaluations.npz`` (the zoo's) lies in ``her/<name>/``.
+    Each run's ``evaluations.npz`` (the zoo's) lies in ``her/<name>/``; a run without a
+    ``task`` is a reaching run.
     """
     import numpy as np
 
-    runs = json.loads((root / "her" / "runs.json").read_text())
+    runs = [r for r in json.loads((root / "her" / "runs.json").read_text()) if r.get("task", "reach") == task]
     curves: dict[str, dict[int, float]] = {}
     for r in runs:
         evaluations = np.load(root / "her" / r["name"] / "evaluations.npz")
@@ -180,6 +191,16 @@ def her_runs(root: Path) -> str:
         curve = curves[r["name"]]
         out.append([r["setting"], str(r["seed"]), *(f"{curve[t]:.2f}" if t in curve else "-" for t in steps)])
     return _table(["setting", "seed", *(f"{t:,} steps" for t in steps)], out)
+
+
+def her_runs(root: Path) -> str:
+    """The goal-conditioned runs on plain reaching (no circle)."""
+    return _her_table(root, "reach")
+
+
+def her_circles(root: Path) -> str:
+    """TQC with and without HER on the benchmark's ``random`` scenes with circles, at equal steps."""
+    return _her_table(root, "circles")
 
 
 def planner_ablation(root: Path) -> str:
@@ -413,6 +434,8 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "outside-scenes": outside_scenes,
     "planner-ablation": planner_ablation,
     "her-runs": her_runs,
+    "her-circles": her_circles,
+    "her-suite": her_suite,
     "paper-figures": paper_figures,
     "env-speed": env_speed,
     "coiled-speed": coiled_speed,

@@ -273,3 +273,4 @@ def test_the_reaching_config_trains_her_on_short_episodes_without_circles(tmp_pa
     assert np.load(run / "evaluations.npz")["ep_lengths"].max() <= 50
     config = (run / "HRMAvoidGoal-v0" / "config.yml").read_text()
     assert "n_obstacles" in config and "success_threshold" in config and "LeanHerReplayBuffer" in config
+    assert "observe_command" in config  # where the lagging arm is going
