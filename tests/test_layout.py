@@ -193,7 +193,10 @@ def test_command_block_needs_position_control() -> None:
         gym.make("HRMAvoid-v0", observe_command="yes")
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"control": "velocity"}, {"observe_links": True}, {"observe_approach": True}, {"observe_command": True}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"control": "velocity"}, {"observe_links": True}, {"observe_approach": True}, {"observe_command": True}],
+)
 def test_the_mirrored_scene_under_negated_actions_is_the_mirror_image(kwargs) -> None:
     """layout.mirror: the env is symmetric about the x-axis, step for step."""
     env = gym.make("HRMAvoid-v0", n_obstacles=3, **kwargs)
