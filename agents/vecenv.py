@@ -33,6 +33,7 @@ class ArmsVecEnv(VecEnv):
         seed: Seed of the first reset (arm ``i`` gets ``seed + i``); ``None`` for none.
         env_kwargs: Arguments of the env, the same for every arm.
         max_episode_steps: The time limit of every arm.
+        num_threads: Threads that run the arms' physics (see :class:`~hrm_gym.vector.HRMAvoidVectorEnv`).
     """
 
     def __init__(
@@ -42,8 +43,9 @@ class ArmsVecEnv(VecEnv):
         seed: int | None = None,
         env_kwargs: dict[str, Any] | None = None,
         max_episode_steps: int | None = None,
+        num_threads: int = 1,
     ) -> None:
-        kwargs: dict[str, Any] = {"autoreset_mode": "SameStep", **(env_kwargs or {})}
+        kwargs: dict[str, Any] = {"autoreset_mode": "SameStep", "num_threads": num_threads, **(env_kwargs or {})}
         if max_episode_steps is not None:
             kwargs["max_episode_steps"] = max_episode_steps
         venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
@@ -124,8 +126,13 @@ def _info_list(infos: dict[str, Any], count: int) -> list[dict[str, Any]]:
         if key.startswith("_") or key in ("final_obs", "final_info"):
             continue
         mask = infos.get(f"_{key}")
-        for i in range(count):
-            if mask is None or mask[i]:
-                value = values[i]
-                out[i][key] = value.item() if isinstance(value, np.generic) else value
+        arms = range(count) if mask is None else np.flatnonzero(mask).tolist()
+        if isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype != object:
+            items = values.tolist()  # Python numbers, as .item() gives them, in one call
+            for i in arms:
+                out[i][key] = items[i]
+            continue
+        for i in arms:
+            value = values[i]
+            out[i][key] = value.item() if isinstance(value, np.generic) else value
     return out

@@ -291,10 +291,18 @@ def coiled_speed(root: Path) -> str:
 def vector_speed(root: Path) -> str:
     """``benchmarks/bench_env.py``: the native vector env against single envs in ``SyncVectorEnv``."""
     out = [
-        [r["arms"], f"{int(r['native']):,}", f"{int(r['sync']):,}", _num(r["ratio"], 2)]
+        [
+            r["arms"],
+            f"{int(r['sync']):,}",
+            f"{int(r['native']):,}",
+            _num(r["ratio"], 2),
+            f"{int(r['native_2_threads']):,}",
+            _num(r["ratio_2_threads"], 2),
+        ]
         for r in _rows(root / "speed" / "vector.csv")
     ]
-    return _table(["arms (6 links)", "native vector env [steps/s]", "SyncVectorEnv [steps/s]", "ratio"], out)
+    header = ["arms (6 links)", "SyncVectorEnv [steps/s]", "native vector env [steps/s]", "ratio"]
+    return _table(header + ["native, 2 threads [steps/s]", "ratio"], out)
 
 
 def train_speed(root: Path) -> str:

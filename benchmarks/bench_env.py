@@ -9,8 +9,9 @@ base substeps of ``Space.step``, nothing else) and their ratio; the share of the
 the simulation's step (``ArmSim.step``: servo, substep choice, pymunk, projection; the rest
 is the env's own work: action check, kinematics, clearance, reward, observation, wrappers),
 ``reset()`` and the physics steps per control step. Then the native vector env of ``--arms``
-arms against as many single envs in Gymnasium's ``SyncVectorEnv`` (resets included, as a
-vector env resets itself), and ``AsyncVectorEnv`` with two workers. ``--out`` also writes
+arms, on one thread and with its physics on two, against as many single envs in Gymnasium's
+``SyncVectorEnv``, stepped by turns (resets included, as a vector env resets itself), and
+``AsyncVectorEnv`` with two workers. ``--out`` also writes
 the figures as ``env.csv``, ``coiled.csv`` and ``vector.csv`` there (``python -m
 baselines.report`` makes the documentation's speed tables of them).
 """
@@ -102,18 +103,46 @@ def fast_motion(n: int, steps: int = 40) -> tuple[float, float, float]:
     return 1e3 * (time.perf_counter() - t0) / steps, count / steps, made / (steps * sim.config.control_period)
 
 
-def vector_rate(arms: int, steps: int, mode: str) -> float:
-    """Env steps per second, summed over the arms, of ``gym.make_vec`` in ``mode`` (6 links)."""
-    workers = 2 if mode == "async" else arms
-    envs = gym.make_vec("HRMAvoid-v0", num_envs=workers, vectorization_mode=mode)
+def vector_rates(arms: int, rounds: int, steps: int = 20) -> dict[str, float]:
+    """Env steps per second, summed over the arms, of ``gym.make_vec`` in each way to step ``arms`` arms (6 links).
+
+    ``SyncVectorEnv`` over single envs, the native vector env, and the native vector env with its
+    physics on two threads, stepped by turns, ``steps`` steps each for ``rounds`` rounds (the
+    first not counted), so that the machine's drift falls on all three alike.
+    """
+    ways = {
+        "sync": {"vectorization_mode": "sync"},
+        "native": {"vectorization_mode": "vector_entry_point"},
+        "native_2_threads": {"vectorization_mode": "vector_entry_point", "num_threads": 2},
+    }
+    envs = {name: gym.make_vec("HRMAvoid-v0", num_envs=arms, **kwargs) for name, kwargs in ways.items()}
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, arms, 6)).astype(np.float32)
+    spent = dict.fromkeys(envs, 0.0)
+    for env in envs.values():
+        env.reset(seed=0)
+    for turn in range(rounds + 1):
+        for name, env in envs.items():
+            t0 = time.perf_counter()
+            for a in actions:
+                env.step(a)
+            if turn:
+                spent[name] += time.perf_counter() - t0
+    for env in envs.values():
+        env.close()
+    return {name: rounds * steps * arms / seconds for name, seconds in spent.items()}
+
+
+def async_rate(steps: int) -> float:
+    """Env steps per second, summed over the arms, of ``AsyncVectorEnv`` with two workers (6 links)."""
+    envs = gym.make_vec("HRMAvoid-v0", num_envs=2, vectorization_mode="async")
     envs.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, workers, 6)).astype(np.float32)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 2, 6)).astype(np.float32)
     for a in actions[:5]:
         envs.step(a)
     t0 = time.perf_counter()
     for a in actions:
         envs.step(a)
-    rate = workers * steps / (time.perf_counter() - t0)
+    rate = 2 * steps / (time.perf_counter() - t0)
     envs.close()
     return rate
 
@@ -152,22 +181,26 @@ def main() -> None:
             f"n={n:2d} coiled, its first half turning fast: {ms:6.2f} ms a control step   substeps {sub:5.1f}   "
             f"turned {made:4.0%} of the command"
         )
-    vector_steps = max(50, steps // 20)
+    rounds = 10 if args.quick else 60
     for arms in args.arms:
-        rates: dict[str, list[float]] = {mode: [] for mode in ("sync", "vector_entry_point")}
-        for _ in range(reps):
-            for mode, values in rates.items():
-                values.append(vector_rate(arms, vector_steps, mode))
-        sync, native = (statistics.median(rates[m]) for m in ("sync", "vector_entry_point"))
+        rate = vector_rates(arms, rounds)
+        sync, native, threaded = rate["sync"], rate["native"], rate["native_2_threads"]
         tables["vector"].append(
-            {"arms": arms, "native": round(native), "sync": round(sync), "ratio": round(native / sync, 2)}
+            {
+                "arms": arms,
+                "native": round(native),
+                "native_2_threads": round(threaded),
+                "sync": round(sync),
+                "ratio": round(native / sync, 2),
+                "ratio_2_threads": round(threaded / sync, 2),
+            }
         )
         print(
-            f"{arms:3d} arms, n=6: native vector env {native:7.0f} steps/s   SyncVectorEnv {sync:7.0f}   "
-            f"ratio {native / sync:4.2f}",
+            f"{arms:3d} arms, n=6: SyncVectorEnv {sync:7.0f} steps/s   native vector env {native:7.0f} "
+            f"(ratio {native / sync:4.2f})   with 2 threads {threaded:7.0f} (ratio {threaded / sync:4.2f})",
             flush=True,
         )
-    print(f"AsyncVectorEnv, 2 workers, n=6: {vector_rate(2, steps, 'async'):7.0f} steps/s")
+    print(f"AsyncVectorEnv, 2 workers, n=6: {async_rate(steps):7.0f} steps/s")
     if args.out is not None:
         write_csv_tables(args.out, tables)
 

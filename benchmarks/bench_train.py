@@ -8,7 +8,8 @@ the share of training time that is not the environment. Both run as the shipped 
 does: the ``HRMAvoid-v0`` entries of ``agents/hyperparams/ppo.yml`` and ``sac.yml`` (PPO
 with 8 ``DummyVecEnv`` envs and ``VecNormalize``, SAC with one, ``Monitor`` on each, the
 same networks), ``torch.set_num_threads(1)``; PPO also on the native vector env (the 8 arms
-stepped as one ``HRMAvoidVectorEnv`` through ``agents.vecenv.ArmsVecEnv``). ``--default-nets``
+stepped as one ``HRMAvoidVectorEnv`` through ``agents.vecenv.ArmsVecEnv``), with its physics on
+one thread and on two (``num_threads=2``: the second core runs half the arms' physics). ``--default-nets``
 uses SB3's default networks instead (64 x 64 for PPO). The envs take turns, ``--repeats``
 times, and the medians are printed: on a shared machine one run of each is not enough.
 ``--out`` also writes them as ``train.csv`` there.
@@ -77,7 +78,8 @@ def rate(algo: str, make: Any, steps: int, default_nets: bool = False) -> float:
     """Env steps per second of ``algo`` learning for ``steps`` steps on envs from ``make``, as shipped.
 
     ``make="native"`` steps the arms as one native vector env (:class:`agents.vecenv.ArmsVecEnv`
-    under ``VecMonitor``) instead of single envs in a ``DummyVecEnv``.
+    under ``VecMonitor``) instead of single envs in a ``DummyVecEnv``; ``"native-2"`` the same
+    with its physics on two threads.
     """
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.env_util import make_vec_env
@@ -89,9 +91,10 @@ def rate(algo: str, make: Any, steps: int, default_nets: bool = False) -> float:
     entry = shipped(algo, default_nets)
     n_envs = int(entry.get("n_envs", 1))
     venv: Any
-    if make == "native":
+    if make in ("native", "native-2"):
         keywords = entry["monitor_kwargs"].get("info_keywords", ())
-        venv = VecMonitor(ArmsVecEnv("HRMAvoid-v0", n_envs, seed=0), info_keywords=keywords)
+        threads = 2 if make == "native-2" else 1
+        venv = VecMonitor(ArmsVecEnv("HRMAvoid-v0", n_envs, seed=0, num_threads=threads), info_keywords=keywords)
     else:
         venv = make_vec_env(make, n_envs=n_envs, seed=0, monitor_kwargs=entry["monitor_kwargs"])
     if entry.get("normalize"):
@@ -145,13 +148,16 @@ def main() -> None:
         real: list[float] = []
         trivial: list[float] = []
         native: list[float] = []
+        threaded: list[float] = []
         for _ in range(args.repeats):
             real.append(rate(algo, lambda: gym.make("HRMAvoid-v0"), steps, args.default_nets))
             trivial.append(rate(algo, lambda: Trivial(like), steps, args.default_nets))
             if algo == "ppo":
                 native.append(rate(algo, "native", steps, args.default_nets))
+                threaded.append(rate(algo, "native-2", steps, args.default_nets))
         t = statistics.median(trivial)
-        for label, values in ((algo, real), (f"{algo}, native vector env", native)):
+        labels = (algo, f"{algo}, native vector env", f"{algo}, native vector env, 2 threads")
+        for label, values in zip(labels, (real, native, threaded)):
             if values:
                 r = statistics.median(values)
                 rows.append({"algorithm": label, "env": round(r), "trivial": round(t), "ratio": round(r / t, 2)})

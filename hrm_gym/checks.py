@@ -14,6 +14,8 @@ from collections.abc import Collection
 from typing import Any
 
 import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
 
 __all__ = ["integer", "number", "flag", "choice", "mapping"]
 
@@ -87,3 +89,40 @@ def mapping(name: str, value: Any, keys: Collection[str]) -> dict[str, Any]:
     if unknown:
         raise ValueError(f"{name} may hold the keys {sorted(keys)}; got unknown {sorted(map(str, unknown))}")
     return {k: value[k] for k in value.keys()}
+
+
+def actions(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a ``float64`` array of ``shape`` clipped to ``[-1, 1]``.
+
+    Raises ``ValueError`` naming ``name`` for a value that is not numeric, not of ``shape``
+    or not finite (finite values outside ``[-1, 1]`` are clipped, as Gymnasium's
+    ``ClipAction`` would).
+    """
+    if type(value) is np.ndarray and value.shape == shape and value.dtype in _FAST_DTYPES:
+        a = _clipped_unit(value.reshape(-1))  # one compiled pass for the usual action
+    else:
+        try:
+            a = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be a numeric array of shape {shape}") from exc
+        if a.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+        a = _clipped_unit(a.reshape(-1))
+    if a.size == 0 and int(np.prod(shape)):
+        raise ValueError(f"{name} must be finite (no NaN or inf); finite values outside [-1, 1] are clipped")
+    return a.reshape(shape)
+
+
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+@njit(cache=True)
+def _clipped_unit(flat: np.ndarray) -> np.ndarray:
+    """``flat`` as ``float64`` clipped to ``[-1, 1]``, or an empty array if any entry is not finite."""
+    out = np.empty(flat.size)
+    for i in range(flat.size):
+        x = float(flat[i])
+        if not math.isfinite(x):
+            return np.empty(0)
+        out[i] = min(max(x, -1.0), 1.0)
+    return out

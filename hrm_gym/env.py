@@ -28,6 +28,8 @@ __all__ = ["HRMAvoidEnv", "HRMAvoidGoalEnv", "N_LINKS_RANGE", "step_ends", "unwr
 #: Arm sizes the environment accepts.
 N_LINKS_RANGE = (2, 64)
 _OPTION_KEYS = ("scenario", "obstacles", "target", "q0")
+#: The info key of each reward term.
+_INFO_TERMS = {k: f"reward_{k}" for k in REWARD_TERMS}
 
 
 class HRMAvoidEnv(gym.Env):
@@ -512,16 +514,7 @@ class HRMAvoidEnv(gym.Env):
         return step_terms(self._reward, self.spec_arm.reach, d_prev, self._distance, control, cost)
 
     def _check_action(self, action: ArrayLike) -> np.ndarray:
-        n = self.spec_arm.n_links
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be a numeric array of shape ({n},)") from exc
-        if a.shape != (n,):
-            raise ValueError(f"action must have shape ({n},), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError("action must be finite (no NaN or inf); finite values outside [-1, 1] are clipped")
-        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip costs more than the rest of this check
+        return checks.actions("action", action, (self.spec_arm.n_links,))
 
     # --------------------------------------------------------------- helpers
     def _set_state(self, q: np.ndarray, speeds: np.ndarray) -> None:
@@ -599,7 +592,8 @@ class HRMAvoidEnv(gym.Env):
             "distance": self._distance,
             "contacts": self._contacts,
         }
-        info.update({f"reward_{k}": float(v) for k, v in terms.items()})
+        for k in REWARD_TERMS:
+            info[_INFO_TERMS[k]] = float(terms[k])
         return info
 
     # ------------------------------------------------------------- rendering

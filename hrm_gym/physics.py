@@ -13,13 +13,19 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pymunk
 import pymunk.batch
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+from pymunk._chipmunk_cffi import ffi as _ffi
+from pymunk._chipmunk_cffi import lib as _chipmunk
 
 from hrm_gym import checks
 from hrm_gym.collide import certified_gaps, motion_may_touch, peak_point_speed
@@ -27,7 +33,7 @@ from hrm_gym.kinematics import chain_points, joint_jacobians, joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
-__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "joint_torques", "time_bare_loop"]
+__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "joint_torques", "step_sims", "time_bare_loop"]
 
 CONTROL_MODES = ("position", "velocity")
 _LINK, _OBSTACLE = 1, 2
@@ -62,14 +68,159 @@ _STATE_FIELDS = (
 )
 
 
-#: The setter of ``SimpleMotor.rate``, called without the attribute checks of pymunk's objects.
-_SET_RATE = pymunk.SimpleMotor.rate.fset  # type: ignore[attr-defined]
-try:  # Chipmunk's step itself: Space.step adds only the bookkeeping of objects added or removed in a step
-    from pymunk._chipmunk import lib as _chipmunk
+#: Entries a batch read's array keeps free at its end: pymunk's batch reader grows (reallocates)
+#: its array once it comes within two entries of full, which an array it does not own must not.
+_READ_SLACK = 8
 
-    _CHIPMUNK_STEP = _chipmunk.cpSpaceStep
-except ImportError:  # pragma: no cover - a pymunk without its cffi module
-    _CHIPMUNK_STEP = None
+
+class _SpaceCalls:
+    """What compiled code needs to run a space's control step through Chipmunk's C functions.
+
+    The rows of every body ``[angle, x, y, vx, vy, w]`` are read and written in one call each
+    through pymunk's batch functions on fixed arrays, in the order of Chipmunk's body
+    iteration (the dynamic bodies as they were added, then the static ones). :attr:`handles`
+    holds the addresses of the space, of the C functions (see :data:`_HANDLE`) and of the
+    motors, for :func:`_prepare_step` and :func:`_substeps`; they stay valid while this
+    object and the space live.
+
+    Args:
+        space: The space, with all its bodies added.
+        motors: The joints' motors, in joint order.
+    """
+
+    def __init__(self, space: pymunk.Space, motors: list[pymunk.SimpleMotor]) -> None:
+        self._space = space._space
+        probe = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(space, _STATE_FIELDS, probe)
+        rows = np.frombuffer(probe.float_buf(), dtype=np.float64).reshape(-1, 6)
+        #: The rows :meth:`write` puts into the space, ``(bodies, 6)``; the space's state when made.
+        self.out = rows.copy()
+        #: What a read fills (beyond the rows, the slack pymunk's reader keeps free).
+        self.read_rows = np.zeros(self.out.size + _READ_SLACK)
+        self._read_buffer, self._write_buffer = pymunk.batch.Buffer(), pymunk.batch.Buffer()
+        self._read_buffer.set_float_buf(self.read_rows)
+        self._write_buffer.set_float_buf(self.out)
+        self._read_data = _batch_data(self._read_buffer)
+        self._write_data = _batch_data(self._write_buffer)
+        #: The ``num`` fields of the read and write arrays, which a call must start at 0.
+        self.read_count = _count_field(self._read_buffer)
+        self.write_count = _count_field(self._write_buffer)
+        self._reader = _ffi.addressof(_chipmunk, "pmSpaceBodyGetIteratorFuncBatched")
+        self._writer = _ffi.addressof(_chipmunk, "pmSpaceBodySetIteratorFuncBatched")
+        fixed = [
+            self._space,
+            _ffi.addressof(_chipmunk, "cpSpaceStep"),
+            _ffi.addressof(_chipmunk, "cpSimpleMotorSetRate"),
+            _ffi.addressof(_chipmunk, "cpSpaceSetIterations"),
+            _ffi.addressof(_chipmunk, "cpSpaceEachBody"),
+            self._reader,
+            self._writer,
+            self._read_data,
+            self._write_data,
+        ]
+        self.handles = np.array([_address(c) for c in fixed + [m._constraint for m in motors]], dtype=np.int64)
+
+    def read(self, count: int) -> FloatArray:
+        """A copy of the first ``count`` bodies' rows ``(count, 6)``, as the space has them now."""
+        self.read_count[0] = 0
+        _chipmunk.cpSpaceEachBody(self._space, self._reader, self._read_data)
+        return self.read_rows[: 6 * count].reshape(count, 6).copy()
+
+    def write(self) -> None:
+        """Put :attr:`out` into the space."""
+        self.write_count[0] = 0
+        _chipmunk.cpSpaceEachBody(self._space, self._writer, self._write_data)
+
+
+#: Where each address is in :attr:`_SpaceCalls.handles` (the motors follow ``motors``).
+_HANDLE = {
+    "space": 0,
+    "step": 1,
+    "set_rate": 2,
+    "set_iterations": 3,
+    "each_body": 4,
+    "reader": 5,
+    "writer": 6,
+    "read_data": 7,
+    "write_data": 8,
+    "motors": 9,
+}
+_SPACE, _STEP, _SET_RATE, _SET_ITERATIONS, _EACH_BODY, _READER, _WRITER, _READ_DATA, _WRITE_DATA, _MOTORS = (
+    _HANDLE.values()
+)
+
+
+def _address(cdata: Any) -> int:
+    """The address of a cffi pointer or function, as an integer."""
+    return int(_ffi.cast("intptr_t", cdata))
+
+
+def _batch_data(buffer: pymunk.batch.Buffer) -> Any:
+    """The call data of pymunk's batch read or write of :data:`_STATE_FIELDS` through ``buffer``."""
+    data = _ffi.new("pmBatchedData *")
+    data.fields = _STATE_FIELDS.value
+    data.floatArray = buffer._float_arr
+    data.intArray = buffer._int_arr
+    return data
+
+
+def _count_field(buffer: pymunk.batch.Buffer) -> np.ndarray:
+    """The ``num`` field of ``buffer``'s float array, as a one-entry ``int32`` array on its memory."""
+    floats = buffer._float_arr
+    return np.frombuffer(_ffi.buffer(floats, _ffi.sizeof("pmFloatArray")), dtype=np.int32)[:1]
+
+
+_VOID_P = ir.IntType(8).as_pointer()
+
+
+def _c_caller(kinds: str) -> Any:
+    """A compiled-code call of a C function ``void f(...)`` at an address: ``call(address, *args)``.
+
+    ``kinds`` gives each parameter: ``p`` a pointer (passed as an ``int64`` address), ``d``
+    a ``double``, ``i`` an ``int`` (passed as an ``int64``). Chipmunk's functions are called
+    this way from the compiled control step: their addresses are read at run time, so the
+    compiled code holds none and its cache stays valid from one process to the next.
+    """
+    llvm = {"p": _VOID_P, "d": ir.DoubleType(), "i": ir.IntType(32)}
+    numba_types = {"p": types.int64, "d": types.float64, "i": types.int64}
+
+    def typed(context: Any) -> Any:
+        del context
+
+        def codegen(context: Any, builder: Any, signature: Any, values: Any) -> Any:
+            function = builder.inttoptr(
+                values[0], ir.FunctionType(ir.VoidType(), [llvm[k] for k in kinds]).as_pointer()
+            )
+            passed = []
+            for kind, value in zip(kinds, values[1:]):
+                if kind == "p":
+                    value = builder.inttoptr(value, _VOID_P)
+                elif kind == "i":
+                    value = builder.trunc(value, ir.IntType(32))
+                passed.append(value)
+            builder.call(function, passed)
+            return context.get_dummy_value()
+
+        return types.void(types.int64, *(numba_types[k] for k in kinds)), codegen
+
+    # numba reads the parameters off the typing function, so it takes exactly len(kinds) + 1.
+    if len(kinds) == 2:
+
+        def typer2(context: Any, fn: Any, a: Any, b: Any) -> Any:
+            return typed(context)
+
+        return intrinsic(typer2)
+
+    def typer3(context: Any, fn: Any, a: Any, b: Any, c: Any) -> Any:
+        return typed(context)
+
+    return intrinsic(typer3)
+
+
+_call_pd = _c_caller("pd")  # cpSpaceStep, cpSimpleMotorSetRate
+_call_pi = _c_caller("pi")  # cpSpaceSetIterations
+_call_ppp = _c_caller("ppp")  # cpSpaceEachBody
+
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
 CONTROL_PERIOD = 0.05
@@ -270,7 +421,6 @@ class ArmSim:
         #: soak's contact audit; costs a state read per physics step).
         self.record_substeps = False
         self.substep_links: list[FloatArray] | None = None
-        self._buffer = pymunk.batch.Buffer()
         #: The links' state as the last step left it (what joint_state reads), None once stale.
         self._state: FloatArray | None = None
         self._build_arm(np.asarray(q0, dtype=np.float64))
@@ -293,25 +443,31 @@ class ArmSim:
         self._obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3).copy()
         self._q0 = np.asarray(q0, dtype=np.float64).copy()
         self._log: list[tuple[str, np.ndarray | None]] = []
-        # What every step's plan reads (see _plan_step), and the rows of every body it writes: the
-        # static ones after the links never move, so they are read once. The buffer keeps a view.
-        self._geometry = (
-            spec.link_length,
-            spec.link_width,
-            spec.joint_limit,
-            config.control_period,
-            config.dt,
-            self._step_travel,
-        )
+        # What every step's plan reads (see _plan_step): link length, link width, joint limit,
+        # control period, physics step, step travel, servo gain, integral gain, largest joint
+        # speed, largest point speed, base and most physics steps, solver iterations.
         speed_limit = math.inf if config.max_point_speed is None else config.max_point_speed
-        self._drive = (config.servo_gain, config.integral_gain(), config.max_speed, speed_limit)
-        self._counts = (config.substeps, config.max_substeps or config.substeps)
+        self._constants = np.array(
+            [
+                spec.link_length,
+                spec.link_width,
+                spec.joint_limit,
+                config.control_period,
+                config.dt,
+                self._step_travel,
+                config.servo_gain,
+                config.integral_gain(),
+                config.max_speed,
+                speed_limit,
+                config.substeps,
+                config.max_substeps or config.substeps,
+                config.iterations,
+            ]
+        )
+        self._motor_rates = np.zeros(spec.n_links)
         self._space_iterations = config.iterations
-        self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
-        self._rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
-        self._rows_buffer = pymunk.batch.Buffer()
-        self._rows_buffer.set_float_buf(self._rows)
+        self._io = _SpaceCalls(self.space, self.motors)
+        self._rows = self._io.out
 
     def _build_arm(self, q0: Joints) -> None:
         spec, cfg = self.spec, self.config
@@ -322,26 +478,32 @@ class ArmSim:
         torques = cfg.torques(spec)
         self._step_travel = cfg.step_travel(spec)
         self._lever = spec.link_length * np.arange(spec.n_links, 0, -1, dtype=np.float64)
+        parts: list[Any] = []
+        # Chipmunk's setters called directly: pymunk's properties only pass these values on,
+        # and a reset builds some 30 objects.
         for i in range(spec.n_links):
             phi += float(q0[i])
             body = pymunk.Body(cfg.link_mass, moment)
-            body.position, body.angle = pos, phi
+            _chipmunk.cpBodySetPosition(body._body, pos)
+            _chipmunk.cpBodySetAngle(body._body, phi)
             shape = pymunk.Segment(body, (0, 0), (l0, 0), radius)
-            shape.collision_type = _LINK
-            shape.friction = 0.5
+            _chipmunk.cpShapeSetCollisionType(shape._shape, _LINK)
+            _chipmunk.cpShapeSetFriction(shape._shape, 0.5)
             anchor_prev = (0.0, 0.0) if i == 0 else (l0, 0.0)
             pivot = pymunk.PivotJoint(prev, body, anchor_prev, (0.0, 0.0))
-            pivot.collide_bodies = False
+            _chipmunk.cpConstraintSetCollideBodies(pivot._constraint, False)
             limit = pymunk.RotaryLimitJoint(prev, body, -spec.joint_limit, spec.joint_limit)
             motor = pymunk.SimpleMotor(prev, body, 0.0)
-            motor.max_force = float(torques[i])
-            pivot.error_bias = limit.error_bias = _ERROR_BIAS
-            self.space.add(body, shape, pivot, limit, motor)
+            _chipmunk.cpConstraintSetMaxForce(motor._constraint, float(torques[i]))
+            _chipmunk.cpConstraintSetErrorBias(pivot._constraint, _ERROR_BIAS)
+            _chipmunk.cpConstraintSetErrorBias(limit._constraint, _ERROR_BIAS)
+            parts += (body, shape, pivot, limit, motor)
             self.bodies.append(body)
             self.pivots.append(pivot)
             self.motors.append(motor)
             prev = body
             pos = (pos[0] + l0 * math.cos(phi), pos[1] + l0 * math.sin(phi))
+        self.space.add(*parts)
 
     def _count_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         del space, data
@@ -377,10 +539,7 @@ class ArmSim:
 
         The links are the space's first dynamic bodies, in the order they were added.
         """
-        self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, _STATE_FIELDS, self._buffer)
-        rows = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 6)
-        return rows[: len(self.bodies)].copy()
+        return self._io.read(len(self.bodies))
 
     def joint_angles(self) -> Joints:
         """Joint angles ``(n,)`` [rad], relative to the previous link (joint 0 to the base)."""
@@ -413,13 +572,12 @@ class ArmSim:
     # ---------------------------------------------------------------- control
     def command(self, values: FloatArray, mode: str) -> None:
         """Set joint targets [rad] (``"position"``) or joint speeds [rad/s] (``"velocity"``)."""
-        self._log.append((mode, np.array(values, dtype=np.float64)))
+        values = np.array(values, dtype=np.float64)
+        self._log.append((mode, values))
         if mode == "position":
-            lim = self.spec.joint_limit
-            self.targets = np.minimum(np.maximum(values, -lim), lim)
+            self.targets = _clipped(values, self.spec.joint_limit)
         else:
-            vmax = self.config.max_speed
-            self.speeds = np.minimum(np.maximum(values, -vmax), vmax)
+            self.speeds = _clipped(values, self.config.max_speed)
         self.mode = mode
 
     def step(self) -> int:
@@ -431,11 +589,20 @@ class ArmSim:
         (see :func:`_plan_step`). No command may carry a joint past its limit within the
         step, as a servo drive stops at its limits; the limit joints are the backstop.
         """
+        count = self._begin_step()
+        self._project(self._advance(self.config.control_period / count, count))
+        return self.contacts
+
+    def _begin_step(self) -> int:
+        """Log a control step, plan it and set the space up for it (:func:`_prepare_step`); returns its substeps."""
         self._log.append(("step", None))
         touching, self.contacts = self.contacts > 0, 0
-        cfg = self.config
         state = self._state if self._state is not None else self._body_state()
-        rates, self._integral, count, free = _plan_step(
+        io = self._io
+        count, self._space_iterations = _prepare_step(
+            io.handles,
+            io.write_count,
+            self._space_iterations,
             state,
             self.targets,
             self._integral,
@@ -445,41 +612,30 @@ class ArmSim:
             self._obstacles,
             self._lever,
             self._rows,
-            self._geometry,
-            self._drive,
-            self._counts,
+            self._constants,
+            self._motor_rates,
         )
-        for motor, rate in zip(self.motors, (-rates).tolist()):  # a motor drives b.w - a.w towards -rate
-            _SET_RATE(motor, rate)
-        iterations = _iterations(cfg.iterations * (1 if free else _CONTACT_ITERATIONS), cfg.substeps, count)
-        if iterations != self._space_iterations:
-            self.space.iterations = self._space_iterations = iterations
-        if not touching:
-            self._write_rows()
+        self._state = None
         self.last_substeps = count
-        self._advance(cfg.control_period / count, count)
-        self._project()
-        return self.contacts
+        return count
 
-    def _advance(self, dt: float, count: int) -> None:
-        """Run ``count`` physics steps of ``dt``.
+    def _advance(self, dt: float, count: int) -> FloatArray:
+        """Run ``count`` physics steps of ``dt``; returns the links' rows after them.
 
         Nothing is ever added to or removed from the space during a step (the contact
-        callbacks only count), so Chipmunk's step is called directly where pymunk exposes
-        it: ``Space.step``'s bookkeeping for such changes costs a fifth of a free step.
+        callbacks only count), so Chipmunk's step is called directly (:func:`_substeps`):
+        ``Space.step``'s bookkeeping for such changes costs a fifth of a free step.
         """
         self.substep_links = [] if self.record_substeps else None
-        if _CHIPMUNK_STEP is None or self.substep_links is not None:
+        if self.substep_links is not None:
             for _ in range(count):
                 self.space.step(dt)
-                if self.substep_links is not None:
-                    self.substep_links.append(self._body_state()[:, :3])
-            return
-        step, handle = _CHIPMUNK_STEP, self.space._space
-        for _ in range(count):
-            step(handle, dt)
+                self.substep_links.append(self._body_state()[:, :3])
+            return self._body_state()
+        io = self._io
+        return _substeps(io.handles, io.read_count, io.read_rows, dt, count, len(self.bodies))
 
-    def _project(self) -> None:
+    def _project(self, state: FloatArray) -> None:
         """Put the links back on a chain of closed pivots within the joint limits, as near as may be.
 
         Post-stabilisation (Cline and Pai, 2003): pymunk's iterative solver leaves pivots
@@ -493,8 +649,10 @@ class ArmSim:
         into whatever opened the pivot or pushed the joint. The links get the velocities of
         the measured joint speeds, less any speed out of a limit, corrected the same way.
         ``correction`` keeps the largest excess and pivot gap that this removed.
+
+        Args:
+            state: The links' rows as the physics steps left them; projected in place.
         """
-        state = self._body_state()
         lim, l0 = self.spec.joint_limit, self.spec.link_length
         excess, gap = _step_error(state, lim, l0)
         self.correction = (excess, gap)
@@ -526,7 +684,37 @@ class ArmSim:
     def _write_rows(self) -> None:
         """Write :attr:`_rows` (every body, the links first, as :meth:`_body_state` reads them) in one batch."""
         self._state = None
-        pymunk.batch.set_space_bodies(self.space, _STATE_FIELDS, self._rows_buffer)
+        self._io.write()
+
+
+def step_sims(sims: Sequence[ArmSim], executor: Executor | None = None, shares: int = 1) -> list[int]:
+    """Advance every simulation one control step, as :meth:`ArmSim.step` does; returns their contact counts.
+
+    The physics of the simulations, cut into ``shares``, runs without the GIL: one share in
+    this thread and the others on ``executor``'s threads at the same time. Each simulation
+    steps exactly as it would alone.
+
+    Args:
+        sims: The simulations.
+        executor: Threads for all shares but one (``None``: all in this thread).
+        shares: Into how many parts the simulations' physics is cut.
+    """
+    counts = np.array([sim._begin_step() for sim in sims], dtype=np.int64)
+    if executor is None or shares < 2 or len(sims) < 2 or any(sim.record_substeps for sim in sims):
+        for sim, count in zip(sims, counts.tolist()):
+            sim._project(sim._advance(sim.config.control_period / count, count))
+        return [sim.contacts for sim in sims]
+    spaces = np.array([sim._io.handles[_SPACE] for sim in sims], dtype=np.int64)
+    dts = np.array([sim.config.control_period for sim in sims]) / counts
+    step = int(sims[0]._io.handles[_STEP])
+    parts = np.array_split(np.arange(len(sims)), min(shares, len(sims)))
+    pending = [executor.submit(_run_spaces, spaces[p], step, dts[p], counts[p]) for p in parts[1:]]
+    _run_spaces(spaces[parts[0]], step, dts[parts[0]], counts[parts[0]])
+    for future in pending:
+        future.result()
+    for sim in sims:
+        sim._project(sim._io.read(len(sim.bodies)))
+    return [sim.contacts for sim in sims]
 
 
 def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:
@@ -547,6 +735,68 @@ def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:
     return time.perf_counter() - start
 
 
+@njit(cache=True)
+def _prepare_step(
+    handles: np.ndarray,
+    write_count: np.ndarray,
+    iterations: int,
+    state: FloatArray,
+    targets: Joints,
+    integral: FloatArray,
+    speeds: FloatArray,
+    position: bool,
+    touching: bool,
+    circles: FloatArray,
+    lever: FloatArray,
+    rows: FloatArray,
+    constants: FloatArray,
+    motor_rates: FloatArray,
+) -> tuple[int, int]:
+    """Plan a control step (:func:`_plan_step`) and set the space up for it; returns its physics steps and iterations.
+
+    The motors get their rates, the space its solver iterations for the step (set only
+    where they change from ``iterations``) and, unless ``touching``, the links their rows.
+    ``handles`` and ``write_count`` are :class:`_SpaceCalls`'; the rest is as in :func:`_plan_step`.
+    """
+    count, free = _plan_step(
+        state, targets, integral, speeds, position, touching, circles, lever, rows, constants, motor_rates
+    )
+    for i in range(motor_rates.shape[0]):
+        _call_pd(handles[_SET_RATE], handles[_MOTORS + i], motor_rates[i])
+    per_step = int(constants[12]) * (1 if free else _CONTACT_ITERATIONS)
+    wanted = _iterations(per_step, int(constants[10]), count)
+    if wanted != iterations:
+        _call_pi(handles[_SET_ITERATIONS], handles[_SPACE], wanted)
+    if not touching:
+        write_count[0] = 0
+        _call_ppp(handles[_EACH_BODY], handles[_SPACE], handles[_WRITER], handles[_WRITE_DATA])
+    return count, wanted
+
+
+@njit(cache=True, nogil=True)
+def _substeps(
+    handles: np.ndarray, read_count: np.ndarray, read_rows: FloatArray, dt: float, count: int, links: int
+) -> FloatArray:
+    """Run ``count`` physics steps of ``dt``; returns a copy of the first ``links`` bodies' rows ``(links, 6)`` after.
+
+    Without the GIL, so that threads step other spaces meanwhile; a contact callback takes it.
+    """
+    for _ in range(count):
+        _call_pd(handles[_STEP], handles[_SPACE], dt)
+    read_count[0] = 0
+    _call_ppp(handles[_EACH_BODY], handles[_SPACE], handles[_READER], handles[_READ_DATA])
+    return read_rows[: 6 * links].reshape(links, 6).copy()
+
+
+@njit(cache=True, nogil=True)
+def _run_spaces(spaces: np.ndarray, step: int, dts: FloatArray, counts: np.ndarray) -> None:
+    """Run ``counts[i]`` Chipmunk steps of ``dts[i]`` on space ``spaces[i]`` (addresses), without the GIL."""
+    for i in range(spaces.shape[0]):
+        for _ in range(counts[i]):
+            _call_pd(step, spaces[i], dts[i])
+
+
+@njit(cache=True)
 def _iterations(per_step: int, substeps: int, count: int) -> int:
     """Solver iterations per physics step when a control step of ``substeps`` is cut into ``count``.
 
@@ -575,11 +825,10 @@ def _plan_step(
     circles: FloatArray,
     lever: FloatArray,
     rows: FloatArray,
-    geometry: tuple[float, float, float, float, float, float],
-    drive: tuple[float, float, float, float],
-    counts: tuple[int, int],
-) -> tuple[FloatArray, FloatArray, int, bool]:
-    """A control step's joint rates, the servo's new integral, its physics steps and whether it is free.
+    constants: FloatArray,
+    motor_rates: FloatArray,
+) -> tuple[int, bool]:
+    """A control step's physics steps and whether it is free; its joint rates and the servo's integral.
 
     From the links' rows ``state`` (``[angle, x, y, vx, vy, w]``): the servo's (or the
     commanded) rates, clipped so that no joint passes its limit within the step. After a
@@ -610,20 +859,23 @@ def _plan_step(
     Args:
         state: ``(n, 6)`` link rows.
         targets: The servo's joint targets ``(n,)``.
-        integral: The servo's integral state ``(n,)``.
+        integral: The servo's integral state ``(n,)``, updated in place.
         speeds: Commanded joint speeds ``(n,)`` (velocity control).
         position: Position (servo) or velocity control.
         touching: Whether the last step had a contact.
         circles: ``(K, 3)`` obstacles.
         lever: Arm length beyond each joint ``(n,)``.
         rows: ``(bodies, 6)`` rows to write into the space.
-        geometry: Link length, link width, joint limit, control period, physics step, step travel.
-        drive: Servo gain, integral gain, largest joint speed, largest point speed.
-        counts: Base and most physics steps.
+        constants: Link length, link width, joint limit, control period, physics step, step
+            travel, servo gain, integral gain, largest joint speed, largest point speed, base
+            and most physics steps.
+        motor_rates: Written: what each motor is set to, the negated joint rate (a motor
+            drives ``b.w - a.w`` towards ``-rate``).
     """
-    l0, width, lim, period, dt, travel = geometry
-    gain, ki, max_speed, max_point_speed = drive
-    base, most = counts
+    l0, width, lim, period = constants[0], constants[1], constants[2], constants[3]
+    dt, travel, gain, ki = constants[4], constants[5], constants[6], constants[7]
+    max_speed, max_point_speed = constants[8], constants[9]
+    base, most = int(constants[10]), int(constants[11])
     n = state.shape[0]
     q = np.empty(n)
     q[0] = state[0, 0]
@@ -668,7 +920,10 @@ def _plan_step(
             vx += -omega * math.sin(phi)
             vy += omega * math.cos(phi)
             rows[i, 5] = omega
-    return rates, held, count, free
+    integral[:] = held
+    for i in range(n):
+        motor_rates[i] = -rates[i]
+    return count, free
 
 
 @njit(cache=True)
@@ -740,6 +995,15 @@ def _servo_rates(
         for i in range(n):
             rates[i] *= scale
     return rates, held
+
+
+@njit(cache=True)
+def _clipped(values: FloatArray, bound: float) -> FloatArray:
+    """``values`` clipped to ``[-bound, bound]``, as a new array."""
+    out = np.empty(values.shape[0])
+    for i in range(values.shape[0]):
+        out[i] = min(max(values[i], -bound), bound)
+    return out
 
 
 @njit(cache=True)

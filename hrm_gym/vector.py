@@ -11,6 +11,7 @@ infos. Every arm's trajectory equals that of a single env with the same seed and
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import gymnasium as gym
@@ -22,6 +23,7 @@ from numpy.typing import ArrayLike
 from hrm_gym import checks
 from hrm_gym.env import HRMAvoidEnv, HRMAvoidGoalEnv, step_ends
 from hrm_gym.observe import observe_arms
+from hrm_gym.physics import step_sims
 from hrm_gym.reward import REWARD_TERMS, reward_terms
 from hrm_gym.task import MAX_EPISODE_STEPS
 
@@ -29,6 +31,8 @@ __all__ = ["HRMAvoidVectorEnv", "HRMAvoidGoalVectorEnv", "AUTORESET_MODES"]
 
 #: The autoreset modes the vector env offers.
 AUTORESET_MODES = ("NextStep", "SameStep")
+#: Blocks of an observation that :func:`~hrm_gym.observe.observe_arms` does not write.
+_EXTRA_BLOCKS = ("joints", "command_ee", "approach")
 _INFO_KEYS = ("is_success", "collision", "cost", "clearance", "distance", "contacts")
 
 
@@ -42,6 +46,11 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             end resets that arm and returns its first observation, reward 0) or
             ``"SameStep"`` (the ending step resets it at once; the last observation and
             info are in ``info["final_obs"]`` and ``info["final_info"]``).
+        num_threads: Threads that run the arms' physics, each a share of the arms (the
+            calling thread is one of them). The physics runs without the GIL, so on a machine
+            with a core to spare 2 threads step faster; the rest of a step (servo, observations,
+            rewards, resets) stays in the calling thread. Every arm's trajectory is the same for
+            any number.
         **kwargs: The arguments of :class:`~hrm_gym.env.HRMAvoidEnv`, the same for every arm
             (no ``render_mode``).
 
@@ -58,9 +67,12 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         num_envs: int = 1,
         max_episode_steps: int = MAX_EPISODE_STEPS,
         autoreset_mode: str | AutoresetMode = "NextStep",
+        num_threads: int = 1,
         **kwargs: Any,
     ) -> None:
         self.num_envs = checks.integer("num_envs", num_envs, 1, None)
+        self.num_threads = checks.integer("num_threads", num_threads, 1, None)
+        self._pool: ThreadPoolExecutor | None = None
         self._limit = checks.integer("max_episode_steps", max_episode_steps, 1, None)
         mode = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
         self._same_step = checks.choice("autoreset_mode", mode, AUTORESET_MODES) == "SameStep"
@@ -85,6 +97,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._ended = np.zeros(self.num_envs, dtype=bool)
         self._n_links = n
+        self._extra_blocks = any(k in first.layout.slices for k in _EXTRA_BLOCKS)
 
     # ------------------------------------------------------------------ api
     def reset(
@@ -106,24 +119,13 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         rewards = np.zeros(count)
         terminated = np.zeros(count, dtype=bool)
         reset_infos: dict[int, dict[str, Any]] = {}
-        stepped: list[int] = []
+        for i in np.flatnonzero(self._ended).tolist():
+            reset_infos[i] = self._reset_arm(i, None, None)
+            self._elapsed[i] = 0
+        idx = np.flatnonzero(~self._ended)
         contacts = np.zeros(count, dtype=np.int64)
         d_prev, control = np.zeros(count), np.zeros(count)
-        for i, env in enumerate(self.envs):
-            if self._ended[i]:
-                reset_infos[i] = self._reset_arm(i, None, None)
-                self._elapsed[i] = 0
-                continue
-            ai = a[i]
-            ee, target = env._points[-1], env.target
-            env._act(ai)
-            contacts[i] = env._sim.step()  # type: ignore[union-attr]
-            env._advance_target()
-            target = env.target
-            d_prev[i] = math.hypot(target[0] - ee[0], target[1] - ee[1])
-            control[i] = float(ai @ ai) / ai.size
-            stepped.append(i)
-        idx = np.asarray(stepped, dtype=np.int64)
+        self._step_sims(idx, a, contacts, d_prev, control)
         infos = self._step_arms(idx, contacts, d_prev, control, rewards, terminated)
         self._elapsed[idx] += 1
         truncated = np.zeros(count, dtype=bool)
@@ -135,6 +137,27 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             return self._reset_ended(ended, rewards, terminated, truncated, infos)
         self._ended = ended
         return self._observations(), rewards, terminated, truncated, infos
+
+    def _step_sims(
+        self, idx: np.ndarray, a: np.ndarray, contacts: np.ndarray, d_prev: np.ndarray, control: np.ndarray
+    ) -> None:
+        """Step the simulations of arms ``idx``; write their contacts, distances before and control costs."""
+        envs = [self.envs[i] for i in idx]
+        ends = [env._points[-1] for env in envs]
+        for env, i in zip(envs, idx):
+            env._act(a[i])
+        pool = self._executor() if self.num_threads > 1 else None
+        contacts[idx] = step_sims([env._sim for env in envs], pool, self.num_threads)
+        for env, i, ee in zip(envs, idx, ends):
+            env._advance_target()
+            target, ai = env.target, a[i]
+            d_prev[i] = math.hypot(target[0] - ee[0], target[1] - ee[1])
+            control[i] = float(ai @ ai) / ai.size
+
+    def _executor(self) -> ThreadPoolExecutor:
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.num_threads - 1, thread_name_prefix="hrm-arms")
+        return self._pool
 
     def set_success_threshold(self, value: float) -> None:
         """Every arm's :meth:`~hrm_gym.env.HRMAvoidEnv.set_success_threshold`."""
@@ -163,9 +186,12 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             setattr(env, name, value)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Close every arm."""
+        """Close every arm and the stepping threads."""
         for env in self.envs:
             env.close()
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     # -------------------------------------------------------------- helpers
     def _seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
@@ -179,16 +205,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         return seeds
 
     def _check_actions(self, actions: ArrayLike) -> np.ndarray:
-        shape = (self.num_envs, self._n_links)
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be a numeric array of shape {shape}") from exc
-        if a.shape != shape:
-            raise ValueError(f"actions must have shape {shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError("actions must be finite (no NaN or inf); finite values outside [-1, 1] are clipped")
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        return checks.actions("actions", actions, (self.num_envs, self._n_links))
 
     def _reset_arm(self, i: int, seed: int | None, options: dict[str, Any] | None) -> dict[str, Any]:
         """Reset arm ``i``, keep its scene's circles for the batch, write its observation; returns its info."""
@@ -238,7 +255,8 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             env._clearance = float(clearance[j])
             env._distance = distance[j] = math.hypot(targets[j, 0] - points[j, -1, 0], targets[j, 1] - points[j, -1, 1])
             env._obs = flat[j]
-            flat[j] = env._flat_observation()
+            if self._extra_blocks:
+                env._flat_observation()  # writes the layout's blocks beyond the base ones into flat[j]
         self._flat[idx] = flat
         still = np.array([env._path is None for env in envs])
         steps_left = self._limit - np.array([env._t for env in envs])

@@ -104,7 +104,7 @@ def test_the_projection_closes_pivots_and_puts_a_joint_back_with_least_motion() 
         body.angle += 0.06
     sim.bodies[4].position += (0.002, 0.0)
     tip_before = sim.bodies[-1].local_to_world((spec.link_length, 0.0))
-    sim._project()
+    sim._project(sim._body_state())
     assert sim.correction[0] == pytest.approx(0.05, abs=1e-9)
     assert sim.correction[1] == pytest.approx(0.002, abs=1e-6)
     assert np.abs(sim.joint_angles()).max() <= lim + 1e-12

@@ -24,6 +24,8 @@ CASES = [
     ("HRMAvoid-v0", {"scenario": "paper-multi"}),
     ("HRMAvoid-v0", {"terminate_on_collision": False, "reward_type": "sparse"}),
     ("HRMAvoidGoal-v0", {}),
+    ("HRMAvoid-v0", {"terminate_on_collision": False, "num_threads": 2}),
+    ("HRMAvoid-v0", {"n_links": 12, "link_length": 0.05, "num_threads": 3}),
 ]
 
 
@@ -37,8 +39,12 @@ def _same(a: Any, b: Any) -> bool:
 
 @pytest.mark.parametrize(("env_id", "kwargs"), CASES)
 def test_every_arm_steps_as_a_single_env_of_the_same_seed(env_id: str, kwargs: dict) -> None:
-    """Observations, rewards, ends and infos equal SyncVectorEnv's over single envs, resets included."""
+    """Observations, rewards, ends and infos equal SyncVectorEnv's over single envs, resets included.
+
+    With ``num_threads`` the arms' physics runs on that many threads at once.
+    """
     native = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    kwargs = {k: v for k, v in kwargs.items() if k != "num_threads"}
     single = gym.make_vec(env_id, num_envs=3, vectorization_mode="sync", **kwargs)
     assert _same(native.reset(seed=11), single.reset(seed=11))
     rng = np.random.default_rng(0)
@@ -112,6 +118,7 @@ def test_goal_vector_rewards_equal_compute_reward() -> None:
     ("kwargs", "match"),
     [
         ({"num_envs": 0}, "num_envs"),
+        ({"num_threads": 0}, "num_threads"),
         ({"autoreset_mode": "Sometimes"}, "autoreset_mode"),
         ({"max_episode_steps": 0}, "max_episode_steps"),
         ({"render_mode": "human"}, "render_mode"),
