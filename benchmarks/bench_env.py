@@ -33,13 +33,17 @@ from hrm_gym.env import unwrap
 from hrm_gym.physics import ArmSim, PhysicsConfig, time_bare_loop
 from hrm_gym.soak import arm_for
 
+#: Steps the env and the bare loop each run before the other takes its turn.
+TURN = 200
+
 
 def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, float, float, float, float]:
     """Env ``step()`` calls per second, the bare loop's rate, the share in ``ArmSim.step``, ``reset()`` [ms], substeps.
 
     ``gym.make("HRMAvoid-v0")`` under random actions. The median ``reset()`` time is timed
     apart: random actions end episodes early. The bare loop runs the same number of control
-    steps on a fresh simulation of the last scene, with random motor rates.
+    steps on a simulation of the first scene, with random motor rates; the two take turns,
+    :data:`TURN` steps each, so that the machine's drift falls on both alike.
     """
     simulating, substeps = [0.0], [0]
     original = ArmSim.step
@@ -59,24 +63,27 @@ def env_rate(n: int, steps: int, observe_links: bool = False) -> tuple[float, fl
     for a in actions[:20]:  # compiled kernels load on their first call
         env.step(a)
     env.reset(seed=0)
-    stepping, resets = 0.0, []
-    ArmSim.step = timed  # type: ignore[method-assign,assignment]
-    try:
-        for a in actions:
-            t0 = time.perf_counter()
-            _, _, term, trunc, _ = env.step(a)
-            stepping += time.perf_counter() - t0
-            if term or trunc:
-                t0 = time.perf_counter()
-                env.reset()
-                resets.append(time.perf_counter() - t0)
-    finally:
-        ArmSim.step = original  # type: ignore[method-assign]
     base = unwrap(env)
     scene = base.scene
     assert scene is not None
     sim = ArmSim(base.spec_arm, scene.obstacles, scene.q0, base.physics)
-    bare = steps / time_bare_loop(sim, rng.uniform(-1, 1, (steps, n)) * base.physics.max_speed)
+    rates = rng.uniform(-1, 1, (steps, n)) * base.physics.max_speed
+    stepping, bare_time, resets = 0.0, 0.0, []
+    ArmSim.step = timed  # type: ignore[method-assign,assignment]
+    try:
+        for start in range(0, steps, TURN):
+            for a in actions[start : start + TURN]:
+                t0 = time.perf_counter()
+                _, _, term, trunc, _ = env.step(a)
+                stepping += time.perf_counter() - t0
+                if term or trunc:
+                    t0 = time.perf_counter()
+                    env.reset()
+                    resets.append(time.perf_counter() - t0)
+            bare_time += time_bare_loop(sim, rates[start : start + TURN])
+    finally:
+        ArmSim.step = original  # type: ignore[method-assign]
+    bare = steps / bare_time
     reset_ms = 1e3 * statistics.median(resets) if resets else float("nan")
     return steps / stepping, bare, simulating[0] / stepping, reset_ms, substeps[0] / steps
 
@@ -110,7 +117,7 @@ def vector_rates(arms: int, rounds: int, steps: int = 20) -> dict[str, float]:
     physics on two threads, stepped by turns, ``steps`` steps each for ``rounds`` rounds (the
     first not counted), so that the machine's drift falls on all three alike.
     """
-    ways = {
+    ways: dict[str, dict[str, Any]] = {
         "sync": {"vectorization_mode": "sync"},
         "native": {"vectorization_mode": "vector_entry_point"},
         "native_2_threads": {"vectorization_mode": "vector_entry_point", "num_threads": 2},

@@ -123,6 +123,9 @@ def nearest_obstacles(points: Points, spec: ArmSpec, obstacles: Obstacles) -> tu
     n = points.shape[-2] - 1
     if obstacles.shape[0] == 0:
         return np.full(points.shape[:-2] + (n,), np.inf), np.zeros(points.shape[:-2] + (n, 2))
+    if points.ndim == 2 and points.dtype == np.float64 and obstacles.dtype == np.float64:
+        distance, direction = _nearest_one(points, obstacles)  # one posture: a compiled loop
+        return distance - 0.5 * spec.link_width, direction
     dx, dy, unit = _local_offsets(points[..., :-1, :], points[..., 1:, :], obstacles)
     gap = np.sqrt(dx * dx + dy * dy) - obstacles[:, 2]
     k = np.argmin(gap, axis=-1)[..., None]
@@ -210,6 +213,32 @@ def _frame_circle(ax: float, ay: float, ux: float, uy: float, length: float, cir
     across = cy * ux - cx * uy
     dx = along - min(max(along, 0.0), length)
     return math.sqrt(dx * dx + across * across) - circle[2]
+
+
+@njit(cache=True)
+def _nearest_one(points: Points, circles: Obstacles) -> tuple[FloatArray, FloatArray]:
+    """:func:`nearest_obstacles` of one posture's points ``(n + 1, 2)``, before the half width, as a loop.
+
+    The arithmetic of :func:`_frame_circle` in real numbers (equal to the batched result
+    within 1e-15: numpy's complex products round differently in the last bit).
+    """
+    n = points.shape[0] - 1
+    distance, direction = np.empty(n), np.empty((n, 2))
+    for i in range(n):
+        ax, ay, ux, uy, length = _link_frame(points, i)
+        best, best_dx, best_dy = np.inf, 0.0, 0.0
+        for k in range(circles.shape[0]):
+            cx, cy = circles[k, 0] - ax, circles[k, 1] - ay
+            along = cx * ux + cy * uy
+            dx = along - min(max(along, 0.0), length)
+            dy = cy * ux - cx * uy
+            gap = math.sqrt(dx * dx + dy * dy) - circles[k, 2]
+            if gap < best:
+                best, best_dx, best_dy = gap, dx, dy
+        wx, wy = best_dx * ux - best_dy * uy, best_dx * uy + best_dy * ux
+        size = max(math.hypot(wx, wy), 1e-300)
+        distance[i], direction[i, 0], direction[i, 1] = best, wx / size, wy / size
+    return distance, direction
 
 
 @njit(cache=True)

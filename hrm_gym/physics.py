@@ -22,7 +22,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 from llvmlite import ir
-from numba import njit, types
+from numba import carray, njit, types
 from numba.extending import intrinsic
 from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _chipmunk
@@ -33,7 +33,7 @@ from hrm_gym.kinematics import chain_points, joint_jacobians, joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
-__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "joint_torques", "step_sims", "time_bare_loop"]
+__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "command_sims", "joint_torques", "step_sims", "time_bare_loop"]
 
 CONTROL_MODES = ("position", "velocity")
 _LINK, _OBSTACLE = 1, 2
@@ -118,7 +118,10 @@ class _SpaceCalls:
             self._read_data,
             self._write_data,
         ]
-        self.handles = np.array([_address(c) for c in fixed + [m._constraint for m in motors]], dtype=np.int64)
+        #: The addresses of the space, the C functions, the call data and the read and write
+        #: arrays' ``num`` fields (the first entries of :func:`_address_table`), and of the motors.
+        self.addresses = [_address(c) for c in fixed] + [self.read_count.ctypes.data, self.write_count.ctypes.data]
+        self.motor_addresses = [_address(m._constraint) for m in motors]
 
     def read(self, count: int) -> FloatArray:
         """A copy of the first ``count`` bodies' rows ``(count, 6)``, as the space has them now."""
@@ -132,22 +135,59 @@ class _SpaceCalls:
         _chipmunk.cpSpaceEachBody(self._space, self._writer, self._write_data)
 
 
-#: Where each address is in :attr:`_SpaceCalls.handles` (the motors follow ``motors``).
-_HANDLE = {
-    "space": 0,
-    "step": 1,
-    "set_rate": 2,
-    "set_iterations": 3,
-    "each_body": 4,
-    "reader": 5,
-    "writer": 6,
-    "read_data": 7,
-    "write_data": 8,
-    "motors": 9,
-}
-_SPACE, _STEP, _SET_RATE, _SET_ITERATIONS, _EACH_BODY, _READER, _WRITER, _READ_DATA, _WRITE_DATA, _MOTORS = (
-    _HANDLE.values()
+#: The entries of a simulation's address table (:func:`_address_table`), in order; the motors follow.
+_TABLE_FIELDS = (
+    "space",
+    "step",
+    "set_rate",
+    "set_iterations",
+    "each_body",
+    "reader",
+    "writer",
+    "read_data",
+    "write_data",
+    "read_count",
+    "write_count",
+    "read_rows",
+    "rows",
+    "bodies",
+    "links",
+    "targets",
+    "speeds",
+    "integral",
+    "motor_rates",
+    "obstacles",
+    "circles",
+    "constants",
+    "lever",
+    "motors",
 )
+(
+    _SPACE,
+    _STEP,
+    _SET_RATE,
+    _SET_ITERATIONS,
+    _EACH_BODY,
+    _READER,
+    _WRITER,
+    _READ_DATA,
+    _WRITE_DATA,
+    _READ_COUNT,
+    _WRITE_COUNT,
+    _READ_ROWS,
+    _ROWS,
+    _BODIES,
+    _LINKS,
+    _TARGETS,
+    _SPEEDS,
+    _INTEGRAL,
+    _MOTOR_RATES,
+    _OBSTACLES,
+    _CIRCLES,
+    _CONSTANTS,
+    _LEVER,
+    _MOTORS,
+) = range(len(_TABLE_FIELDS))
 
 
 def _address(cdata: Any) -> int:
@@ -220,6 +260,24 @@ def _c_caller(kinds: str) -> Any:
 _call_pd = _c_caller("pd")  # cpSpaceStep, cpSimpleMotorSetRate
 _call_pi = _c_caller("pi")  # cpSpaceSetIterations
 _call_ppp = _c_caller("ppp")  # cpSpaceEachBody
+
+
+def _pointer_to(item: Any) -> Any:
+    """A compiled-code cast of an ``int64`` address to a pointer to ``item`` (a numba type), for ``carray``."""
+
+    def typer(context: Any, address: Any) -> Any:
+        del context, address
+
+        def codegen(context: Any, builder: Any, signature: Any, values: Any) -> Any:
+            return builder.inttoptr(values[0], context.get_value_type(types.CPointer(item)))
+
+        return types.CPointer(item)(types.int64), codegen
+
+    return intrinsic(typer)
+
+
+_float_pointer = _pointer_to(types.float64)
+_int32_pointer = _pointer_to(types.int32)
 
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
@@ -421,8 +479,10 @@ class ArmSim:
         #: soak's contact audit; costs a state read per physics step).
         self.record_substeps = False
         self.substep_links: list[FloatArray] | None = None
-        #: The links' state as the last step left it (what joint_state reads), None once stale.
-        self._state: FloatArray | None = None
+        #: The links' rows as the last step left them (what joint_state reads), updated in place;
+        #: read from the space first where not ``_fresh``.
+        self._links = np.zeros((spec.n_links, 6))
+        self._fresh = False
         self._build_arm(np.asarray(q0, dtype=np.float64))
         # The obstacles get a static body of their own: link 0 is pinned to the space's
         # static body with collide_bodies=False, which would drop every link-0 contact.
@@ -468,6 +528,7 @@ class ArmSim:
         self._space_iterations = config.iterations
         self._io = _SpaceCalls(self.space, self.motors)
         self._rows = self._io.out
+        self._table = _address_table(self)
 
     def _build_arm(self, q0: Joints) -> None:
         spec, cfg = self.spec, self.config
@@ -546,14 +607,19 @@ class ArmSim:
         return self.joint_state()[0]
 
     def link_rows(self) -> FloatArray:
-        """The links' rows ``(n, 6)`` ``[angle, x, y, vx, vy, w]`` as the last step left them; do not write to them."""
-        if self._state is None:
-            self._state = self._body_state()
-        return self._state
+        """The links' rows ``(n, 6)`` ``[angle, x, y, vx, vy, w]`` as the last step left them.
+
+        The simulation's own array, which the next step updates in place: do not write to it,
+        and copy it to keep it.
+        """
+        if not self._fresh:
+            self._links[:] = self._body_state()
+            self._fresh = True
+        return self._links
 
     def joint_state(self) -> tuple[Joints, FloatArray]:
         """Joint angles [rad] and speeds [rad/s], ``(n,)`` each, read in one pass."""
-        state = self._state if self._state is not None else self._body_state()
+        state = self.link_rows()
         return _relative(state[:, 0]), _relative(state[:, 5])
 
     def joint_speeds(self) -> FloatArray:
@@ -571,13 +637,16 @@ class ArmSim:
 
     # ---------------------------------------------------------------- control
     def command(self, values: FloatArray, mode: str) -> None:
-        """Set joint targets [rad] (``"position"``) or joint speeds [rad/s] (``"velocity"``)."""
+        """Set joint targets [rad] (``"position"``) or joint speeds [rad/s] (``"velocity"``).
+
+        ``targets`` and ``speeds`` are updated in place (compiled code reads them by address).
+        """
         values = np.array(values, dtype=np.float64)
         self._log.append((mode, values))
         if mode == "position":
-            self.targets = _clipped(values, self.spec.joint_limit)
+            _clip_into(values, self.spec.joint_limit, self.targets)
         else:
-            self.speeds = _clipped(values, self.config.max_speed)
+            _clip_into(values, self.config.max_speed, self.speeds)
         self.mode = mode
 
     def step(self) -> int:
@@ -589,53 +658,44 @@ class ArmSim:
         (see :func:`_plan_step`). No command may carry a joint past its limit within the
         step, as a servo drive stops at its limits; the limit joints are the backstop.
         """
-        count = self._begin_step()
-        self._project(self._advance(self.config.control_period / count, count))
+        touching = self._start_step()
+        count, self._space_iterations = _prepare_step(
+            self._table, self.mode == "position", touching, self._space_iterations
+        )
+        self.last_substeps = count
+        dt = self.config.control_period / count
+        if self.record_substeps:
+            self._settle(*self._recorded_substeps(dt, count))
+        else:
+            self.substep_links = None
+            self._settle(*_substeps(self._table, dt, count))
         return self.contacts
 
-    def _begin_step(self) -> int:
-        """Log a control step, plan it and set the space up for it (:func:`_prepare_step`); returns its substeps."""
+    def _start_step(self) -> bool:
+        """Log a control step and have the links' rows at hand for its plan; returns whether the last step touched."""
         self._log.append(("step", None))
         touching, self.contacts = self.contacts > 0, 0
-        state = self._state if self._state is not None else self._body_state()
-        io = self._io
-        count, self._space_iterations = _prepare_step(
-            io.handles,
-            io.write_count,
-            self._space_iterations,
-            state,
-            self.targets,
-            self._integral,
-            self.speeds,
-            self.mode == "position",
-            touching,
-            self._obstacles,
-            self._lever,
-            self._rows,
-            self._constants,
-            self._motor_rates,
-        )
-        self._state = None
-        self.last_substeps = count
-        return count
+        self.link_rows()
+        self._fresh = False  # the plan writes the links' start velocities into the space
+        return touching
 
-    def _advance(self, dt: float, count: int) -> FloatArray:
-        """Run ``count`` physics steps of ``dt``; returns the links' rows after them.
+    def _recorded_substeps(self, dt: float, count: int) -> tuple[float, float]:
+        """:func:`_substeps` through pymunk's API, keeping the links after each physics step in ``substep_links``."""
+        self.substep_links = []
+        for _ in range(count):
+            self.space.step(dt)
+            self.substep_links.append(self._body_state()[:, :3])
+        self._links[:] = self._body_state()
+        return _step_error(self._links, self.spec.joint_limit, self.spec.link_length)
 
-        Nothing is ever added to or removed from the space during a step (the contact
-        callbacks only count), so Chipmunk's step is called directly (:func:`_substeps`):
-        ``Space.step``'s bookkeeping for such changes costs a fifth of a free step.
-        """
-        self.substep_links = [] if self.record_substeps else None
-        if self.substep_links is not None:
-            for _ in range(count):
-                self.space.step(dt)
-                self.substep_links.append(self._body_state()[:, :3])
-            return self._body_state()
-        io = self._io
-        return _substeps(io.handles, io.read_count, io.read_rows, dt, count, len(self.bodies))
+    def _settle(self, excess: float, gap: float) -> None:
+        """End a control step whose physics left a joint ``excess`` and a pivot ``gap`` (see :meth:`_project`)."""
+        self.correction = (excess, gap)
+        self._fresh = True
+        if excess or gap > _FIT_GAP:
+            self._project()
 
-    def _project(self, state: FloatArray) -> None:
+    def _project(self) -> None:
         """Put the links back on a chain of closed pivots within the joint limits, as near as may be.
 
         Post-stabilisation (Cline and Pai, 2003): pymunk's iterative solver leaves pivots
@@ -648,17 +708,11 @@ class ArmSim:
         their own angles, or turning the links beyond a joint with it, would shift them
         into whatever opened the pivot or pushed the joint. The links get the velocities of
         the measured joint speeds, less any speed out of a limit, corrected the same way.
-        ``correction`` keeps the largest excess and pivot gap that this removed.
-
-        Args:
-            state: The links' rows as the physics steps left them; projected in place.
+        ``correction`` keeps the largest excess and pivot gap that this removed; a step that
+        leaves every pivot within :data:`_FIT_GAP` and every joint within its limits is not
+        projected (see :meth:`_settle`). The links' rows are projected in place.
         """
-        lim, l0 = self.spec.joint_limit, self.spec.link_length
-        excess, gap = _step_error(state, lim, l0)
-        self.correction = (excess, gap)
-        if not excess and gap <= _FIT_GAP:
-            self._state = state  # within the limits and closed to within the fit's tolerance already
-            return
+        lim, l0, state = self.spec.joint_limit, self.spec.link_length, self._links
         q = _relative(state[:, 0])
         origin = state[:, 1] + 1j * state[:, 2]
         ends = origin + l0 * np.exp(1j * state[:, 0])
@@ -678,42 +732,64 @@ class ArmSim:
         state[:, 3:5] = joint_velocities(q, rates, l0)[:-1]
         state[:, 5] = np.cumsum(rates)
         self._rows[: len(self.bodies)] = state
-        self._write_rows()
-        self._state = state
-
-    def _write_rows(self) -> None:
-        """Write :attr:`_rows` (every body, the links first, as :meth:`_body_state` reads them) in one batch."""
-        self._state = None
         self._io.write()
+
+
+def command_sims(sims: Sequence[ArmSim], actions: FloatArray, scale: float, mode: str) -> None:
+    """Command each simulation by its row of ``actions``, as :meth:`ArmSim.command` of ``scale`` times it.
+
+    In ``"position"`` mode relative to the simulation's targets (``targets + scale * action``),
+    in ``"velocity"`` mode as joint speeds (``scale * action``); clipped and logged as
+    :meth:`ArmSim.command` does, in one compiled call for all.
+    """
+    if mode not in CONTROL_MODES:
+        raise ValueError(f"mode must be one of {CONTROL_MODES}, got {mode!r}")
+    if len({sim._table.size for sim in sims}) > 1:
+        for sim, a in zip(sims, actions):
+            sim.command(sim.targets + scale * a if mode == "position" else scale * a, mode)
+        return
+    values = np.empty((len(sims), actions.shape[1]))
+    if sims:
+        _command_rows(np.stack([sim._table for sim in sims]), actions, scale, mode == "position", values)
+    for sim, row in zip(sims, values):
+        sim._log.append((mode, row))
+        sim.mode = mode
 
 
 def step_sims(sims: Sequence[ArmSim], executor: Executor | None = None, shares: int = 1) -> list[int]:
     """Advance every simulation one control step, as :meth:`ArmSim.step` does; returns their contact counts.
 
-    The physics of the simulations, cut into ``shares``, runs without the GIL: one share in
-    this thread and the others on ``executor``'s threads at the same time. Each simulation
-    steps exactly as it would alone.
+    The plans, the reads and the projection checks of all simulations are one compiled call
+    each; their physics, cut into ``shares``, runs without the GIL, one share in this thread
+    and the others on ``executor``'s threads at the same time. Each simulation steps exactly as
+    it would alone.
 
     Args:
         sims: The simulations.
         executor: Threads for all shares but one (``None``: all in this thread).
         shares: Into how many parts the simulations' physics is cut.
     """
-    counts = np.array([sim._begin_step() for sim in sims], dtype=np.int64)
-    if executor is None or shares < 2 or len(sims) < 2 or any(sim.record_substeps for sim in sims):
-        for sim, count in zip(sims, counts.tolist()):
-            sim._project(sim._advance(sim.config.control_period / count, count))
-        return [sim.contacts for sim in sims]
-    spaces = np.array([sim._io.handles[_SPACE] for sim in sims], dtype=np.int64)
+    if len(sims) < 2 or len({sim._table.size for sim in sims}) > 1 or any(sim.record_substeps for sim in sims):
+        return [sim.step() for sim in sims]  # arms of different sizes, or an audit of the substeps
+    touching = np.array([sim._start_step() for sim in sims], dtype=np.bool_)
+    position = np.array([sim.mode == "position" for sim in sims], dtype=np.bool_)
+    iterations = np.array([sim._space_iterations for sim in sims], dtype=np.int64)
+    tables = np.stack([sim._table for sim in sims])
+    counts = np.empty(len(sims), dtype=np.int64)
+    _prepare_steps(tables, position, touching, iterations, counts)
     dts = np.array([sim.config.control_period for sim in sims]) / counts
-    step = int(sims[0]._io.handles[_STEP])
-    parts = np.array_split(np.arange(len(sims)), min(shares, len(sims)))
-    pending = [executor.submit(_run_spaces, spaces[p], step, dts[p], counts[p]) for p in parts[1:]]
-    _run_spaces(spaces[parts[0]], step, dts[parts[0]], counts[parts[0]])
+    parts = np.array_split(np.arange(len(sims)), max(1, min(shares, len(sims)))) if executor is not None else []
+    pending = [executor.submit(_run_spaces, tables[p], dts[p], counts[p]) for p in parts[1:]] if executor else []
+    _run_spaces(
+        tables[parts[0]] if parts else tables, dts[parts[0]] if parts else dts, counts[parts[0]] if parts else counts
+    )
     for future in pending:
         future.result()
-    for sim in sims:
-        sim._project(sim._io.read(len(sim.bodies)))
+    errors = np.empty((len(sims), 2))
+    _read_steps(tables, errors)
+    for sim, count, wanted, (excess, gap) in zip(sims, counts.tolist(), iterations.tolist(), errors.tolist()):
+        sim.last_substeps, sim._space_iterations, sim.substep_links = count, wanted, None
+        sim._settle(excess, gap)
     return [sim.contacts for sim in sims]
 
 
@@ -735,65 +811,139 @@ def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:
     return time.perf_counter() - start
 
 
+def _address_table(sim: ArmSim) -> np.ndarray:
+    """The addresses and sizes compiled code reads a simulation by (the entries of :data:`_TABLE_FIELDS`).
+
+    Every array in it is the simulation's own, updated in place, so the table stays valid
+    while the simulation lives.
+    """
+    entries = [
+        sim._io.read_rows.ctypes.data,
+        sim._rows.ctypes.data,
+        len(sim._rows),
+        sim._links.ctypes.data,
+        sim.targets.ctypes.data,
+        sim.speeds.ctypes.data,
+        sim._integral.ctypes.data,
+        sim._motor_rates.ctypes.data,
+        sim._obstacles.ctypes.data,
+        len(sim._obstacles),
+        sim._constants.ctypes.data,
+        sim._lever.ctypes.data,
+    ]
+    return np.array(sim._io.addresses + entries + sim._io.motor_addresses, dtype=np.int64)
+
+
 @njit(cache=True)
-def _prepare_step(
-    handles: np.ndarray,
-    write_count: np.ndarray,
-    iterations: int,
-    state: FloatArray,
-    targets: Joints,
-    integral: FloatArray,
-    speeds: FloatArray,
-    position: bool,
-    touching: bool,
-    circles: FloatArray,
-    lever: FloatArray,
-    rows: FloatArray,
-    constants: FloatArray,
-    motor_rates: FloatArray,
-) -> tuple[int, int]:
+def _floats(address: int, shape: Any) -> FloatArray:
+    """The ``float64`` array of ``shape`` at ``address``."""
+    return carray(_float_pointer(address), shape)
+
+
+@njit(cache=True)
+def _prepare_step(table: np.ndarray, position: bool, touching: bool, iterations: int) -> tuple[int, int]:
     """Plan a control step (:func:`_plan_step`) and set the space up for it; returns its physics steps and iterations.
 
-    The motors get their rates, the space its solver iterations for the step (set only
-    where they change from ``iterations``) and, unless ``touching``, the links their rows.
-    ``handles`` and ``write_count`` are :class:`_SpaceCalls`'; the rest is as in :func:`_plan_step`.
+    The simulation is read through its address table (:func:`_address_table`). The motors get
+    their rates, the space its solver iterations for the step (set only where they change from
+    ``iterations``) and, unless ``touching``, the links their rows.
     """
+    n, bodies, k = table.shape[0] - _MOTORS, table[_BODIES], table[_CIRCLES]
+    constants = _floats(table[_CONSTANTS], (13,))
+    motor_rates = _floats(table[_MOTOR_RATES], (n,))
     count, free = _plan_step(
-        state, targets, integral, speeds, position, touching, circles, lever, rows, constants, motor_rates
+        _floats(table[_LINKS], (n, 6)),
+        _floats(table[_TARGETS], (n,)),
+        _floats(table[_INTEGRAL], (n,)),
+        _floats(table[_SPEEDS], (n,)),
+        position,
+        touching,
+        _floats(table[_OBSTACLES], (k, 3)),
+        _floats(table[_LEVER], (n,)),
+        _floats(table[_ROWS], (bodies, 6)),
+        constants,
+        motor_rates,
     )
-    for i in range(motor_rates.shape[0]):
-        _call_pd(handles[_SET_RATE], handles[_MOTORS + i], motor_rates[i])
+    for i in range(n):
+        _call_pd(table[_SET_RATE], table[_MOTORS + i], motor_rates[i])
     per_step = int(constants[12]) * (1 if free else _CONTACT_ITERATIONS)
     wanted = _iterations(per_step, int(constants[10]), count)
     if wanted != iterations:
-        _call_pi(handles[_SET_ITERATIONS], handles[_SPACE], wanted)
+        _call_pi(table[_SET_ITERATIONS], table[_SPACE], wanted)
     if not touching:
-        write_count[0] = 0
-        _call_ppp(handles[_EACH_BODY], handles[_SPACE], handles[_WRITER], handles[_WRITE_DATA])
+        carray(_int32_pointer(table[_WRITE_COUNT]), (1,))[0] = 0
+        _call_ppp(table[_EACH_BODY], table[_SPACE], table[_WRITER], table[_WRITE_DATA])
     return count, wanted
 
 
 @njit(cache=True, nogil=True)
-def _substeps(
-    handles: np.ndarray, read_count: np.ndarray, read_rows: FloatArray, dt: float, count: int, links: int
-) -> FloatArray:
-    """Run ``count`` physics steps of ``dt``; returns a copy of the first ``links`` bodies' rows ``(links, 6)`` after.
-
-    Without the GIL, so that threads step other spaces meanwhile; a contact callback takes it.
-    """
+def _run_steps(table: np.ndarray, dt: float, count: int) -> None:
+    """Run ``count`` Chipmunk steps of ``dt`` on the simulation of address table ``table``."""
     for _ in range(count):
-        _call_pd(handles[_STEP], handles[_SPACE], dt)
-    read_count[0] = 0
-    _call_ppp(handles[_EACH_BODY], handles[_SPACE], handles[_READER], handles[_READ_DATA])
-    return read_rows[: 6 * links].reshape(links, 6).copy()
+        _call_pd(table[_STEP], table[_SPACE], dt)
 
 
 @njit(cache=True, nogil=True)
-def _run_spaces(spaces: np.ndarray, step: int, dts: FloatArray, counts: np.ndarray) -> None:
-    """Run ``counts[i]`` Chipmunk steps of ``dts[i]`` on space ``spaces[i]`` (addresses), without the GIL."""
-    for i in range(spaces.shape[0]):
-        for _ in range(counts[i]):
-            _call_pd(step, spaces[i], dts[i])
+def _read_links(table: np.ndarray) -> tuple[float, float]:
+    """Read the links' rows into the simulation's own; returns what :func:`_step_error` finds in them."""
+    n = table.shape[0] - _MOTORS
+    carray(_int32_pointer(table[_READ_COUNT]), (1,))[0] = 0
+    _call_ppp(table[_EACH_BODY], table[_SPACE], table[_READER], table[_READ_DATA])
+    links = _floats(table[_LINKS], (n, 6))
+    links[:, :] = _floats(table[_READ_ROWS], (n, 6))
+    constants = _floats(table[_CONSTANTS], (13,))
+    return _step_error(links, constants[2], constants[0])
+
+
+@njit(cache=True, nogil=True)
+def _substeps(table: np.ndarray, dt: float, count: int) -> tuple[float, float]:
+    """Run ``count`` physics steps of ``dt`` and read the links (:func:`_read_links`), without the GIL.
+
+    A contact callback takes the GIL for itself, so threads step other spaces meanwhile.
+    """
+    _run_steps(table, dt, count)
+    return _read_links(table)
+
+
+@njit(cache=True)
+def _command_rows(tables: np.ndarray, actions: FloatArray, scale: float, position: bool, values: FloatArray) -> None:
+    """Each simulation's command of :func:`command_sims` into ``values``, and clipped into its targets or speeds."""
+    for i in range(tables.shape[0]):
+        table = tables[i]
+        n = table.shape[0] - _MOTORS
+        constants = _floats(table[_CONSTANTS], (13,))
+        if position:
+            targets = _floats(table[_TARGETS], (n,))
+            for j in range(n):
+                values[i, j] = targets[j] + actions[i, j] * scale
+            _clip_into(values[i], constants[2], targets)
+        else:
+            for j in range(n):
+                values[i, j] = actions[i, j] * scale
+            _clip_into(values[i], constants[8], _floats(table[_SPEEDS], (n,)))
+
+
+@njit(cache=True)
+def _prepare_steps(
+    tables: np.ndarray, position: np.ndarray, touching: np.ndarray, iterations: np.ndarray, counts: np.ndarray
+) -> None:
+    """:func:`_prepare_step` of every simulation (a row of ``tables``); writes ``counts`` and ``iterations``."""
+    for i in range(tables.shape[0]):
+        counts[i], iterations[i] = _prepare_step(tables[i], position[i], touching[i], iterations[i])
+
+
+@njit(cache=True, nogil=True)
+def _run_spaces(tables: np.ndarray, dts: FloatArray, counts: np.ndarray) -> None:
+    """:func:`_run_steps` of every simulation (a row of ``tables``), without the GIL."""
+    for i in range(tables.shape[0]):
+        _run_steps(tables[i], dts[i], counts[i])
+
+
+@njit(cache=True)
+def _read_steps(tables: np.ndarray, errors: FloatArray) -> None:
+    """:func:`_read_links` of every simulation (a row of ``tables``); writes their ``errors`` ``(N, 2)``."""
+    for i in range(tables.shape[0]):
+        errors[i, 0], errors[i, 1] = _read_links(tables[i])
 
 
 @njit(cache=True)
@@ -998,12 +1148,10 @@ def _servo_rates(
 
 
 @njit(cache=True)
-def _clipped(values: FloatArray, bound: float) -> FloatArray:
-    """``values`` clipped to ``[-bound, bound]``, as a new array."""
-    out = np.empty(values.shape[0])
-    for i in range(values.shape[0]):
+def _clip_into(values: FloatArray, bound: float, out: FloatArray) -> None:
+    """``values`` clipped to ``[-bound, bound]``, written into ``out``."""
+    for i in range(out.shape[0]):
         out[i] = min(max(values[i], -bound), bound)
-    return out
 
 
 @njit(cache=True)

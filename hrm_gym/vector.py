@@ -21,9 +21,9 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
-from hrm_gym.env import HRMAvoidEnv, HRMAvoidGoalEnv, step_ends
+from hrm_gym.env import _INFO_TERMS, HRMAvoidEnv, HRMAvoidGoalEnv, step_ends
 from hrm_gym.observe import observe_arms
-from hrm_gym.physics import step_sims
+from hrm_gym.physics import command_sims, step_sims
 from hrm_gym.reward import REWARD_TERMS, reward_terms
 from hrm_gym.task import MAX_EPISODE_STEPS
 
@@ -144,10 +144,17 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         """Step the simulations of arms ``idx``; write their contacts, distances before and control costs."""
         envs = [self.envs[i] for i in idx]
         ends = [env._points[-1] for env in envs]
-        for env, i in zip(envs, idx):
-            env._act(a[i])
+        sims = [env._sim for env in envs]
+        first = self.envs[0]
+        scale = first.max_delta if first._position else first.physics.max_speed
+        same = (first.max_delta, first.physics.max_speed, first.control)
+        if all((env.max_delta, env.physics.max_speed, env.control) == same for env in envs):
+            command_sims(sims, a[idx], scale, first.control)
+        else:  # an arm whose settings were changed since (set_attr)
+            for env, i in zip(envs, idx):
+                env._act(a[i])
         pool = self._executor() if self.num_threads > 1 else None
-        contacts[idx] = step_sims([env._sim for env in envs], pool, self.num_threads)
+        contacts[idx] = step_sims(sims, pool, self.num_threads)
         for env, i, ee in zip(envs, idx, ends):
             env._advance_target()
             target, ai = env.target, a[i]
@@ -250,22 +257,27 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             first._scales,
         )
         distance = np.empty(idx.size)
+        still = np.empty(idx.size, dtype=bool)
+        steps_left = np.empty(idx.size, dtype=np.int64)
+        ee, clear = points[:, -1].tolist(), clearance.tolist()
         for j, env in enumerate(envs):
             env.joint_angles, env._speeds, env._points = q[j], speeds[j], points[j]
-            env._clearance = float(clearance[j])
-            env._distance = distance[j] = math.hypot(targets[j, 0] - points[j, -1, 0], targets[j, 1] - points[j, -1, 1])
+            target = env.target
+            env._clearance = clear[j]
+            env._distance = distance[j] = math.hypot(target[0] - ee[j][0], target[1] - ee[j][1])
             env._obs = flat[j]
             if self._extra_blocks:
                 env._flat_observation()  # writes the layout's blocks beyond the base ones into flat[j]
+            still[j], steps_left[j] = env._path is None, self._limit - env._t
         self._flat[idx] = flat
-        still = np.array([env._path is None for env in envs])
-        steps_left = self._limit - np.array([env._t for env in envs])
         collision, ended, cost = step_ends(
             first.task, first._reward, contacts[idx], clearance, distance, still, steps_left
         )
         terms = self._terms(envs, d_prev[idx], distance, control[idx], cost)
-        for j, env in enumerate(envs):
-            env._contacts += bool(collision[j])
+        counts = np.empty(idx.size, dtype=np.int64)
+        for j, (env, touched) in enumerate(zip(envs, collision.tolist())):
+            env._contacts += touched
+            counts[j] = env._contacts
         total = terms["progress"] + terms["success"] + terms["time"] + terms["control"] + terms["collision"]
         rewards[idx] = total
         terminated[idx] = ended
@@ -275,15 +287,19 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             "cost": collision * 1.0,
             "clearance": clearance,
             "distance": distance,
-            "contacts": np.array([env._contacts for env in envs]),
+            "contacts": counts,
         }
-        values.update({f"reward_{k}": np.asarray(v, dtype=np.float64) for k, v in terms.items()})
+        values.update({_INFO_TERMS[k]: np.asarray(v, dtype=np.float64) for k, v in terms.items()})
+        every = idx.size == self.num_envs  # no arm was reset: the columns are the values themselves
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[idx] = True
         for key, value in values.items():
-            column = np.zeros(self.num_envs, dtype=value.dtype)
-            column[idx] = value
-            infos[key], infos[f"_{key}"] = column, mask
+            if every:
+                column = value
+            else:
+                column = np.zeros(self.num_envs, dtype=value.dtype)
+                column[idx] = value
+            infos[key], infos[f"_{key}"] = column, mask.copy()
         return infos
 
     def _terms(

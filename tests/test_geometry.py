@@ -10,6 +10,7 @@ from hrm_gym.geometry import (
     as_obstacles,
     clearance,
     in_collision,
+    nearest_obstacles,
     link_clearances,
     points_clearance,
     segment_segment_distance,
@@ -102,3 +103,17 @@ def test_bad_obstacles_rejected(spec: ArmSpec, obstacles: object) -> None:
         clearance(np.zeros(6), spec, obstacles)
     with pytest.raises(ValueError, match="obstacles"):
         as_obstacles(obstacles)
+
+
+def test_one_postures_nearest_circles_equal_the_batched_ones() -> None:
+    """The compiled loop for one posture gives the batched arithmetic's distances and directions."""
+    spec = ArmSpec()
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q = rng.uniform(-spec.joint_limit, spec.joint_limit, spec.n_links)
+        points = forward(q, spec)
+        circles = np.column_stack((rng.uniform(-0.6, 0.6, (7, 2)), rng.uniform(0.01, 0.08, 7)))
+        one = nearest_obstacles(points, spec, circles)
+        batched = nearest_obstacles(points[None], spec, circles)
+        assert np.allclose(one[0], batched[0][0], rtol=0.0, atol=1e-12)
+        assert np.allclose(one[1], batched[1][0], rtol=0.0, atol=1e-12)

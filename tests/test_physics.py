@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from hrm_gym import ArmSpec
 from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
-from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig
+from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig, _step_error, step_sims
 from hrm_gym.scenarios import make_scene
 from hrm_gym.soak import arm_for, soak
 
@@ -104,7 +105,8 @@ def test_the_projection_closes_pivots_and_puts_a_joint_back_with_least_motion() 
         body.angle += 0.06
     sim.bodies[4].position += (0.002, 0.0)
     tip_before = sim.bodies[-1].local_to_world((spec.link_length, 0.0))
-    sim._project(sim._body_state())
+    sim._links[:] = sim._body_state()
+    sim._settle(*_step_error(sim._links, lim, spec.link_length))
     assert sim.correction[0] == pytest.approx(0.05, abs=1e-9)
     assert sim.correction[1] == pytest.approx(0.002, abs=1e-6)
     assert np.abs(sim.joint_angles()).max() <= lim + 1e-12
@@ -329,3 +331,25 @@ def test_the_servo_integral_is_off_in_the_horizontal_plane_unless_asked() -> Non
     assert PhysicsConfig.for_arm(spec).integral_gain() == 0.0
     assert PhysicsConfig.for_arm(spec, gravity=9.81).integral_gain() == pytest.approx(0.25 * 5.0**2)
     assert PhysicsConfig.for_arm(spec, servo_integral=2.0).integral_gain() == 2.0
+
+
+def test_simulations_stepped_together_on_threads_step_as_each_alone() -> None:
+    """step_sims with its physics on two threads: each simulation's rows and contacts equal its own stepping."""
+    spec = ArmSpec()
+    rng = np.random.default_rng(5)
+    scenes = [make_scene("random", spec, np.random.default_rng(seed), n_obstacles=5) for seed in range(5)]
+    together = [ArmSim(spec, s.obstacles, s.q0, PhysicsConfig()) for s in scenes]
+    alone = [ArmSim(spec, s.obstacles, s.q0, PhysicsConfig()) for s in scenes]
+    touched = 0
+    with ThreadPoolExecutor(1) as pool:
+        for _ in range(60):
+            commands = rng.uniform(-1.0, 1.0, (len(scenes), spec.n_links)) * MAX_JOINT_SPEED / 10
+            for a, b, command in zip(together, alone, commands):
+                a.command(command, "velocity")
+                b.command(command, "velocity")
+            contacts = step_sims(together, pool, shares=2)
+            assert contacts == [sim.step() for sim in alone]
+            touched += sum(c > 0 for c in contacts)
+            for a, b in zip(together, alone):
+                assert np.array_equal(a.link_rows(), b.link_rows())
+    assert touched > 0  # contacts, whose callbacks run on either thread, were compared too
