@@ -1,6 +1,7 @@
 """What the environment costs inside training: SB3 throughput on HRMAvoid-v0 against a trivial env.
 
-    python benchmarks/bench_train.py [--ppo-steps 20000] [--sac-steps 2000] [--repeats 3] [--default-nets] [--out DIR]
+    python benchmarks/bench_train.py [--ppo-steps 20000] [--sac-steps 2000] [--her-steps 3000] [--repeats 3]
+                                     [--default-nets] [--out DIR]
 
 The trivial env has the same observation and action spaces and does no work (a constant
 observation, zero reward, episodes of the same length), so the ratio of the two rates is
@@ -132,13 +133,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ppo-steps", type=int, default=20_000)
     parser.add_argument("--sac-steps", type=int, default=2_000)
-    parser.add_argument("--her-steps", type=int, default=3_000, help="TQC steps with and without HER (1,000 to start)")
+    parser.add_argument(
+        "--her-steps", type=int, default=3_000, help="TQC steps with and without HER (1,000 to start); 0 skips them"
+    )
     parser.add_argument("--repeats", type=int, default=3, help="turns of each env; medians are printed")
     parser.add_argument("--default-nets", action="store_true", help="SB3's default networks, not the shipped ones")
     parser.add_argument("--out", type=Path, help="folder to write train.csv to")
     args = parser.parse_args()
-    if args.repeats < 1 or args.ppo_steps < 1 or args.sac_steps < 1 or args.her_steps < 1:
-        parser.error("--repeats, --ppo-steps, --sac-steps and --her-steps must be >= 1")
+    if args.repeats < 1 or args.ppo_steps < 1 or args.sac_steps < 1 or args.her_steps < 0:
+        parser.error("--repeats, --ppo-steps and --sac-steps must be >= 1 and --her-steps >= 0")
     torch.set_num_threads(1)
     like = gym.make("HRMAvoid-v0")
     rows: list[dict[str, Any]] = []
@@ -162,10 +165,19 @@ def main() -> None:
                 r = statistics.median(values)
                 rows.append({"algorithm": label, "env": round(r), "trivial": round(t), "ratio": round(r / t, 2)})
                 print(f"| {label} | {r:,.0f} | {t:,.0f} | {r / t:.2f} |", flush=True)
+    tables: dict[str, list[dict[str, Any]]] = {"train": rows}
+    if args.her_steps:
+        tables["her"] = her_table(args.her_steps, args.repeats)
+    if args.out is not None:
+        write_csv_tables(args.out, tables)
+
+
+def her_table(steps: int, repeats: int) -> list[dict[str, Any]]:
+    """Print and return the median rates of TQC with each replay buffer and their ratios to TQC without HER."""
     her: dict[str, list[float]] = {"none": [], "sb3": [], "lean": []}
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for buffer, values in her.items():
-            values.append(her_rate(buffer, args.her_steps))
+            values.append(her_rate(buffer, steps))
     base = statistics.median(her["none"])
     names = {"none": "TQC, HRMAvoid-v0", "sb3": "TQC + SB3's HerReplayBuffer", "lean": "TQC + LeanHerReplayBuffer"}
     her_rows = []
@@ -173,8 +185,7 @@ def main() -> None:
         r = statistics.median(values)
         her_rows.append({"algorithm": names[buffer], "steps_per_s": round(r, 1), "ratio": round(r / base, 2)})
         print(f"| {names[buffer]} | {r:,.1f} steps/s | of TQC without HER {r / base:.2f} |", flush=True)
-    if args.out is not None:
-        write_csv_tables(args.out, {"train": rows, "her": her_rows})
+    return her_rows
 
 
 if __name__ == "__main__":

@@ -78,10 +78,9 @@ class _SpaceCalls:
 
     The rows of every body ``[angle, x, y, vx, vy, w]`` are read and written in one call each
     through pymunk's batch functions on fixed arrays, in the order of Chipmunk's body
-    iteration (the dynamic bodies as they were added, then the static ones). :attr:`handles`
-    holds the addresses of the space, of the C functions (see :data:`_HANDLE`) and of the
-    motors, for :func:`_prepare_step` and :func:`_substeps`; they stay valid while this
-    object and the space live.
+    iteration (the dynamic bodies as they were added, then the static ones).
+    :attr:`addresses` and :attr:`motor_addresses` begin a simulation's address table
+    (:func:`_address_table`); they stay valid while this object and the space live.
 
     Args:
         space: The space, with all its bodies added.
@@ -744,13 +743,18 @@ def command_sims(sims: Sequence[ArmSim], actions: FloatArray, scale: float, mode
     """
     if mode not in CONTROL_MODES:
         raise ValueError(f"mode must be one of {CONTROL_MODES}, got {mode!r}")
+    if not sims:
+        return
+    actions = np.asarray(actions, dtype=np.float64)
+    shape = (len(sims), sims[0].spec.n_links)
+    if len({sim._table.size for sim in sims}) == 1 and actions.shape != shape:
+        raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
     if len({sim._table.size for sim in sims}) > 1:
         for sim, a in zip(sims, actions):
             sim.command(sim.targets + scale * a if mode == "position" else scale * a, mode)
         return
-    values = np.empty((len(sims), actions.shape[1]))
-    if sims:
-        _command_rows(np.stack([sim._table for sim in sims]), actions, scale, mode == "position", values)
+    values = np.empty(shape)
+    _command_rows(np.stack([sim._table for sim in sims]), actions, scale, mode == "position", values)
     for sim, row in zip(sims, values):
         sim._log.append((mode, row))
         sim.mode = mode
@@ -778,11 +782,9 @@ def step_sims(sims: Sequence[ArmSim], executor: Executor | None = None, shares: 
     counts = np.empty(len(sims), dtype=np.int64)
     _prepare_steps(tables, position, touching, iterations, counts)
     dts = np.array([sim.config.control_period for sim in sims]) / counts
-    parts = np.array_split(np.arange(len(sims)), max(1, min(shares, len(sims)))) if executor is not None else []
-    pending = [executor.submit(_run_spaces, tables[p], dts[p], counts[p]) for p in parts[1:]] if executor else []
-    _run_spaces(
-        tables[parts[0]] if parts else tables, dts[parts[0]] if parts else dts, counts[parts[0]] if parts else counts
-    )
+    parts = np.array_split(np.arange(len(sims)), 1 if executor is None else max(1, min(shares, len(sims))))
+    pending = [executor.submit(_run_spaces, tables[p], dts[p], counts[p]) for p in parts[1:]]  # type: ignore[union-attr]
+    _run_spaces(tables[parts[0]], dts[parts[0]], counts[parts[0]])
     for future in pending:
         future.result()
     errors = np.empty((len(sims), 2))

@@ -11,7 +11,7 @@ import pytest
 from hrm_gym import ArmSpec
 from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
-from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig, _step_error, step_sims
+from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig, _step_error, command_sims, step_sims
 from hrm_gym.scenarios import make_scene
 from hrm_gym.soak import arm_for, soak
 
@@ -353,3 +353,18 @@ def test_simulations_stepped_together_on_threads_step_as_each_alone() -> None:
             for a, b in zip(together, alone):
                 assert np.array_equal(a.link_rows(), b.link_rows())
     assert touched > 0  # contacts, whose callbacks run on either thread, were compared too
+
+
+def test_commands_of_many_simulations_are_checked_and_equal_their_own() -> None:
+    spec = ArmSpec()
+    sims = [ArmSim(spec, np.zeros((0, 3)), np.full(spec.n_links, 0.1 * k), PhysicsConfig()) for k in range(3)]
+    twins = [ArmSim(spec, np.zeros((0, 3)), np.full(spec.n_links, 0.1 * k), PhysicsConfig()) for k in range(3)]
+    actions = np.random.default_rng(1).uniform(-40.0, 40.0, (3, spec.n_links))  # beyond the limits: clipped
+    command_sims(sims, actions, 0.05, "position")
+    for twin, a in zip(twins, actions):
+        twin.command(twin.targets + a * 0.05, "position")
+    assert all(np.array_equal(s.targets, t.targets) for s, t in zip(sims, twins))
+    with pytest.raises(ValueError, match="actions"):
+        command_sims(sims, actions[:2], 0.05, "position")
+    with pytest.raises(ValueError, match="mode"):
+        command_sims(sims, actions, 0.05, "torque")
