@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-__all__ = ["integer", "number", "flag", "choice", "mapping"]
+__all__ = ["integer", "number", "flag", "choice", "mapping", "actions"]
 
 
 def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
