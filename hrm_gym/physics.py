@@ -71,6 +71,10 @@ _STATE_FIELDS = (
 #: Entries a batch read's array keeps free at its end: pymunk's batch reader grows (reallocates)
 #: its array once it comes within two entries of full, which an array it does not own must not.
 _READ_SLACK = 8
+#: Where the compiled kernels outside :func:`_plan_step` find their entries of a simulation's
+#: ``_constants`` (link length, joint limit, largest joint speed, base physics steps, solver
+#: iterations), and how many it has.
+_C_LINK_LENGTH, _C_LIMIT, _C_MAX_SPEED, _C_SUBSTEPS, _C_ITERATIONS, _N_CONSTANTS = 0, 2, 8, 10, 12, 13
 
 
 class _SpaceCalls:
@@ -747,9 +751,10 @@ def command_sims(sims: Sequence[ArmSim], actions: FloatArray, scale: float, mode
         return
     actions = np.asarray(actions, dtype=np.float64)
     shape = (len(sims), sims[0].spec.n_links)
-    if len({sim._table.size for sim in sims}) == 1 and actions.shape != shape:
+    uniform = len({sim._table.size for sim in sims}) == 1
+    if uniform and actions.shape != shape:
         raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
-    if len({sim._table.size for sim in sims}) > 1:
+    if not uniform:
         for sim, a in zip(sims, actions):
             sim.command(sim.targets + scale * a if mode == "position" else scale * a, mode)
         return
@@ -851,7 +856,7 @@ def _prepare_step(table: np.ndarray, position: bool, touching: bool, iterations:
     ``iterations``) and, unless ``touching``, the links their rows.
     """
     n, bodies, k = table.shape[0] - _MOTORS, table[_BODIES], table[_CIRCLES]
-    constants = _floats(table[_CONSTANTS], (13,))
+    constants = _floats(table[_CONSTANTS], (_N_CONSTANTS,))
     motor_rates = _floats(table[_MOTOR_RATES], (n,))
     count, free = _plan_step(
         _floats(table[_LINKS], (n, 6)),
@@ -868,8 +873,8 @@ def _prepare_step(table: np.ndarray, position: bool, touching: bool, iterations:
     )
     for i in range(n):
         _call_pd(table[_SET_RATE], table[_MOTORS + i], motor_rates[i])
-    per_step = int(constants[12]) * (1 if free else _CONTACT_ITERATIONS)
-    wanted = _iterations(per_step, int(constants[10]), count)
+    per_step = int(constants[_C_ITERATIONS]) * (1 if free else _CONTACT_ITERATIONS)
+    wanted = _iterations(per_step, int(constants[_C_SUBSTEPS]), count)
     if wanted != iterations:
         _call_pi(table[_SET_ITERATIONS], table[_SPACE], wanted)
     if not touching:
@@ -893,8 +898,8 @@ def _read_links(table: np.ndarray) -> tuple[float, float]:
     _call_ppp(table[_EACH_BODY], table[_SPACE], table[_READER], table[_READ_DATA])
     links = _floats(table[_LINKS], (n, 6))
     links[:, :] = _floats(table[_READ_ROWS], (n, 6))
-    constants = _floats(table[_CONSTANTS], (13,))
-    return _step_error(links, constants[2], constants[0])
+    constants = _floats(table[_CONSTANTS], (_N_CONSTANTS,))
+    return _step_error(links, constants[_C_LIMIT], constants[_C_LINK_LENGTH])
 
 
 @njit(cache=True, nogil=True)
@@ -913,16 +918,16 @@ def _command_rows(tables: np.ndarray, actions: FloatArray, scale: float, positio
     for i in range(tables.shape[0]):
         table = tables[i]
         n = table.shape[0] - _MOTORS
-        constants = _floats(table[_CONSTANTS], (13,))
+        constants = _floats(table[_CONSTANTS], (_N_CONSTANTS,))
         if position:
             targets = _floats(table[_TARGETS], (n,))
             for j in range(n):
                 values[i, j] = targets[j] + actions[i, j] * scale
-            _clip_into(values[i], constants[2], targets)
+            _clip_into(values[i], constants[_C_LIMIT], targets)
         else:
             for j in range(n):
                 values[i, j] = actions[i, j] * scale
-            _clip_into(values[i], constants[8], _floats(table[_SPEEDS], (n,)))
+            _clip_into(values[i], constants[_C_MAX_SPEED], _floats(table[_SPEEDS], (n,)))
 
 
 @njit(cache=True)

@@ -31,8 +31,6 @@ __all__ = ["HRMAvoidVectorEnv", "HRMAvoidGoalVectorEnv", "AUTORESET_MODES"]
 
 #: The autoreset modes the vector env offers.
 AUTORESET_MODES = ("NextStep", "SameStep")
-#: Blocks of an observation that :func:`~hrm_gym.observe.observe_arms` does not write.
-_EXTRA_BLOCKS = ("joints", "command_ee", "approach")
 _INFO_KEYS = ("is_success", "collision", "cost", "clearance", "distance", "contacts")
 
 
@@ -97,7 +95,6 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._ended = np.zeros(self.num_envs, dtype=bool)
         self._n_links = n
-        self._extra_blocks = any(k in first.layout.slices for k in _EXTRA_BLOCKS)
 
     # ------------------------------------------------------------------ api
     def reset(
@@ -266,8 +263,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             env._clearance = clear[j]
             env._distance = distance[j] = math.hypot(target[0] - ee[j][0], target[1] - ee[j][1])
             env._obs = flat[j]
-            if self._extra_blocks:
-                env._flat_observation()  # writes the layout's blocks beyond the base ones into flat[j]
+            env._flat_observation()  # writes the layout's blocks beyond the base ones into flat[j]
             still[j], steps_left[j] = env._path is None, self._limit - env._t
         self._flat[idx] = flat
         collision, ended, cost = step_ends(
