@@ -23,6 +23,7 @@ from functools import cache
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
@@ -505,3 +506,199 @@ def solve_batch(
             raise ValueError(f"{name} must be a scalar or have shape ({pts.shape[0]},), got {np.shape(val)}")
     sol = solve_grid(pts[:, 0], pts[:, 1], spec, k, beta, elbow)
     return sol.q, sol.ok
+
+
+class PackedGrids:
+    """Several prepared :class:`ELMGrid` solved together for many targets, in one compiled call.
+
+    The same postures and the same ``ok`` as solving each grid in turn and concatenating
+    their postures along the grid axis, with the same arithmetic operation for operation;
+    what is saved is the numpy work per grid and call, which dominates for the few dozen
+    postures of a planner's layer.
+
+    Args:
+        grids: Prepared grids of one arm, each of any 1-d shape of betas and elbows.
+    """
+
+    def __init__(self, grids: list[ELMGrid]) -> None:
+        if not grids:
+            raise ValueError("grids must hold at least one ELMGrid")
+        spec = grids[0].spec
+        self.spec = spec
+        shapes = [np.broadcast_shapes(g.beta.shape, g.elbow.shape) for g in grids]
+        sizes = [math.prod(shape) for shape in shapes]
+        #: ``(k, m, first posture, posture count, first side, ratio table row)`` of every grid.
+        self.meta = np.zeros((len(grids), 6), dtype=np.int64)
+        self.size = int(sum(sizes))
+        orders = sorted({g.m if g.m > 1 else g.k for g in grids if (g.m if g.m > 1 else g.k) > 3})
+        table_rows = {m: i for i, m in enumerate(orders)}
+        width = _ratio_table(orders[0])[0].size if orders else 1
+        self.table_rho = np.zeros((max(len(orders), 1), width))
+        self.table_t = np.zeros_like(self.table_rho)
+        for m, i in table_rows.items():
+            self.table_rho[i], self.table_t[i] = _ratio_table(m)
+        sides: list[float] = []
+        start = 0
+        for i, (g, size) in enumerate(zip(grids, sizes)):
+            order = g.m if g.m > 1 else g.k
+            side_start = len(sides) if g.sides is not None else -1
+            if g.sides is not None:
+                sides.extend(g.sides.tolist())
+            self.meta[i] = (g.k, g.m, start, size, side_start, table_rows.get(order, -1))
+            start += size
+
+        def flat(name: str) -> np.ndarray:
+            return np.concatenate([np.broadcast_to(getattr(g, name), shape).ravel() for g, shape in zip(grids, shapes)])
+
+        self.beta, self.elbow = flat("beta").astype(np.float64), flat("elbow").astype(np.float64)
+        self.length, self.reach = flat("length").astype(np.float64), flat("reach").astype(np.float64)
+        self.within, self.safe_length = flat("_within").astype(np.float64), flat("_safe_length").astype(np.float64)
+        self.valid, self.within_ok = flat("valid").astype(np.bool_), flat("within_ok").astype(np.bool_)
+        self.sides = np.asarray(sides if sides else [1.0], dtype=np.float64)
+
+    def solve(self, x: FloatArray, y: FloatArray, scalar: bool = False) -> tuple[Joints, BoolArray]:
+        """Postures ``(P, G, n)`` of every grid posture for targets ``x, y`` ``(P,)``, and which are ``ok`` ``(P, G)``.
+
+        ``scalar``: solve as :meth:`ELMGrid.solve` does for one target given as floats (the
+        ratio of a chain of equal links inverted in scalar math), else as for an array of targets.
+        """
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
+        spec = self.spec
+        return _solve_packed(
+            x, y, self.meta, self.beta, self.elbow, self.length, self.reach, self.within, self.safe_length,
+            self.valid, self.within_ok, self.sides, self.table_rho, self.table_t, spec.n_links,
+            float(spec.link_length), float(spec.reach), float(spec.joint_limit) + 1e-12, scalar,
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    """:func:`~hrm_gym.kinematics.wrap_angle` of one angle."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@njit(cache=True)
+def _interp_array(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
+    """``np.interp(x, xp, fp)`` for increasing ``xp``, with numpy's arithmetic."""
+    n = xp.size
+    j = np.searchsorted(xp, x, side="right") - 1
+    if j < 0:
+        return fp[0]
+    if j >= n - 1:
+        return fp[n - 1]
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if np.isnan(value):
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if np.isnan(value) and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value
+
+
+@njit(cache=True)
+def _interp_scalar(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
+    """The table lookup of :func:`_invert_ratio_scalar`."""
+    i: int = min(max(int(np.searchsorted(xp, x, side="right")), 1), xp.size - 1)
+    r0, r1 = xp[i - 1], xp[i]
+    return fp[i - 1] + (fp[i] - fp[i - 1]) * ((x - r0) / (r1 - r0) if r1 > r0 else 0.0)
+
+
+@njit(cache=True)
+def _invert_one(m: int, rho: float, table_rho: np.ndarray, table_t: np.ndarray, scalar: bool) -> float:
+    """:func:`_invert_ratio` (or, with ``scalar``, :func:`_invert_ratio_scalar`) of one ratio."""
+    rho = min(max(rho, 0.0), float(m))
+    if m == 1:
+        return 0.0
+    if m == 2:
+        return 2.0 * np.arccos(0.5 * rho)
+    if m == 3:
+        return np.arccos(0.5 * (rho - 1.0))
+    if rho >= m:
+        return 0.0
+    hi = 2.0 * np.pi / m
+    t = _interp_scalar(rho, table_rho, table_t) if scalar else _interp_array(rho, table_rho, table_t)
+    if t < 0.05 * hi:
+        t = np.sqrt(24.0 * max(1.0 - rho / m, 0.0) / (m * m - 1.0))
+    for _ in range(_NEWTON_STEPS):
+        s, c = np.sin(0.5 * t), np.cos(0.5 * t)
+        if abs(s) < 1e-8:
+            break
+        sm, cm = np.sin(0.5 * m * t), np.cos(0.5 * m * t)
+        df = (0.5 * m * cm * s - 0.5 * sm * c) / (s * s)
+        if df == 0.0:
+            break
+        t = min(max(t - (sm / s - rho) / df, 0.0), hi)
+    return t
+
+
+@njit(cache=True)
+def _solve_packed(
+    xs: np.ndarray,
+    ys: np.ndarray,
+    meta: np.ndarray,
+    beta_g: np.ndarray,
+    elbow_g: np.ndarray,
+    length_g: np.ndarray,
+    reach_g: np.ndarray,
+    within_g: np.ndarray,
+    safe_length_g: np.ndarray,
+    valid_g: np.ndarray,
+    within_ok_g: np.ndarray,
+    sides: np.ndarray,
+    table_rho: np.ndarray,
+    table_t: np.ndarray,
+    n: int,
+    l0: float,
+    arm_reach: float,
+    lim: float,
+    scalar: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The loop of :meth:`PackedGrids.solve`: :meth:`ELMGrid.solve` of every grid posture, target by target."""
+    count, total = xs.size, beta_g.size
+    q = np.empty((count, total, n))
+    ok = np.zeros((count, total), dtype=np.bool_)
+    for i in range(count):
+        x, y = xs[i], ys[i]
+        r = np.hypot(x, y)
+        heading = np.arctan2(y, x)
+        for gi in range(meta.shape[0]):
+            k, m, first, size, side0, row = meta[gi]
+            rho_t, t_t = table_rho[max(row, 0)], table_t[max(row, 0)]
+            one_scalar = scalar and (k == 1 or m == 1)
+            for p in range(first, first + size):
+                elbow = elbow_g[p]
+                if m == 1:
+                    beta = elbow * 0.5 * (k - 1) * _invert_one(k, r / l0, rho_t, t_t, one_scalar)
+                    reach, theta = arm_reach, 0.0
+                    within = -2.0 * beta / max(k - 1, 1)
+                    within_ok = abs(2.0 * beta / max(k - 1, 1)) <= lim
+                else:
+                    beta, reach = beta_g[p], reach_g[p]
+                    ratio = r / (l0 if one_scalar else safe_length_g[p])
+                    theta = elbow * _invert_one(m, ratio, rho_t, t_t, one_scalar)
+                    within, within_ok = within_g[p], within_ok_g[p]
+                alpha = heading + 0.5 * (m - 1) * theta
+                qp = q[i, p]
+                between_ok = True
+                if side0 < 0:
+                    q0 = _wrap(alpha + beta)
+                    qp[1:] = within
+                    if m > 1:
+                        between = 2.0 * beta - theta
+                        qp[k::k] = between
+                        between_ok = abs(between) <= lim
+                else:
+                    q0 = _wrap(alpha + sides[side0] * beta)
+                    for j in range(1, n):
+                        qp[j] = within * sides[side0 + j // k]
+                    for e in range(m - 1):
+                        value = beta * (sides[side0 + e] + sides[side0 + e + 1]) - theta
+                        qp[(e + 1) * k] = value
+                        between_ok = between_ok and abs(value) <= lim
+                qp[0] = q0
+                limits_ok = within_ok and abs(q0) <= lim and between_ok
+                ok[i, p] = valid_g[p] and r <= reach * (1.0 + 1e-12) and limits_ok
+    return q, ok

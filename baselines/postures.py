@@ -77,6 +77,7 @@ class PostureFamily:
         #: For every posture ``g`` of the concatenated layer grids, its neighbours (the next beta
         #: either way and the other elbow) are ``neighbour_index[neighbour_start[g]:neighbour_start[g + 1]]``.
         self.neighbour_start, self.neighbour_index = self._grid_neighbours(self.layer_grids)
+        self._packed = elm.PackedGrids([grid for grid, _ in self.layer_grids])
 
     def _beta_grid(self, k: int, n_beta: int, sides: tuple[float, ...]) -> Grid:
         """The prepared solver for every (beta, elbow) pair of group ``k`` and ``sides``, and each chord deviation."""
@@ -115,14 +116,12 @@ class PostureFamily:
 
     def layer(self, x: float, y: float) -> tuple[Joints, np.ndarray]:
         """Every posture of the layer grids reaching ``(x, y)`` ``(G, n)``, and which lie within the limits ``(G,)``."""
-        sols = [grid.solve(x, y) for grid, _ in self.layer_grids]
-        return np.concatenate([sol.q for sol in sols]), np.concatenate([sol.ok for sol in sols])
+        q, ok = self._packed.solve(np.array([x]), np.array([y]), scalar=True)
+        return q[0], ok[0]
 
     def layers(self, points: Points) -> tuple[Joints, np.ndarray]:
         """:meth:`layer` of every point ``(P, 2)`` at once: postures ``(P, G, n)`` and within the limits ``(P, G)``."""
-        x, y = points[:, 0][:, None], points[:, 1][:, None]
-        sols = [grid.solve(x, y) for grid, _ in self.layer_grids]
-        return np.concatenate([sol.q for sol in sols], axis=1), np.concatenate([sol.ok for sol in sols], axis=1)
+        return self._packed.solve(points[:, 0], points[:, 1])
 
     def chord_clearance_bound(
         self, sol: elm.GridSolution, k: int, deviation: FloatArray, obstacles: Obstacles

@@ -167,3 +167,27 @@ def test_sides_must_be_one_sign_per_equivalent_link() -> None:
         elm.ELMGrid(spec, 2, 0.3, 1.0, [1.0, -1.0])
     with pytest.raises(ValueError, match="sides must be 3 signs"):
         elm.ELMGrid(spec, 2, 0.3, 1.0, [1.0, 0.5, -1.0])
+
+
+@pytest.mark.parametrize(("n", "sides"), [(6, 1), (6, 3), (12, 2), (30, 3), (64, 2)])
+def test_packed_grids_solve_as_each_grid_does(n: int, sides: int, rng: np.random.Generator) -> None:
+    """The compiled solve of a posture family's grids gives each grid's postures and ``ok``, for arrays and floats."""
+    from baselines.postures import PostureFamily
+
+    spec = ArmSpec(n_links=n, link_length=0.6 / n, link_width=0.12 / n)
+    family = PostureFamily(spec, tuple(k for k in (2, 3, 1, 4, 5, 8, 16, n) if n % k == 0), 9, sides)
+    grids = [grid for grid, _ in family.layer_grids]
+    points = rng.uniform(-1.1, 1.1, (100, 2)) * spec.reach
+    points[0], points[1] = (0.0, 0.0), (spec.reach, 0.0)  # the base and the full stretch
+    q, ok = family.layers(points)
+    sols = [g.solve(points[:, :1], points[:, 1:]) for g in grids]
+    np.testing.assert_array_equal(ok, np.concatenate([s.ok for s in sols], axis=1))
+    np.testing.assert_allclose(q, np.concatenate([s.q for s in sols], axis=1), rtol=0.0, atol=1e-12)
+    assert 0.0 < ok.mean() < 1.0
+    for x, y in points[:20]:
+        q1, ok1 = family.layer(float(x), float(y))
+        one = [g.solve(float(x), float(y)) for g in grids]
+        np.testing.assert_array_equal(ok1, np.concatenate([s.ok for s in one]))
+        np.testing.assert_allclose(q1, np.concatenate([s.q for s in one]), rtol=0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="grids"):
+        elm.PackedGrids([])
