@@ -99,18 +99,78 @@ def _self_clearance(pts: FloatArray, l0: float, width: float, min_gap: int, cap:
 
 
 @njit(cache=True)
+def _blocked_obstacle_clearance(
+    pts: FloatArray, circles: FloatArray, half_width: float, centre: FloatArray, radius: FloatArray, count: int
+) -> float:
+    """:func:`_obstacle_clearance` passing over each block of links whose bounding circle cannot lower the minimum.
+
+    The minimum is exact either way, so the result is the same to the bit.
+    """
+    n = pts.shape[0] - 1
+    best = math.inf
+    for k in range(circles.shape[0]):
+        for b in range(count):
+            ex, ey = circles[k, 0] - centre[b, 0], circles[k, 1] - centre[b, 1]
+            if math.sqrt(ex * ex + ey * ey) - radius[b] - circles[k, 2] - half_width >= best:
+                continue
+            for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+                d = _point_segment(circles[k, 0], circles[k, 1], pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1])
+                best = min(best, d - circles[k, 2] - half_width)
+    return best
+
+
+@njit(cache=True)
+def _blocked_self_clearance(
+    pts: FloatArray, l0: float, width: float, cap: float, centre: FloatArray, radius: FloatArray, count: int
+) -> float:
+    """:func:`_self_clearance` (no gap) passing over pairs of blocks whose bounding circles keep them ``>= best`` apart.
+
+    Skipped pairs lie no nearer than the minimum found, so the result is the same to the bit.
+    """
+    n = pts.shape[0] - 1
+    best = cap
+    for b1 in range(count):
+        for b2 in range(b1, count):
+            if b2 >= b1 + 2:
+                ex, ey = centre[b1, 0] - centre[b2, 0], centre[b1, 1] - centre[b2, 1]
+                if math.sqrt(ex * ex + ey * ey) - radius[b1] - radius[b2] - width >= best:
+                    continue
+            for i in range(b1 * _BLOCK, min(n, (b1 + 1) * _BLOCK)):
+                for j in range(max(b2 * _BLOCK, i + 2), min(n, (b2 + 1) * _BLOCK)):
+                    ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+                    if math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width >= best:
+                        continue
+                    d = _segment_segment(pts, i, j) - width
+                    if d < best:
+                        best = d
+    return best
+
+
+@njit(cache=True)
 def postures_clearance(
     q: FloatArray, l0: float, width: float, circles: FloatArray, self_cap: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Obstacle clearance and self clearance (exact below ``self_cap``, else ``>= self_cap``) of postures ``(C, n)``."""
+    """Obstacle clearance and self clearance (exact below ``self_cap``, else ``>= self_cap``) of postures ``(C, n)``.
+
+    Longer arms are cut into blocks of :data:`_BLOCK` links, whose bounding circles settle
+    whole blocks against a circle or another block at once; the minima are the same.
+    """
     count, n = q.shape
     pts = np.empty((n + 1, 2))
+    centre = np.empty((n // _BLOCK + 1, 2))
+    radius = np.empty(n // _BLOCK + 1)
     obstacle = np.empty(count)
     selfc = np.empty(count)
+    blocked = n > 2 * _BLOCK
     for c in range(count):
         _chain(q[c], l0, pts)
-        obstacle[c] = _obstacle_clearance(pts, circles, 0.5 * width)
-        selfc[c] = _self_clearance(pts, l0, width, 0, self_cap) if n >= 3 else math.inf
+        if blocked:
+            blocks = _blocks(pts, centre, radius)
+            obstacle[c] = _blocked_obstacle_clearance(pts, circles, 0.5 * width, centre, radius, blocks)
+            selfc[c] = _blocked_self_clearance(pts, l0, width, self_cap, centre, radius, blocks)
+        else:
+            obstacle[c] = _obstacle_clearance(pts, circles, 0.5 * width)
+            selfc[c] = _self_clearance(pts, l0, width, 0, self_cap) if n >= 3 else math.inf
     return obstacle, selfc
 
 

@@ -127,7 +127,7 @@ def test_bad_plan_inputs(spec: ArmSpec) -> None:
         planner.plan_path(np.zeros((3, 3)))
 
 
-@pytest.mark.parametrize("n_links", [6, 30])
+@pytest.mark.parametrize("n_links", [6, 30, 64])
 def test_posture_checks_agree_with_the_geometry(n_links: int) -> None:
     spec = ArmSpec(n_links, 0.6 / n_links, link_width=0.12 / n_links)
     scene = make_scene("random", spec, np.random.default_rng(3), n_obstacles=5)
