@@ -35,6 +35,7 @@ __all__ = [
     "ELMResult",
     "GridSolution",
     "ELMGrid",
+    "PackedGrids",
     "solve",
     "solve_batch",
     "solve_grid",
