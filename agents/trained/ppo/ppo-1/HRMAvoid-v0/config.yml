@@ -1,0 +1,35 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - callback
+    - agents.callbacks.ContactRateCallback
+  - - clip_range
+    - 0.2
+  - - ent_coef
+    - 0.0
+  - - env_kwargs
+    - link_length: 0.1
+      link_width: 0.02
+      n_links: 6
+  - - gae_lambda
+    - 0.95
+  - - gamma
+    - 0.99
+  - - learning_rate
+    - 0.0001
+  - - monitor_kwargs
+    - dict(info_keywords=('is_success', 'contacts'))
+  - - n_envs
+    - 8
+  - - n_epochs
+    - 10
+  - - n_steps
+    - 256
+  - - n_timesteps
+    - 2000000.0
+  - - normalize
+    - true
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))
