@@ -135,6 +135,9 @@ def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) 
 #: How :func:`finetune` picks its best model.
 SELECTIONS = ("reward", "success")
 
+#: Whether :func:`finetune`'s validation episodes act through the shield or without it.
+VALIDATIONS = ("shield", "bare")
+
 #: The students :func:`make_student` builds.
 STUDENTS = ("gaussian", "mixture")
 
@@ -294,6 +297,7 @@ def finetune(
     w_intervention: float = 0.0,
     select: str = "reward",
     action_std: float | None = None,
+    validate: str | None = None,
 ) -> Any:
     """PPO from the student's policy: the critic alone for ``warmup`` steps, then actor and critic.
 
@@ -310,23 +314,25 @@ def finetune(
     ``action_std`` (a Gaussian student only) sets the exploration noise to this standard
     deviation in action units and holds it there, so that the policy PPO trains is close to
     the deterministic one that is evaluated; ``None`` keeps the student's own, learned.
+    ``validate``: whether the validation episodes act through the shield (``"shield"``) or
+    without it (``"bare"``); ``None`` follows ``shield``. Training behind the shield with a
+    cost on its changes and validating bare picks the model that needs the shield least.
     Returns the model as training left it.
     """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
-    from stable_baselines3.common.env_util import make_vec_env
 
     from agents.callbacks import StopAfterMinutes, SuccessEvalCallback
-    from baselines.shield import ShieldWrapper
 
     if select not in SELECTIONS:
         raise ValueError(f"select must be one of {SELECTIONS}, got {select!r}")
+    if validate is not None and validate not in VALIDATIONS:
+        raise ValueError(f"validate must be one of {VALIDATIONS} or None, got {validate!r}")
     torch.set_num_threads(1)
     kwargs = {**ARMS[n_links], **check_env_kwargs(env_kwargs or {})}
-    wrap: dict[str, Any] = {"wrapper_class": ShieldWrapper} if shield else {}
     train_env = _training_envs(kwargs, shield, w_intervention)
-    eval_env = make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=kwargs, **wrap)
+    eval_env = _validation_env(kwargs, shield if validate is None else validate == "shield")
     for stale in ("best_model.zip", "evaluations.npz"):
         (out / stale).unlink(missing_ok=True)
     tuned = PPO(
@@ -370,6 +376,16 @@ def _training_envs(env_kwargs: dict[str, Any], shield: bool, w_intervention: flo
         "HRMAvoid-v0", n_envs=8, seed=TRAIN_SEED, env_kwargs=env_kwargs, monitor_kwargs={"info_keywords": keywords},
         wrapper_class=ShieldWrapper, wrapper_kwargs={"w_intervention": w_intervention},
     )  # fmt: skip
+
+
+def _validation_env(env_kwargs: dict[str, Any], shield: bool) -> Any:
+    """The fine-tuning's validation env: one env on the validation seeds, behind the shield if asked."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from baselines.shield import ShieldWrapper
+
+    wrap: dict[str, Any] = {"wrapper_class": ShieldWrapper} if shield else {}
+    return make_vec_env("HRMAvoid-v0", n_envs=1, seed=VALIDATION_SEED, env_kwargs=env_kwargs, **wrap)
 
 
 def _hold_action_std(policy: Any, std: float) -> None:
@@ -448,6 +464,10 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         help="with --shield: fine-tuning reward taken off per unit of mean squared change the shield makes",
     )  # fmt: skip
     parser.add_argument(
+        "--validate", choices=VALIDATIONS, default=None,
+        help="the fine-tuning's validation episodes through the shield or bare (default: as --shield)",
+    )  # fmt: skip
+    parser.add_argument(
         "--env-kwargs", nargs="+", action=LiteralDict, default={},
         help="env parameters of every env of the run as key:value (rl_zoo3's syntax), e.g. observe_links:True",
     )  # fmt: skip
@@ -497,7 +517,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         model = finetune(
             model, args.n_links, args.finetune, args.warmup, args.out, args.eval_freq,
             min(args.val_episodes, args.eval_episodes), args.max_minutes, args.seed, args.finetune_lr, args.env_kwargs,
-            args.shield, args.w_intervention, args.select, args.finetune_std,
+            args.shield, args.w_intervention, args.select, args.finetune_std, args.validate,
         )  # fmt: skip
         best = args.out / "best_model.zip"
         if best.is_file():  # written by this run's evaluations
@@ -524,6 +544,8 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error("--net-arch widths must be >= 1")
     if args.w_intervention < 0 or (args.w_intervention and not args.shield):
         parser.error("--w-intervention must be >= 0 and needs --shield")
+    if args.validate == "shield" and not args.shield:
+        parser.error("--validate shield needs --shield")
     if args.finetune_std is not None and not 0.0 < args.finetune_std <= 1.0:
         parser.error("--finetune-std must be in (0, 1]")
     if args.finetune_std is not None and args.student == "mixture":

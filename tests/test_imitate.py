@@ -116,6 +116,19 @@ def test_finetuning_holds_the_action_std_it_is_given_while_the_mean_learns(env, 
             imitate.finetune(student, 6, steps=64, warmup=0, out=tmp_path, eval_episodes=1, action_std=bad)
 
 
+def test_finetuning_validates_bare_or_behind_the_shield_as_asked(env, tmp_path) -> None:
+    from baselines.shield import ShieldWrapper
+
+    kwargs = imitate.ARMS[6]
+    for shield in (False, True):
+        validation = imitate._validation_env(kwargs, shield)
+        assert validation.env_is_wrapped(ShieldWrapper) == [shield]
+        validation.close()
+    student = imitate.make_student(env, seed=0)
+    with pytest.raises(ValueError, match="validate"):
+        imitate.finetune(student, 6, steps=64, warmup=0, out=tmp_path, eval_episodes=1, validate="shielded")
+
+
 def test_offpolicy_fills_the_replay_buffer_with_the_experts_transitions(env) -> None:
     from agents import offpolicy
 
@@ -193,7 +206,8 @@ def test_the_cli_acts_through_the_shield_when_asked(tmp_path) -> None:
     stages = imitate.main(["--episodes", "1", "--rounds", "1", "--round-episodes", "1", "--eval-episodes", "3"]
                           + ["--epochs", "1", "--shield", "--out", str(out)])  # fmt: skip
     assert all(s.contact == 0.0 for s in stages)
-    for bad in (["--w-intervention", "1"], ["--w-intervention", "-1", "--shield"], ["--select", "luck"]):
+    bad_flags = (["--w-intervention", "1"], ["--w-intervention", "-1", "--shield"], ["--select", "luck"])
+    for bad in (*bad_flags, ["--validate", "shield"], ["--validate", "both", "--shield"]):
         with pytest.raises(SystemExit):
             imitate.main([*bad, "--out", str(out)])
 
