@@ -190,7 +190,10 @@ def find_model(path: Path) -> tuple[Path, Path | None]:
     """The model zip and ``vecnormalize.pkl`` (or ``None``) of a zip or an rl-zoo3 run folder.
 
     In a run folder (``logs/<algo>/<env>_<N>/``) the model is ``best_model.zip``, else
-    ``<env>.zip``, else the newest zip; the statistics are ``<env>/vecnormalize.pkl``.
+    ``<env>.zip``, else the newest zip; the statistics are ``<env>/vecnormalize.pkl``, else
+    ``vecnormalize.pkl`` beside the zip, else the one ``vecnormalize.pkl`` of a subfolder (the
+    zoo's config folder of a run folder that was renamed). Several in subfolders are a
+    ``ValueError``: which one normalised the model cannot be told.
     """
     if path.is_file():
         beside = path.parent / "vecnormalize.pkl"
@@ -202,7 +205,12 @@ def find_model(path: Path) -> tuple[Path, Path | None]:
     named = [path / "best_model.zip", path / f"{env_id}.zip"]
     model = next((p for p in named if p.is_file()), zips[-1])
     stats = [p for p in (path / env_id / "vecnormalize.pkl", path / "vecnormalize.pkl") if p.is_file()]
-    return model, stats[0] if stats else None
+    if stats:
+        return model, stats[0]
+    nested = sorted(path.glob("*/vecnormalize.pkl"))
+    if len(nested) > 1:
+        raise ValueError(f"{path} holds several vecnormalize.pkl ({', '.join(str(p) for p in nested)}): keep one")
+    return model, nested[0] if nested else None
 
 
 class SB3Policy:

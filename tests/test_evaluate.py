@@ -315,3 +315,25 @@ def test_resume_refuses_another_runs_rows_and_names_a_corrupt_row(tmp_path, caps
         evaluate.main(["--suite", "tiny", "--policies", "random", "--n-links", "6", "--out", str(out), "--resume"])
     err = capsys.readouterr().err.strip()
     assert info.value.code == 2 and f"{log}, line 2" in err and "zz" in err
+
+
+def test_a_renamed_zoo_run_folder_keeps_its_observation_statistics(tmp_path) -> None:
+    """find_model: the statistics of a run folder under any name, and no guess between two."""
+    from baselines.evaluate import find_model
+
+    zoo = tmp_path / "HRMAvoid-v0_3"
+    renamed = tmp_path / "ppo-1"
+    for run in (zoo, renamed):
+        (run / "HRMAvoid-v0").mkdir(parents=True)
+        (run / "best_model.zip").write_bytes(b"")
+        (run / "HRMAvoid-v0" / "vecnormalize.pkl").write_bytes(b"")
+    for run in (zoo, renamed):
+        assert find_model(run) == (run / "best_model.zip", run / "HRMAvoid-v0" / "vecnormalize.pkl")
+    (renamed / "other").mkdir()
+    (renamed / "other" / "vecnormalize.pkl").write_bytes(b"")
+    with pytest.raises(ValueError, match="several vecnormalize.pkl"):
+        find_model(renamed)
+    bare = tmp_path / "tqc-run"
+    bare.mkdir()
+    (bare / "best_model.zip").write_bytes(b"")
+    assert find_model(bare) == (bare / "best_model.zip", None)
