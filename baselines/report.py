@@ -362,6 +362,8 @@ def seed_interval(scores: list[float]) -> tuple[float, float, float, float]:
 
     By ``rliable`` (Agarwal et al., 2021), one task: the runs are the strata's samples;
     2,000 resamples from a fixed generator, so the interval is the same on every run.
+    rliable draws its resamples from numpy's global generator whatever ``random_state`` it
+    is given, so that generator is seeded here for the call and restored after it.
     """
     import warnings
 
@@ -374,11 +376,16 @@ def seed_interval(scores: list[float]) -> tuple[float, float, float, float]:
     def aggregates(x: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # arch's notice about its random_state argument
-        point, interval = rly.get_interval_estimates(
-            {"runs": matrix}, aggregates, reps=2000, random_state=np.random.RandomState(0)
-        )
+    state = np.random.get_state()
+    np.random.seed(0)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # arch's notice about its random_state argument
+            point, interval = rly.get_interval_estimates(
+                {"runs": matrix}, aggregates, reps=2000, random_state=np.random.RandomState(0)
+            )
+    finally:
+        np.random.set_state(state)
     (mean, iqm), low, high = point["runs"], interval["runs"][0, 0], interval["runs"][1, 0]
     return float(mean), float(iqm), float(low), float(high)
 

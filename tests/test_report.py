@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from baselines import report
@@ -56,3 +57,13 @@ def test_seed_statistics_are_rliable_s_and_repeat() -> None:
     assert mean == pytest.approx(0.8) and iqm == pytest.approx(0.8)
     assert 0.7 - 1e-9 <= low < mean < high <= 0.9 + 1e-9  # within the seeds, by resampling them
     assert report.seed_interval([0.7, 0.8, 0.9]) == (mean, iqm, low, high)
+    # rliable resamples with numpy's global generator; its state must not matter (from state 110
+    # rliable alone gives another interval of these scores than from state 0), and it is kept.
+    state = np.random.get_state()
+    try:
+        for seed in (0, 110):
+            np.random.seed(seed)
+            assert report.seed_interval([0.7, 0.8, 0.9]) == (mean, iqm, low, high)
+            np.testing.assert_array_equal(np.random.get_state()[1], np.random.RandomState(seed).get_state()[1])
+    finally:
+        np.random.set_state(state)
