@@ -16,7 +16,6 @@ Special group sizes:
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 from functools import cache
@@ -362,37 +361,9 @@ def as_target(target: ArrayLike, name: str = "target") -> tuple[float, float]:
 
 
 def _invert_ratio_scalar(m: int, rho: float) -> float:
-    """Scalar :func:`_invert_ratio` with the math module: same start, same Newton steps."""
-    rho = min(max(rho, 0.0), float(m))
-    if m == 2:
-        return 2.0 * math.acos(0.5 * rho)
-    if m == 3:
-        return math.acos(0.5 * (rho - 1.0))
-    if rho >= m:
-        return 0.0
-    table_rho, table_t = _ratio_table_lists(m)
-    hi = 2.0 * math.pi / m
-    i = min(max(bisect.bisect_right(table_rho, rho), 1), len(table_rho) - 1)
-    r0, r1 = table_rho[i - 1], table_rho[i]
-    t = table_t[i - 1] + (table_t[i] - table_t[i - 1]) * ((rho - r0) / (r1 - r0) if r1 > r0 else 0.0)
-    if t < 0.05 * hi:
-        t = math.sqrt(24.0 * max(1.0 - rho / m, 0.0) / (m * m - 1.0))
-    for _ in range(_NEWTON_STEPS):
-        s, c = math.sin(0.5 * t), math.cos(0.5 * t)
-        if abs(s) < 1e-8:
-            break
-        sm, cm = math.sin(0.5 * m * t), math.cos(0.5 * m * t)
-        df = (0.5 * m * cm * s - 0.5 * sm * c) / (s * s)
-        if df == 0.0:
-            break
-        t = min(max(t - (sm / s - rho) / df, 0.0), hi)
-    return t
-
-
-@cache
-def _ratio_table_lists(m: int) -> tuple[list[float], list[float]]:
+    """Scalar :func:`_invert_ratio`: the same start and Newton steps, with the table lookup in scalar arithmetic."""
     table_rho, table_t = _ratio_table(m)
-    return table_rho.tolist(), table_t.tolist()
+    return float(_invert_one(m, float(rho), table_rho, table_t, True))
 
 
 def solve(
@@ -601,7 +572,7 @@ def _interp_array(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
 
 @njit(cache=True)
 def _interp_scalar(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
-    """The table lookup of :func:`_invert_ratio_scalar`."""
+    """The table lookup of a target given as floats: linear between the two entries about ``x``."""
     i: int = min(max(int(np.searchsorted(xp, x, side="right")), 1), xp.size - 1)
     r0, r1 = xp[i - 1], xp[i]
     return fp[i - 1] + (fp[i] - fp[i - 1]) * ((x - r0) / (r1 - r0) if r1 > r0 else 0.0)
@@ -609,7 +580,7 @@ def _interp_scalar(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
 
 @njit(cache=True)
 def _invert_one(m: int, rho: float, table_rho: np.ndarray, table_t: np.ndarray, scalar: bool) -> float:
-    """:func:`_invert_ratio` (or, with ``scalar``, :func:`_invert_ratio_scalar`) of one ratio."""
+    """:func:`_invert_ratio` of one ratio; with ``scalar``, its table read by :func:`_interp_scalar` instead."""
     rho = min(max(rho, 0.0), float(m))
     if m == 1:
         return 0.0

@@ -89,13 +89,17 @@ def _self_clearance(pts: FloatArray, l0: float, width: float, min_gap: int, cap:
     best = cap
     for i in range(n):
         for j in range(i + 2 + min_gap, n):
-            ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
-            if math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width >= best:
-                continue
-            d = _segment_segment(pts, i, j) - width
-            if d < best:
-                best = d
+            best = _nearer_pair(pts, i, j, l0, width, best)
     return best
+
+
+@njit(cache=True, inline="always")
+def _nearer_pair(pts: FloatArray, i: int, j: int, l0: float, width: float, best: float) -> float:
+    """``best`` lowered to the clearance of links ``i`` and ``j`` where their joint points allow it to be lower."""
+    ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+    if math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width >= best:
+        return best
+    return min(best, _segment_segment(pts, i, j) - width)
 
 
 @njit(cache=True)
@@ -137,12 +141,7 @@ def _blocked_self_clearance(
                     continue
             for i in range(b1 * _BLOCK, min(n, (b1 + 1) * _BLOCK)):
                 for j in range(max(b2 * _BLOCK, i + 2), min(n, (b2 + 1) * _BLOCK)):
-                    ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
-                    if math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width >= best:
-                        continue
-                    d = _segment_segment(pts, i, j) - width
-                    if d < best:
-                        best = d
+                    best = _nearer_pair(pts, i, j, l0, width, best)
     return best
 
 
