@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -73,17 +74,26 @@ VALIDATION_SEED = 50_000
 
 @dataclass
 class Dataset:
-    """Observations and the expert's actions for them."""
+    """Observations, the expert's actions for them and each pair's weight in the loss (``None``: all 1)."""
 
     obs: np.ndarray
     actions: np.ndarray
+    weights: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])
 
-    def extend(self, obs: np.ndarray, actions: np.ndarray) -> Dataset:
-        """A dataset with these pairs added."""
-        return Dataset(np.concatenate([self.obs, obs]), np.concatenate([self.actions, actions]))
+    def weight_array(self) -> np.ndarray:
+        """Each pair's weight ``(N,)``."""
+        return np.ones(len(self), dtype=np.float32) if self.weights is None else self.weights
+
+    def extend(self, obs: np.ndarray, actions: np.ndarray, weights: np.ndarray | None = None) -> Dataset:
+        """A dataset with these pairs (and their weights, default 1) added."""
+        both = None
+        if self.weights is not None or weights is not None:
+            new = np.ones(len(obs), dtype=np.float32) if weights is None else weights
+            both = np.concatenate([self.weight_array(), new]).astype(np.float32)
+        return Dataset(np.concatenate([self.obs, obs]), np.concatenate([self.actions, actions]), both)
 
     def with_mirror(self, layout: ObservationLayout) -> Dataset:
         """This dataset and its mirror image about the x-axis (mirrored observations, negated actions).
@@ -91,7 +101,7 @@ class Dataset:
         The arm and its physics are symmetric about the x-axis, so an expert label stays
         a correct label of the mirrored state: twice the labels from the same episodes.
         """
-        return self.extend(layout.mirror(self.obs), -self.actions)
+        return self.extend(layout.mirror(self.obs), -self.actions, self.weights)
 
 
 def make_env(n_links: int, shield: bool = False, env_kwargs: dict[str, Any] | None = None) -> gym.Env:
@@ -110,11 +120,14 @@ def make_env(n_links: int, shield: bool = False, env_kwargs: dict[str, Any] | No
 Step = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, bool, dict[str, Any]]
 
 
-def expert_steps(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Iterator[Step]:
-    """Every step of ``episodes`` expert episodes, on the scenes of seeds ``seed``, ``seed + 1``, ..."""
+def expert_steps(env: gym.Env, episodes: int, seed: int = TRAIN_SEED, finish_radius: float = 0.0) -> Iterator[Step]:
+    """Every step of ``episodes`` expert episodes, on the scenes of seeds ``seed``, ``seed + 1``, ...
+
+    ``finish_radius``: the expert's (:class:`~baselines.expert.ELMExpert`), 0 for none.
+    """
     from baselines.expert import ELMExpert
 
-    expert = ELMExpert(env)
+    expert = ELMExpert(env, finish_radius=finish_radius)
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
         start, done = True, False
@@ -125,9 +138,9 @@ def expert_steps(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Iterato
             obs, start, done = next_obs, False, terminated or truncated
 
 
-def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED) -> Dataset:
-    """Every (observation, action) of ``episodes`` expert episodes."""
-    steps = [(obs, action) for obs, action, *_ in expert_steps(env, episodes, seed)]
+def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED, finish_radius: float = 0.0) -> Dataset:
+    """Every (observation, action) of ``episodes`` expert episodes (``finish_radius`` as :func:`expert_steps`)."""
+    steps = [(obs, action) for obs, action, *_ in expert_steps(env, episodes, seed, finish_radius)]
     obs_list, act_list = zip(*steps) if steps else ((), ())
     return Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
 
@@ -193,6 +206,7 @@ def behaviour_clone(model: Any, data: Dataset, epochs: int = 30, loss: str = "nl
     optimiser = torch.optim.Adam(policy.parameters(), lr=1e-3)
     obs = torch.as_tensor(data.obs)
     target = torch.as_tensor(np.clip(data.actions, -1.0, 1.0))
+    weights = None if data.weights is None else torch.as_tensor(data.weights)
     rng = np.random.default_rng(seed)
     losses = []
     for _ in range(epochs):
@@ -204,9 +218,10 @@ def behaviour_clone(model: Any, data: Dataset, epochs: int = 30, loss: str = "nl
             if loss == "mse":
                 if not isinstance(dist, DiagGaussianDistribution):
                     raise ValueError("loss 'mse' needs a Gaussian student; use loss 'nll' for a mixture")
-                value = ((dist.distribution.mean - target[idx]) ** 2).mean()
+                each = ((dist.distribution.mean - target[idx]) ** 2).mean(dim=1)
             else:
-                value = -dist.log_prob(target[idx]).mean()
+                each = -dist.log_prob(target[idx])
+            value = each.mean() if weights is None else (weights[idx] * each).sum() / weights[idx].sum()
             optimiser.zero_grad()
             value.backward()
             optimiser.step()
@@ -217,13 +232,28 @@ def behaviour_clone(model: Any, data: Dataset, epochs: int = 30, loss: str = "nl
 
 
 def dagger_round(
-    model: Any, env: gym.Env, episodes: int, beta: float, label: str, seed: int, rng: np.random.Generator
+    model: Any,
+    env: gym.Env,
+    episodes: int,
+    beta: float,
+    label: str,
+    seed: int,
+    rng: np.random.Generator,
+    finish_radius: float = 0.0,
+    intervention_weight: float = 0.0,
 ) -> tuple[Dataset, int]:
-    """Student-driven episodes labelled by the expert; the new pairs and how many labels were made."""
-    from baselines.expert import ELMExpert
+    """Student-driven episodes labelled by the expert; the new pairs and how many labels were made.
 
-    expert = ELMExpert(env)
-    obs_list, act_list = [], []
+    ``finish_radius``: the expert's (:class:`~baselines.expert.ELMExpert`), 0 for none.
+    ``intervention_weight``: where the student acts and the safety shield would change its
+    action, the label weighs ``1 + intervention_weight`` in the loss (0: every label weighs 1).
+    """
+    from baselines.expert import ELMExpert
+    from baselines.shield import SafetyShield
+
+    expert = ELMExpert(env, finish_radius=finish_radius)
+    shield = SafetyShield(env) if intervention_weight > 0.0 else None
+    obs_list, act_list, weights = [], [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
         start, done = True, False
@@ -232,13 +262,21 @@ def dagger_round(
             expert_action, _ = expert.predict(obs, episode_start=np.array([start or fresh]))
             obs_list.append(obs)
             act_list.append(expert_action)
+            weight = 1.0
             if rng.random() < beta:
                 action = expert_action
             else:
                 action, _ = model.predict(obs, deterministic=True)
+                if shield is not None and shield.filter(obs, action)[1]:
+                    weight += intervention_weight
+            weights.append(weight)
             obs, _, terminated, truncated, _ = env.step(action)
             start, done = False, terminated or truncated
-    data = Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
+    data = Dataset(
+        np.array(obs_list, dtype=np.float32),
+        np.array(act_list, dtype=np.float32),
+        np.array(weights, dtype=np.float32) if shield is not None else None,
+    )
     return data, len(data)
 
 
@@ -428,6 +466,15 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     )
     parser.add_argument("--beta", type=float, default=0.5, help="expert share of control in round 1 (beta**round)")
     parser.add_argument("--label", choices=["fresh", "follow"], default="fresh")
+    parser.add_argument(
+        "--finish-radius", type=float, default=0.0,
+        help="the expert's labels within this distance of the target [m] head straight for the nearest posture "
+        "reaching it where that is free (baselines.expert.ELMExpert's finish_radius); 0: the plan's labels",
+    )  # fmt: skip
+    parser.add_argument(
+        "--intervention-weight", type=float, default=0.0,
+        help="a DAgger label where the safety shield would change the student's action weighs 1 + this in the loss",
+    )  # fmt: skip
     parser.add_argument("--loss", choices=["nll", "mse"], default="nll")
     parser.add_argument("--student", choices=STUDENTS, default="gaussian", help="the student's action distribution")
     parser.add_argument("--components", type=int, default=5, help="Gaussians of a mixture student")
@@ -480,7 +527,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     env = make_env(args.n_links, args.shield, args.env_kwargs)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    data = collect_demonstrations(env, args.episodes)
+    data = collect_demonstrations(env, args.episodes, finish_radius=args.finish_radius)
     layout: ObservationLayout = env.get_wrapper_attr("layout")
     if args.mirror:
         data = data.with_mirror(layout)
@@ -503,12 +550,15 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     for r in range(1, args.rounds + 1):
         if args.dagger_minutes is not None and time.perf_counter() - t0 > 60.0 * args.dagger_minutes:
             break
-        new, _ = dagger_round(model, env, args.round_episodes, args.beta**r, args.label, seed, rng)
+        new, _ = dagger_round(
+            model, env, args.round_episodes, args.beta**r, args.label, seed, rng, args.finish_radius,
+            args.intervention_weight,
+        )  # fmt: skip
         if args.mirror:
             new = new.with_mirror(layout)
         seed += args.round_episodes
         dagger_episodes += args.round_episodes
-        data = data.extend(new.obs, new.actions)
+        data = data.extend(new.obs, new.actions, new.weights)
         behaviour_clone(model, data, args.epochs, args.loss, args.seed + r)
         counts = (args.episodes, dagger_episodes, len(data))
         stages.append(_stage(f"dagger-{r}", counts, model, env, data, args, t0))
@@ -552,6 +602,10 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error("--finetune-std needs --student gaussian")
     if args.student == "mixture" and args.loss == "mse":
         parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
+    if not (math.isfinite(args.intervention_weight) and args.intervention_weight >= 0):
+        parser.error(f"--intervention-weight must be a finite number >= 0, got {args.intervention_weight}")
+    if not (math.isfinite(args.finish_radius) and args.finish_radius >= 0):
+        parser.error(f"--finish-radius must be a finite number >= 0 [m], got {args.finish_radius}")
     if args.dagger_minutes is not None and args.dagger_minutes <= 0:
         parser.error("--dagger-minutes must be > 0")
     if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:

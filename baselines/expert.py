@@ -7,9 +7,11 @@ from typing import Any
 
 import numpy as np
 
-from baselines.peers import start_margin
+from baselines.peers import dls_ik, start_margin
 from baselines.planner import ELMPlanner
 from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy
+from hrm_gym import checks
+from hrm_gym.kinematics import forward
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
 __all__ = ["ELMExpert", "predict_path"]
@@ -33,6 +35,12 @@ class ELMExpert(PlanFollowingPolicy):
             :class:`~baselines.policy.PlanFollowingPolicy`).
         replan_deviation: Joint distance from the plan that triggers a replan [rad].
         horizon: Steps of a moving target's predicted path planned through.
+        finish_radius: Within this distance of the target [m] (the end effector of the
+            servo targets' posture), head straight in joint space for the damped
+            least-squares posture nearest that posture where that motion is free, instead
+            of following the plan; 0 (the default) never. A labelling option: the
+            action is then the same small correction from nearby states, where fresh
+            plans of a redundant arm may each pick another posture.
     """
 
     name = "elm"
@@ -44,9 +52,11 @@ class ELMExpert(PlanFollowingPolicy):
         lag: float | None = None,
         replan_deviation: float = 0.4,
         horizon: int = 200,
+        finish_radius: float = 0.0,
     ) -> None:
         super().__init__(env, lag=lag, replan_deviation=replan_deviation)
         self.margin, self.horizon = margin, horizon
+        self.finish_radius = checks.number("finish_radius", finish_radius, low=0.0)
         self._planners: dict[bytes, ELMPlanner] = {}
         #: The planner's reason for the last plan ("" when it reached the target).
         self.last_reason = ""
@@ -76,6 +86,38 @@ class ELMExpert(PlanFollowingPolicy):
         if not plan.ok:
             self.failures.append(plan.reason)
         return plan.q, plan.ok
+
+    def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
+        """The plan's next posture, or within ``finish_radius`` of a fixed target the free finish."""
+        fixed = slot.target is None or float(np.linalg.norm(ob.target - slot.target)) <= 1e-6
+        if self.finish_radius > 0.0 and fixed and not slot.extra.get("tracking", False):
+            q_finish = self.finish(slot, ob)
+            if q_finish is not None:
+                slot.target, slot.plan = ob.target.copy(), None  # leaving the radius plans afresh
+                return q_finish
+        return super().desired(slot, ob)
+
+    def finish(self, slot: EnvSlot, ob: Observation) -> Joints | None:
+        """The damped least-squares posture of the target nearest the commanded one, if the way there is free.
+
+        ``None`` when the commanded posture's end effector is further than
+        ``finish_radius`` from the target, the posture found misses it by more than a
+        millimetre, or it or the straight joint motion to it from the commanded or the
+        measured posture comes closer to a circle than the planner's margin.
+        """
+        spec = self.c.spec
+        base = ob.q if slot.servo_target is None else slot.servo_target
+        if float(np.linalg.norm(forward(base, spec)[-1] - ob.target)) > self.finish_radius:
+            return None
+        res = dls_ik(ob.target, spec, q0=base, tol=1e-4, max_iter=40)
+        if res.error > 1e-3:
+            return None
+        checker = self.planner_for(ob.obstacles, start_margin(ob.q, spec, ob.obstacles, self.margin)).checker
+        free, _ = checker.postures_free(res.q)
+        starts = np.stack((base, np.clip(ob.q, -spec.joint_limit, spec.joint_limit)))
+        if not free[0] or not checker.motions_free(starts, np.stack((res.q, res.q))).all():
+            return None
+        return res.q
 
     def track(self, slot: EnvSlot, ob: Observation, target: Points) -> Joints:
         """Joint angles for a target that moves every step (``circle-track``).

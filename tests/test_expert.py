@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +16,7 @@ import hrm_gym  # noqa: F401
 from baselines.expert import ELMExpert, predict_path
 from baselines.peers import DLSAvoidPolicy, FabrikPolicy, RandomPolicy, fabrik
 from baselines.planner import ELMPlanner
+from baselines.policy import decode
 from hrm_gym import ArmSpec, paths
 from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import forward
@@ -299,3 +301,48 @@ def test_the_expert_never_touches_where_no_plan_reaches_the_target(n_links: int,
         start, done = False, terminated or truncated
         assert not info["collision"] and info["clearance"] > 0.0
     assert not info["is_success"] and expert.failures
+
+
+def _near_target(offset: float) -> tuple[gym.Env, np.ndarray, np.ndarray]:
+    """An open scene at rest whose target is where the posture ``offset`` rad further on each joint ends."""
+    env = gym.make("HRMAvoid-v0")
+    q0 = np.array([0.3, -0.2, 0.4, 0.1, -0.3, 0.2])
+    spec = ELMExpert(env).c.spec
+    target = forward(q0 + offset, spec)[-1]
+    obs, _ = env.reset(options={"obstacles": np.zeros((0, 3)), "target": target, "q0": q0})
+    return env, obs, target
+
+
+def test_finish_heads_for_the_target_from_the_commanded_posture() -> None:
+    env, obs, target = _near_target(0.02)
+    expert = ELMExpert(env, finish_radius=0.06)
+    spec, max_delta = expert.c.spec, expert.c.max_delta
+    action, _ = expert.predict(obs, episode_start=np.array([True]))
+    assert expert.slots[0].plan is None  # the finish, not a plan
+    servo = decode(obs, expert.c).servo
+    before = np.linalg.norm(forward(servo, spec)[-1] - target)
+    after = np.linalg.norm(forward(servo + action * max_delta, spec)[-1] - target)
+    assert 0.01 < before < 0.06 and after < 0.5 * before
+    # Nearby states get nearly the same label, which fresh plans need not give.
+    nearby, _ = expert.predict(obs + np.float32(1e-4), episode_start=np.array([True]))
+    assert float(action @ nearby) / (np.linalg.norm(action) * np.linalg.norm(nearby)) > 0.99
+
+
+def test_finish_falls_back_to_the_plan() -> None:
+    env, obs, target = _near_target(0.15)  # beyond the radius
+    expert = ELMExpert(env, finish_radius=0.06)
+    expert.predict(obs, episode_start=np.array([True]))
+    assert expert.slots[0].plan is not None
+    env, obs, target = _near_target(0.02)
+    expert = ELMExpert(env, finish_radius=0.06)
+    expert.predict(obs, episode_start=np.array([True]))
+    ob = decode(obs, expert.c)
+    blocked = replace(ob, obstacles=np.array([[target[0], target[1], 0.01]]))  # a circle on the target
+    assert expert.finish(expert.slots[0], blocked) is None
+    assert expert.finish(expert.slots[0], ob) is not None
+
+
+@pytest.mark.parametrize("radius", [-0.01, float("nan"), "0.05"])
+def test_finish_radius_is_checked(radius) -> None:
+    with pytest.raises(ValueError, match="finish_radius"):
+        ELMExpert(gym.make("HRMAvoid-v0"), finish_radius=radius)

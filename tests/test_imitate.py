@@ -235,3 +235,61 @@ def test_mirror_doubles_the_labels_with_mirrored_states_and_negated_actions(env,
     stages = imitate.main(["--episodes", "1", "--rounds", "1", "--round-episodes", "1", "--eval-episodes", "1"]
                           + ["--epochs", "1", "--mirror", "--out", str(tmp_path / "m")])  # fmt: skip
     assert stages[1].labels == 2 * len(data)
+
+
+def test_finish_radius_changes_only_the_labels_near_the_target(tmp_path) -> None:
+    env = imitate.make_env(6)
+    plain = imitate.collect_demonstrations(env, 2)
+    finish = imitate.collect_demonstrations(env, 2, finish_radius=0.06)
+    np.testing.assert_array_equal(plain.actions[:5], finish.actions[:5])  # the first steps are far from it
+    n = min(len(plain), len(finish))
+    assert len(plain) != len(finish) or not np.array_equal(plain.actions[:n], finish.actions[:n])
+    for bad in ("-0.01", "nan"):
+        with pytest.raises(SystemExit):
+            imitate.main(["--finish-radius", bad, "--out", str(tmp_path / "bad")])
+
+
+def test_weights_pull_the_clone_towards_the_heavier_label(env) -> None:
+    obs = np.repeat(imitate.collect_demonstrations(env, 1).obs[:1], 64, axis=0)
+    actions = np.full((64, 6), -0.5, dtype=np.float32)
+    actions[:32] = 0.5
+    weights = np.ones(64, dtype=np.float32)
+    weights[:32] = 9.0  # +0.5 weighs 9, -0.5 weighs 1: the weighted mean is +0.4
+    means = []
+    for data in (imitate.Dataset(obs, actions), imitate.Dataset(obs, actions, weights)):
+        model = imitate.make_student(env, seed=0)
+        imitate.behaviour_clone(model, data, epochs=200, loss="mse")
+        means.append(float(model.predict(obs[:1], deterministic=True)[0].mean()))
+    assert abs(means[0]) < 0.1 and 0.3 < means[1] < 0.5
+
+
+def test_weights_survive_extend_and_mirror(env) -> None:
+    base = imitate.Dataset(np.zeros((2, 3), np.float32), np.zeros((2, 6), np.float32))
+    grown = base.extend(np.ones((1, 3), np.float32), np.ones((1, 6), np.float32), np.array([4.0], np.float32))
+    np.testing.assert_array_equal(grown.weight_array(), [1.0, 1.0, 4.0])
+    assert base.extend(base.obs, base.actions).weights is None
+    layout = env.get_wrapper_attr("layout")
+    demos = imitate.collect_demonstrations(env, 1)
+    weighted = imitate.Dataset(demos.obs, demos.actions, np.arange(len(demos), dtype=np.float32))
+    np.testing.assert_array_equal(weighted.with_mirror(layout).weight_array(), np.tile(weighted.weights, 2))
+
+
+def test_intervention_weight_marks_the_steps_the_shield_would_change() -> None:
+    from baselines.shield import SafetyShield
+
+    class Sweep:
+        """A student that turns every joint one way at full speed, into what is there."""
+
+        def predict(self, obs, deterministic=True):
+            return np.ones(6, dtype=np.float32), None
+
+    env = imitate.make_env(6, env_kwargs={"n_obstacles": 5})
+    model = Sweep()
+    rng = np.random.default_rng(0)
+    data, _ = imitate.dagger_round(model, env, 3, 0.0, "fresh", 123, rng, intervention_weight=4.0)
+    shield = SafetyShield(env)
+    changed = [shield.filter(o, model.predict(o, deterministic=True)[0])[1] for o in data.obs]
+    np.testing.assert_array_equal(data.weights, np.where(changed, 5.0, 1.0))
+    assert any(changed)
+    plain, _ = imitate.dagger_round(model, env, 3, 0.0, "fresh", 123, np.random.default_rng(0))
+    assert plain.weights is None and len(plain) == len(data)
