@@ -405,8 +405,14 @@ def _recipes_of(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
 
 
 def _over_seeds(mine: list[dict[str, Any]], rows: dict[str, dict[str, str]], suffix: str, key: str) -> list[str]:
-    """``key`` of the runs ``mine`` (their ``suffix`` rows) over the seeds: ``"mean [low, high]"`` and the IQM."""
-    mean, iqm, low, high = seed_interval([float(rows[r["label"] + suffix][key]) for r in mine])
+    """``key`` of the runs ``mine`` (their ``suffix`` rows) over the seeds: ``"mean [low, high]"`` and the IQM.
+
+    One run has no interval: its score alone, and ``-`` for the IQM.
+    """
+    scores = [float(rows[r["label"] + suffix][key]) for r in mine]
+    if len(scores) == 1:
+        return [f"{scores[0]:.3f}", "-"]
+    mean, iqm, low, high = seed_interval(scores)
     return [f"{mean:.3f} [{low:.3f}, {high:.3f}]", f"{iqm:.3f}"]
 
 

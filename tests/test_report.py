@@ -67,3 +67,10 @@ def test_seed_statistics_are_rliable_s_and_repeat() -> None:
             np.testing.assert_array_equal(np.random.get_state()[1], np.random.RandomState(seed).get_state()[1])
     finally:
         np.random.set_state(state)
+
+
+def test_one_run_is_shown_without_an_interval() -> None:
+    rows = {"a": {"success_rate": "0.9"}, "b": {"success_rate": "0.7"}}
+    assert report._over_seeds([{"label": "a"}], rows, "", "success_rate") == ["0.900", "-"]
+    both = report._over_seeds([{"label": "a"}, {"label": "b"}], rows, "", "success_rate")
+    assert both[0].startswith("0.800 [") and both[1] == "0.800"
