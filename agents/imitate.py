@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -120,27 +119,32 @@ def make_env(n_links: int, shield: bool = False, env_kwargs: dict[str, Any] | No
 Step = tuple[np.ndarray, np.ndarray, float, np.ndarray, bool, bool, dict[str, Any]]
 
 
-def expert_steps(env: gym.Env, episodes: int, seed: int = TRAIN_SEED, finish_radius: float = 0.0) -> Iterator[Step]:
+def expert_steps(
+    env: gym.Env, episodes: int, seed: int = TRAIN_SEED, expert: dict[str, Any] | None = None
+) -> Iterator[Step]:
     """Every step of ``episodes`` expert episodes, on the scenes of seeds ``seed``, ``seed + 1``, ...
 
-    ``finish_radius``: the expert's (:class:`~baselines.expert.ELMExpert`), 0 for none.
+    ``expert``: keyword arguments of :class:`~baselines.expert.ELMExpert` (its ``margin``,
+    ``finish_radius``, ...), none for its defaults.
     """
     from baselines.expert import ELMExpert
 
-    expert = ELMExpert(env, finish_radius=finish_radius)
+    policy = ELMExpert(env, **(expert or {}))
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
         start, done = True, False
         while not done:
-            action, _ = expert.predict(obs, episode_start=np.array([start]))
+            action, _ = policy.predict(obs, episode_start=np.array([start]))
             next_obs, reward, terminated, truncated, info = env.step(action)
             yield obs, action, float(reward), next_obs, terminated, truncated, info
             obs, start, done = next_obs, False, terminated or truncated
 
 
-def collect_demonstrations(env: gym.Env, episodes: int, seed: int = TRAIN_SEED, finish_radius: float = 0.0) -> Dataset:
-    """Every (observation, action) of ``episodes`` expert episodes (``finish_radius`` as :func:`expert_steps`)."""
-    steps = [(obs, action) for obs, action, *_ in expert_steps(env, episodes, seed, finish_radius)]
+def collect_demonstrations(
+    env: gym.Env, episodes: int, seed: int = TRAIN_SEED, expert: dict[str, Any] | None = None
+) -> Dataset:
+    """Every (observation, action) of ``episodes`` expert episodes (``expert`` as :func:`expert_steps`)."""
+    steps = [(obs, action) for obs, action, *_ in expert_steps(env, episodes, seed, expert)]
     obs_list, act_list = zip(*steps) if steps else ((), ())
     return Dataset(np.array(obs_list, dtype=np.float32), np.array(act_list, dtype=np.float32))
 
@@ -239,19 +243,19 @@ def dagger_round(
     label: str,
     seed: int,
     rng: np.random.Generator,
-    finish_radius: float = 0.0,
+    expert: dict[str, Any] | None = None,
     intervention_weight: float = 0.0,
 ) -> tuple[Dataset, int]:
     """Student-driven episodes labelled by the expert; the new pairs and how many labels were made.
 
-    ``finish_radius``: the expert's (:class:`~baselines.expert.ELMExpert`), 0 for none.
+    ``expert``: keyword arguments of :class:`~baselines.expert.ELMExpert`, none for its defaults.
     ``intervention_weight``: where the student acts and the safety shield would change its
     action, the label weighs ``1 + intervention_weight`` in the loss (0: every label weighs 1).
     """
     from baselines.expert import ELMExpert
     from baselines.shield import SafetyShield
 
-    expert = ELMExpert(env, finish_radius=finish_radius)
+    labeller = ELMExpert(env, **(expert or {}))
     shield = SafetyShield(env) if intervention_weight > 0.0 else None
     obs_list, act_list, weights = [], [], []
     for i in range(episodes):
@@ -259,7 +263,7 @@ def dagger_round(
         start, done = True, False
         while not done:
             fresh = label == "fresh"
-            expert_action, _ = expert.predict(obs, episode_start=np.array([start or fresh]))
+            expert_action, _ = labeller.predict(obs, episode_start=np.array([start or fresh]))
             obs_list.append(obs)
             act_list.append(expert_action)
             weight = 1.0
@@ -467,6 +471,10 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     parser.add_argument("--beta", type=float, default=0.5, help="expert share of control in round 1 (beta**round)")
     parser.add_argument("--label", choices=["fresh", "follow"], default="fresh")
     parser.add_argument(
+        "--expert-margin", type=float, default=0.02,
+        help="clearance the expert's plans keep from the circles [m] (baselines.expert.ELMExpert's margin)",
+    )  # fmt: skip
+    parser.add_argument(
         "--finish-radius", type=float, default=0.0,
         help="the expert's labels within this distance of the target [m] head straight for the nearest posture "
         "reaching it where that is free (baselines.expert.ELMExpert's finish_radius); 0: the plan's labels",
@@ -527,7 +535,8 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     env = make_env(args.n_links, args.shield, args.env_kwargs)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    data = collect_demonstrations(env, args.episodes, finish_radius=args.finish_radius)
+    expert = {"margin": args.expert_margin, "finish_radius": args.finish_radius}
+    data = collect_demonstrations(env, args.episodes, expert=expert)
     layout: ObservationLayout = env.get_wrapper_attr("layout")
     if args.mirror:
         data = data.with_mirror(layout)
@@ -551,7 +560,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         if args.dagger_minutes is not None and time.perf_counter() - t0 > 60.0 * args.dagger_minutes:
             break
         new, _ = dagger_round(
-            model, env, args.round_episodes, args.beta**r, args.label, seed, rng, args.finish_radius,
+            model, env, args.round_episodes, args.beta**r, args.label, seed, rng, expert,
             args.intervention_weight,
         )  # fmt: skip
         if args.mirror:
@@ -602,10 +611,6 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error("--finetune-std needs --student gaussian")
     if args.student == "mixture" and args.loss == "mse":
         parser.error("--loss mse needs --student gaussian (a mixture is cloned by likelihood, --loss nll)")
-    if not (math.isfinite(args.intervention_weight) and args.intervention_weight >= 0):
-        parser.error(f"--intervention-weight must be a finite number >= 0, got {args.intervention_weight}")
-    if not (math.isfinite(args.finish_radius) and args.finish_radius >= 0):
-        parser.error(f"--finish-radius must be a finite number >= 0 [m], got {args.finish_radius}")
     if args.dagger_minutes is not None and args.dagger_minutes <= 0:
         parser.error("--dagger-minutes must be > 0")
     if args.rounds < 0 or not 0.0 <= args.beta <= 1.0:
@@ -625,6 +630,9 @@ def _check_run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any
     try:
         checks.number("--max-minutes", args.max_minutes, 0.0, low_open=True)
         checks.number("--finetune-lr", args.finetune_lr, 0.0, low_open=True)
+        checks.number("--intervention-weight", args.intervention_weight, 0.0)
+        checks.number("--expert-margin", args.expert_margin, 0.0, low_open=True)
+        checks.number("--finish-radius", args.finish_radius, 0.0)
         check_out_folder(args.out)
         check_env_kwargs(args.env_kwargs)
         make_env(args.n_links, args.shield, args.env_kwargs).close()

@@ -240,13 +240,13 @@ def test_mirror_doubles_the_labels_with_mirrored_states_and_negated_actions(env,
 def test_finish_radius_changes_only_the_labels_near_the_target(tmp_path) -> None:
     env = imitate.make_env(6)
     plain = imitate.collect_demonstrations(env, 2)
-    finish = imitate.collect_demonstrations(env, 2, finish_radius=0.06)
+    finish = imitate.collect_demonstrations(env, 2, expert={"finish_radius": 0.06})
     np.testing.assert_array_equal(plain.actions[:5], finish.actions[:5])  # the first steps are far from it
     n = min(len(plain), len(finish))
     assert len(plain) != len(finish) or not np.array_equal(plain.actions[:n], finish.actions[:n])
-    for bad in ("-0.01", "nan"):
+    for flag, bad in (("--finish-radius", "-0.01"), ("--finish-radius", "nan"), ("--expert-margin", "0")):
         with pytest.raises(SystemExit):
-            imitate.main(["--finish-radius", bad, "--out", str(tmp_path / "bad")])
+            imitate.main([flag, bad, "--out", str(tmp_path / "bad")])
 
 
 def test_weights_pull_the_clone_towards_the_heavier_label(env) -> None:
