@@ -206,7 +206,7 @@ def test_a_fine_tuning_counts_the_steps_of_the_students_it_began_from(tmp_path) 
 
 
 def test_model_spec_names_what_does_not_fit() -> None:
-    run = Path(__file__).resolve().parents[1] / "agents" / "trained" / "tqc" / "HRMAvoid-v0_2"
+    run = Path(__file__).resolve().parents[1] / "agents" / "trained" / "tqc" / "tqc-curriculum-0"
     with pytest.raises(ValueError, match="n_links must be one of"):
         evaluate.model_spec(f"tqc:{run}", 7)
     with pytest.raises(ValueError, match="ALGO:PATH"):
