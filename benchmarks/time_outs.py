@@ -1,6 +1,6 @@
 """Why a model's episodes fail: each outcome, and whether the arm ends it pinned at a joint limit.
 
-    python benchmarks/time_outs.py --model tqc:agents/trained/tqc/HRMAvoid-v0_2 [--n-links 6] [--episodes 300]
+    python benchmarks/time_outs.py --model tqc:agents/trained/tqc/tqc-curriculum-0 [--n-links 6] [--episodes 300]
 
 Runs the model (deterministic, as the suite does) on the suite's first ``--episodes``
 ``random`` scenes of one arm and prints one row per outcome (success; contact; a time-out
