@@ -91,22 +91,23 @@ class ELMExpert(PlanFollowingPolicy):
         """The plan's next posture, or within ``finish_radius`` of a fixed target the free finish."""
         fixed = slot.target is None or float(np.linalg.norm(ob.target - slot.target)) <= 1e-6
         if self.finish_radius > 0.0 and fixed and not slot.extra.get("tracking", False):
-            q_finish = self.finish(slot, ob)
+            q_finish = self.finish(ob)
             if q_finish is not None:
                 slot.target, slot.plan = ob.target.copy(), None  # leaving the radius plans afresh
                 return q_finish
         return super().desired(slot, ob)
 
-    def finish(self, slot: EnvSlot, ob: Observation) -> Joints | None:
+    def finish(self, ob: Observation) -> Joints | None:
         """The damped least-squares posture of the target nearest the commanded one, if the way there is free.
 
+        The commanded posture is the servo targets' (the measured one in velocity control).
         ``None`` when the commanded posture's end effector is further than
         ``finish_radius`` from the target, the posture found misses it by more than a
         millimetre, or it or the straight joint motion to it from the commanded or the
         measured posture comes closer to a circle than the planner's margin.
         """
         spec = self.c.spec
-        base = ob.q if slot.servo_target is None else slot.servo_target
+        base = ob.q if ob.servo is None else ob.servo  # velocity control has no commanded posture
         if float(np.linalg.norm(forward(base, spec)[-1] - ob.target)) > self.finish_radius:
             return None
         res = dls_ik(ob.target, spec, q0=base, tol=1e-4, max_iter=40)

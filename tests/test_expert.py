@@ -303,9 +303,9 @@ def test_the_expert_never_touches_where_no_plan_reaches_the_target(n_links: int,
     assert not info["is_success"] and expert.failures
 
 
-def _near_target(offset: float) -> tuple[gym.Env, np.ndarray, np.ndarray]:
+def _near_target(offset: float, control: str = "position") -> tuple[gym.Env, np.ndarray, np.ndarray]:
     """An open scene at rest whose target is where the posture ``offset`` rad further on each joint ends."""
-    env = gym.make("HRMAvoid-v0")
+    env = gym.make("HRMAvoid-v0", control=control)
     q0 = np.array([0.3, -0.2, 0.4, 0.1, -0.3, 0.2])
     spec = ELMExpert(env).c.spec
     target = forward(q0 + offset, spec)[-1]
@@ -313,15 +313,17 @@ def _near_target(offset: float) -> tuple[gym.Env, np.ndarray, np.ndarray]:
     return env, obs, target
 
 
-def test_finish_heads_for_the_target_from_the_commanded_posture() -> None:
-    env, obs, target = _near_target(0.02)
+@pytest.mark.parametrize("control", ["position", "velocity"])
+def test_finish_heads_for_the_target_from_the_commanded_posture(control: str) -> None:
+    env, obs, target = _near_target(0.02, control)
     expert = ELMExpert(env, finish_radius=0.06)
-    spec, max_delta = expert.c.spec, expert.c.max_delta
+    c = expert.c
     action, _ = expert.predict(obs, episode_start=np.array([True]))
     assert expert.slots[0].plan is None  # the finish, not a plan
-    servo = decode(obs, expert.c).servo
-    before = np.linalg.norm(forward(servo, spec)[-1] - target)
-    after = np.linalg.norm(forward(servo + action * max_delta, spec)[-1] - target)
+    ob = decode(obs, c)
+    base, step = (ob.servo, c.max_delta) if control == "position" else (ob.q, c.period * c.max_speed)
+    before = np.linalg.norm(forward(base, c.spec)[-1] - target)
+    after = np.linalg.norm(forward(base + action * step, c.spec)[-1] - target)
     assert 0.01 < before < 0.06 and after < 0.5 * before
     # Nearby states get nearly the same label, which fresh plans need not give.
     nearby, _ = expert.predict(obs + np.float32(1e-4), episode_start=np.array([True]))
@@ -338,8 +340,8 @@ def test_finish_falls_back_to_the_plan() -> None:
     expert.predict(obs, episode_start=np.array([True]))
     ob = decode(obs, expert.c)
     blocked = replace(ob, obstacles=np.array([[target[0], target[1], 0.01]]))  # a circle on the target
-    assert expert.finish(expert.slots[0], blocked) is None
-    assert expert.finish(expert.slots[0], ob) is not None
+    assert expert.finish(blocked) is None
+    assert expert.finish(ob) is not None
 
 
 @pytest.mark.parametrize("radius", [-0.01, float("nan"), "0.05"])
