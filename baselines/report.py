@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import math
 import re
@@ -359,6 +360,15 @@ def planner_hard(root: Path) -> str:
 
 def seed_interval(scores: list[float]) -> tuple[float, float, float, float]:
     """Mean, interquartile mean and the 95 % stratified-bootstrap interval of the mean of per-seed scores.
+
+    Computed once per set of scores (the same recipe appears in several tables).
+    """
+    return _seed_interval(tuple(float(x) for x in scores))
+
+
+@functools.cache
+def _seed_interval(scores: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """:func:`seed_interval` of a tuple of scores.
 
     By ``rliable`` (Agarwal et al., 2021), one task: the runs are the strata's samples;
     2,000 resamples from a fixed generator, so the interval is the same on every run.

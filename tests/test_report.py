@@ -62,6 +62,7 @@ def test_seed_statistics_are_rliable_s_and_repeat() -> None:
     state = np.random.get_state()
     try:
         for seed in (0, 110):
+            report._seed_interval.cache_clear()  # computed afresh from this global state
             np.random.seed(seed)
             assert report.seed_interval([0.7, 0.8, 0.9]) == (mean, iqm, low, high)
             np.testing.assert_array_equal(np.random.get_state()[1], np.random.RandomState(seed).get_state()[1])
