@@ -41,6 +41,9 @@ class ELMExpert(PlanFollowingPolicy):
             of following the plan; 0 (the default) never. A labelling option: the
             action is then the same small correction from nearby states, where fresh
             plans of a redundant arm may each pick another posture.
+        joint_search: Where every end-effector route fails, let the planner search joint
+            space for a way to the target (``ELMPlanner``'s ``joint_search``) before it
+            gives up; ``False`` for the equivalent-links method alone.
     """
 
     name = "elm"
@@ -53,9 +56,11 @@ class ELMExpert(PlanFollowingPolicy):
         replan_deviation: float = 0.4,
         horizon: int = 200,
         finish_radius: float = 0.0,
+        joint_search: bool = True,
     ) -> None:
         super().__init__(env, lag=lag, replan_deviation=replan_deviation)
         self.margin, self.horizon = margin, horizon
+        self.joint_search = checks.flag("joint_search", joint_search)
         self.finish_radius = checks.number("finish_radius", finish_radius, low=0.0)
         self._planners: dict[bytes, ELMPlanner] = {}
         #: The planner's reason for the last plan ("" when it reached the target).
@@ -68,7 +73,9 @@ class ELMExpert(PlanFollowingPolicy):
         if key not in self._planners:
             if len(self._planners) > 64:
                 self._planners.clear()
-            self._planners[key] = ELMPlanner(self.c.spec, obstacles, margin=margin, max_joint_step=self.c.max_delta)
+            self._planners[key] = ELMPlanner(
+                self.c.spec, obstacles, margin=margin, max_joint_step=self.c.max_delta, joint_search=self.joint_search
+            )
         return self._planners[key]
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from baselines import elm, routes
+from baselines import elm, joint_search, routes
 from baselines.collision import CollisionChecker
 from baselines.nullspace import refine_posture
 from baselines.posture_graph import PostureGraph
@@ -110,6 +110,10 @@ class ELMPlanner:
         bridges: Times one search through waypoints may go on from a posture refined onto
             a waypoint in the null space where it reaches no posture of the family there
             (see :mod:`baselines.posture_graph`); 0 never leaves the family.
+        joint_search: Where every route of ``plan_to`` fails, search joint space for a way
+            to the free postures of the target (:func:`baselines.joint_search.connect`, a
+            seeded RRT-Connect with this checker) before giving up. Off by default, so
+            that a plan is the equivalent-links method's own; the expert turns it on.
     """
 
     def __init__(
@@ -127,6 +131,7 @@ class ELMPlanner:
         max_skip: int = 10,
         sides: int = 8,
         bridges: int = 2,
+        joint_search: bool = False,
     ) -> None:
         elm.check_spec(spec)
         margin = checks.number("margin", margin, low=0.0)
@@ -144,6 +149,7 @@ class ELMPlanner:
         n_beta = checks.integer("n_beta", n_beta, 1, 10_000)
         self.max_skip = checks.integer("max_skip", max_skip, low=0)
         self.broad_phase = checks.flag("broad_phase", broad_phase)
+        self.joint_search = checks.flag("joint_search", joint_search)
         if groups is not None and len(groups) == 0:
             raise ValueError("groups must name at least one group size, or be None for the default")
         self.spec = spec
@@ -290,12 +296,17 @@ class ELMPlanner:
         t = np.arange(1, count + 1)[:, None] / count
         return q_from + t * (q_to - q_from)
 
-    def _start_reason(self, clearance: float) -> str:
-        """Why a start posture was refused: in collision, or only closer to a circle than the margin."""
+    def _start_reason(self, q0: Joints, clearance: float) -> str:
+        """Why a start posture was refused: in collision, closer to a circle than the margin, or to itself."""
         if clearance < 0.0:
             return f"q_start is in collision (clearance {clearance:.4g} m)"
+        if clearance >= self.margin and not self.checker.self_free(q0)[0]:
+            return (
+                f"q_start has two of its links closer than self_margin {self.checker.self_margin:.4g} m to each "
+                f"other (its clearance to the circles is {clearance:.4g} m)"
+            )
         return (
-            f"q_start is inside the margin: {clearance:.4g} m from a circle or itself, the planner keeps "
+            f"q_start is inside the margin: {clearance:.4g} m from a circle, the planner keeps "
             f"{self.margin:.4g} m (plan with a smaller margin)"
         )
 
@@ -334,7 +345,7 @@ class ELMPlanner:
         if q0 is not None:
             free0, clr0 = self._config_free(q0[None])
             if not free0[0]:
-                return self._plan([q0], False, self._start_reason(float(clr0[0])))
+                return self._plan([q0], False, self._start_reason(q0, float(clr0[0])))
         found = self.graph.search(pts, q0, max_skip)
         return self._from_keyframes(found.keyframes, len(pts), found.ok, found.reason)
 
@@ -373,7 +384,7 @@ class ELMPlanner:
         the null space of the end effector (:meth:`refined_goals`) and reached by a checked
         joint motion from the end of the route or from the start; failing that, it fails at
         once, with the plan along the first route as far as that goes (``reason`` says which
-        waypoint stopped it and why).
+        waypoint stopped it and why), unless ``joint_search`` finds a way in joint space.
         """
         q0 = as_joints(q_start, self.spec, "q_start")
         if q0.ndim != 1 or not within_limits(q0, self.spec):
@@ -384,13 +395,38 @@ class ELMPlanner:
         if refused is not None:
             return refused
         plan = self._or_wider(lambda: self._plan_to(q0, goal))
+        if not plan.ok and self.joint_search:
+            plan = self._joint_plan(q0, goal) or plan
         return self.shortcut(plan) if shortcut and plan.ok else plan
+
+    def _joint_plan(self, q0: Joints, goal: Points, goals: int = 8) -> Plan | None:
+        """A plan through joint space to one of ``goals`` free postures reaching ``goal``, nearest ``q0``, or ``None``.
+
+        The goal postures are the family's free ones (self-collision tested), else refined ones
+        (:meth:`refined_goals`); the search is :func:`~baselines.joint_search.connect`, its path
+        then shortened by :func:`~baselines.joint_search.shorten`, with a generator of fixed seed,
+        so that the same query gives the same plan.
+        """
+        q, _ = self.candidates(goal)
+        q = q[np.argsort(np.sum((q - q0) ** 2, axis=1), kind="stable")][: 4 * goals]
+        targets = q[self.checker.self_free(q)][:goals] if q.shape[0] else q
+        if targets.shape[0] == 0:
+            targets = self.refined_goals(goal, starts=q0[None])[:goals]
+        rng = np.random.default_rng(0)
+        keys = joint_search.connect(self.checker, q0, targets, rng)
+        if keys is None:
+            return None
+        keys = joint_search.shorten(self.checker, keys, rng)
+        rows: list[Joints] = [keys[0]]
+        for a, b in zip(keys[:-1], keys[1:]):
+            rows.extend(self._interpolate(a, b))
+        return self._plan(rows, True, "")
 
     def _refusal(self, q0: Joints, goal: Points) -> Plan | None:
         """The failed plan of a start in collision or inside the margin, or of a target out of reach; else ``None``."""
         free, clr = self._config_free(q0[None])
         if not free[0]:
-            return self._plan([q0], False, self._start_reason(float(clr[0])))
+            return self._plan([q0], False, self._start_reason(q0, float(clr[0])))
         if math.hypot(*goal) > self.spec.reach:
             return self._plan(
                 [q0], False, f"target ({goal[0]:.4g}, {goal[1]:.4g}) is beyond the arm's reach {self.spec.reach:g} m"

@@ -344,6 +344,25 @@ def test_finish_falls_back_to_the_plan() -> None:
     assert expert.finish(ob) is not None
 
 
+@pytest.mark.parametrize("joint_search", [True, False])
+def test_the_expert_searches_joint_space_where_every_route_fails(curled_12, joint_search: bool) -> None:
+    spec = arm_for(12)
+    env = gym.make(
+        "HRMAvoid-v0", n_links=12, link_length=spec.link_length, link_width=spec.link_width, max_obstacles=12
+    )
+    expert = ELMExpert(env, joint_search=joint_search)
+    obs, _ = env.reset(seed=0, options=curled_12)
+    done, start, touched = False, True, False
+    while not done:
+        action, _ = expert.predict(obs, episode_start=np.array([start]))
+        obs, _, terminated, truncated, info = env.step(action)
+        start, done, touched = False, terminated or truncated, touched or info["collision"]
+    assert info["is_success"] == joint_search and not touched
+    assert bool(expert.failures) != joint_search  # without the search it says why it stopped
+    with pytest.raises(ValueError, match="joint_search"):
+        ELMExpert(env, joint_search=1)
+
+
 @pytest.mark.parametrize("radius", [-0.01, float("nan"), "0.05"])
 def test_finish_radius_is_checked(radius) -> None:
     with pytest.raises(ValueError, match="finish_radius"):

@@ -185,6 +185,18 @@ def test_a_start_inside_the_margin_is_not_called_a_collision() -> None:
     assert not plan.ok and "inside the margin" in plan.reason and "collision" not in plan.reason
 
 
+def test_a_start_folded_onto_itself_is_refused_for_its_own_links_not_the_circles() -> None:
+    from baselines.planner import ELMPlanner
+
+    spec = ArmSpec(n_links=12)
+    folded = np.r_[0.0, np.full(11, 0.99 * spec.joint_limit)]  # coiled: far links meet the near ones
+    planner = ELMPlanner(spec, np.array([[0.0, -0.5, 0.02]]), margin=0.01)
+    assert not planner.checker.self_free(folded)[0]
+    plan = planner.plan_to(folded, np.array([0.3, 0.0]))
+    assert not plan.ok and "two of its links closer than self_margin" in plan.reason
+    assert "inside the margin" not in plan.reason
+
+
 @pytest.mark.parametrize("n_links", [6, 30])
 def test_a_target_only_a_posture_lying_on_the_arm_reaches_is_refused(n_links: int) -> None:
     from hrm_gym.soak import arm_for

@@ -319,3 +319,65 @@ def test_a_search_bridges_a_waypoint_with_a_refined_posture() -> None:
     assert not plain.ok and bridged.ok
     assert np.linalg.norm(bridged.ee[-1] - target) < 1e-3
     assert_plan_collision_free(bridged.q, spec, obstacles)
+
+
+def test_joint_search_plans_where_every_route_fails(curled_12: dict[str, np.ndarray]) -> None:
+    from hrm_gym.soak import arm_for
+
+    spec = arm_for(12)
+    scene = curled_12
+    alone = ELMPlanner(spec, scene["obstacles"], margin=0.02, max_joint_step=0.05)
+    assert not alone.joint_search and not alone.plan_to(scene["q0"], scene["target"]).ok
+    planner = ELMPlanner(spec, scene["obstacles"], margin=0.02, max_joint_step=0.05, joint_search=True)
+    plan = planner.plan_to(scene["q0"], scene["target"])
+    assert plan.ok and plan.reason == ""
+    np.testing.assert_allclose(plan.q[0], scene["q0"])
+    np.testing.assert_allclose(forward(plan.q[-1], spec)[-1], scene["target"], atol=1e-6)
+    assert np.abs(np.diff(plan.q, axis=0)).max() <= 0.05 + 1e-12
+    assert planner.checker.motions_free(plan.q[:-1], plan.q[1:]).all()
+    assert_plan_collision_free(plan.q, spec, scene["obstacles"])
+    again = ELMPlanner(spec, scene["obstacles"], margin=0.02, max_joint_step=0.05, joint_search=True)
+    np.testing.assert_array_equal(again.plan_to(scene["q0"], scene["target"]).q, plan.q)  # seeded: the same plan
+    with pytest.raises(ValueError, match="joint_search"):
+        ELMPlanner(spec, scene["obstacles"], joint_search="yes")  # type: ignore[arg-type]
+
+
+def test_connect_joins_start_and_goals_by_free_motions(spec: ArmSpec) -> None:
+    from baselines.collision import CollisionChecker
+    from baselines.joint_search import connect
+
+    wall = np.array([[0.3, 0.0, 0.06]])
+    checker = CollisionChecker(spec, wall, margin=0.01)
+    q0 = np.r_[-1.2, np.zeros(5)]
+    goal = np.r_[1.2, np.zeros(5)]  # the straight motion sweeps the arm through the circle
+    assert not checker.motions_free(q0, goal)[0]
+    keys = connect(checker, q0, goal[None], np.random.default_rng(3))
+    assert keys is not None and keys.shape[0] > 2
+    np.testing.assert_array_equal(keys[0], q0)
+    np.testing.assert_array_equal(keys[-1], goal)
+    assert checker.motions_free(keys[:-1], keys[1:]).all()
+    assert np.all(within_limits(keys, spec))
+    np.testing.assert_array_equal(connect(checker, q0, goal[None], np.random.default_rng(3)), keys)
+    assert connect(checker, q0, np.zeros((0, 6)), np.random.default_rng(0)) is None
+    open_goal = np.r_[-1.0, np.zeros(5)]
+    np.testing.assert_array_equal(connect(checker, q0, open_goal[None], np.random.default_rng(0)), [q0, open_goal])
+
+
+def test_shorten_keeps_the_ends_and_free_motions_and_never_lengthens_a_joint(spec: ArmSpec) -> None:
+    from baselines.collision import CollisionChecker
+    from baselines.joint_search import connect, shorten
+
+    wall = np.array([[0.3, 0.0, 0.06]])
+    checker = CollisionChecker(spec, wall, margin=0.01)
+    q0, goal = np.r_[-1.2, np.zeros(5)], np.r_[1.2, np.zeros(5)]
+    keys = connect(checker, q0, goal[None], np.random.default_rng(3))
+    assert keys is not None
+    short = shorten(checker, keys, np.random.default_rng(0))
+    np.testing.assert_array_equal(short[0], q0)
+    np.testing.assert_array_equal(short[-1], goal)
+    assert checker.motions_free(short[:-1], short[1:]).all()
+    travel = np.abs(np.diff(keys, axis=0)).sum(axis=0)
+    assert np.all(np.abs(np.diff(short, axis=0)).sum(axis=0) <= travel + 1e-12)
+    assert np.abs(np.diff(short, axis=0)).max(axis=1).sum() < np.abs(np.diff(keys, axis=0)).max(axis=1).sum()
+    detour = np.array([q0, np.r_[-0.6, 0.5, np.zeros(4)], np.r_[-0.3, -0.5, np.zeros(4)], np.r_[-0.7, np.zeros(5)]])
+    np.testing.assert_array_equal(shorten(checker, detour, np.random.default_rng(0)), detour[[0, -1]])
