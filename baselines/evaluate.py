@@ -5,6 +5,7 @@
     python -m baselines.evaluate --suite default --ray            # a local Ray on every core
     python -m baselines.evaluate --suite default --ray auto       # the running Ray cluster
     python -m baselines.evaluate --suite default --resume         # skip what episodes.csv holds
+    python -m baselines.evaluate --suite default --policies elm --out docs/results --rescore   # elm's rows anew
     python -m baselines.evaluate --suite hard --policies elm ompl fabrik random   # 6, 12, 30, 40, 64 links
     python -m baselines.evaluate --suite small --policies fabrik --model ppo:RUN --shield   # each also shielded
     python -m baselines.evaluate --suite small --policies fabrik --shield --shield-margin 0.008   # as fabrik+shield@8mm
@@ -24,7 +25,7 @@ import statistics
 import sys
 import time
 import zipfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -144,7 +145,12 @@ def make_env(n_links: int, goal: bool = False, **kwargs: Any) -> gym.Env:
 
 
 # ------------------------------------------------------------------ policies
+#: The algorithms of sb3-contrib that a model may name.
+_CONTRIB = ("tqc", "trpo", "crossq")
+
+
 def _sb3_classes() -> dict[str, Any]:
+    """SB3's algorithm classes by lower-case name, with sb3-contrib's where it is installed."""
     import stable_baselines3 as sb3
 
     classes = {name.lower(): getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG", "DQN")}
@@ -231,6 +237,8 @@ class SB3Policy:
 
         torch.set_num_threads(1)  # small MLPs on the CPU: one thread is fastest
         classes = _sb3_classes()
+        if algo.lower() in _CONTRIB and algo.lower() not in classes:
+            raise ValueError(f"algo {algo!r} needs sb3-contrib: pip install '.[train]' (or pip install sb3-contrib)")
         if algo.lower() not in classes:
             raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
         model_path, stats = find_model(Path(path))
@@ -501,6 +509,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--resume", action="store_true", help="skip the episodes already in OUT/episodes.csv")
     parser.add_argument(
+        "--rescore", action="store_true",
+        help="score this run's episodes again in place of their rows in OUT/episodes.csv, keeping the rows of "
+        "other policies there; the summary is written from all of them",
+    )  # fmt: skip
+    parser.add_argument(
         "--ray",
         nargs="?",
         const="local",
@@ -671,10 +684,24 @@ def _progress_bar(total: int) -> Any:
     return tqdm(total=total, unit="episode", dynamic_ncols=True)
 
 
-def _canonical(results: list[EpisodeResult], plan: list[tuple[PolicySpec, Episode]]) -> list[EpisodeResult]:
-    """The results in the plan's order (rows of other runs last, in their order)."""
-    rank = {(spec.label, e.scenario, e.seed, e.n_links): i for i, (spec, e) in enumerate(plan)}
+def _canonical(
+    results: list[EpisodeResult],
+    plan: list[tuple[PolicySpec, Episode]],
+    first: Sequence[tuple[str, str, int, int]] = (),
+) -> list[EpisodeResult]:
+    """The results in the order of the keys ``first`` (a rescored file's rows), then of the plan, then the rest."""
+    rank = {key: i for i, key in enumerate(first)}
+    for spec, e in plan:
+        rank.setdefault((spec.label, e.scenario, e.seed, e.n_links), len(rank))
     return sorted(results, key=lambda r: rank.get(r.key, len(rank)))
+
+
+def _rescored(log_path: Path) -> list[EpisodeResult]:
+    """The rows ``--rescore`` starts from: every row of ``episodes.csv``; refused where there is none."""
+    rows = read_episodes(log_path)
+    if not rows:
+        raise UsageError(f"--rescore: {log_path} holds no episodes to score again (run without --rescore)")
+    return rows
 
 
 def _resumed(log_path: Path, plan: list[tuple[PolicySpec, Episode]]) -> set[tuple[str, str, int, int]]:
@@ -720,15 +747,21 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     args = parser.parse_args(argv)
     log_path = args.out / "episodes.csv"
     try:
+        if args.resume and args.rescore:
+            raise UsageError("--resume and --rescore exclude each other: --resume skips the rows --rescore replaces")
         plan = plan_run(args)
         done = _resumed(log_path, plan) if args.resume else set()
+        before = _rescored(log_path) if args.rescore else []
         ray = _join_ray(args)
     except (UsageError, ValueError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from exc
     todo = [(s, e) for s, e in plan if (s.label, e.scenario, e.seed, e.n_links) not in done]
     args.out.mkdir(parents=True, exist_ok=True)
-    log = EpisodeLog(log_path, resume=args.resume)
+    log = EpisodeLog(log_path, resume=args.resume or args.rescore)
+    if args.rescore:
+        planned = {(s.label, e.scenario, e.seed, e.n_links) for s, e in plan}
+        log.keep([r for r in before if r.key not in planned])
     bar = _progress_bar(len(todo))
 
     def sink(results: list[EpisodeResult]) -> None:
@@ -750,7 +783,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
             bar.close()
         if ray is not None:
             ray.shutdown()
-    results = _canonical(read_episodes(log_path), plan)
+    results = _canonical(read_episodes(log_path), plan, [r.key for r in before])
     log.rewrite(results)
     rows = summarise(results)
     failures = failure_counts(results)

@@ -148,6 +148,11 @@ class EpisodeLog:
         self.close()
         atomic_write_text(self.path, ",".join(_COLUMNS) + "\n" + "".join(_row_text(r) for r in results))
 
+    def keep(self, results: list[EpisodeResult]) -> None:
+        """Replace the file's rows by ``results`` atomically, and go on appending after them."""
+        self.rewrite(results)
+        self._file = open(self.path, "a", newline="")
+
 
 def check_out_folder(path: Path, flag: str = "--out") -> None:
     """Raise ``ValueError`` unless ``path`` is a folder, or can be made one, that this user can write.

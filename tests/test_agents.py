@@ -274,3 +274,11 @@ def test_the_reaching_config_trains_her_on_short_episodes_without_circles(tmp_pa
     config = (run / "HRMAvoidGoal-v0" / "config.yml").read_text()
     assert "n_obstacles" in config and "success_threshold" in config and "LeanHerReplayBuffer" in config
     assert "observe_command" in config  # where the lagging arm is going
+
+
+def test_a_contrib_algorithm_without_sb3_contrib_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(evaluate, "_sb3_classes", lambda: {"ppo": object})
+    with pytest.raises(ValueError, match=r"algo 'tqc' needs sb3-contrib"):
+        evaluate.SB3Policy("agents/trained/tqc/tqc-curriculum-0", "tqc")
+    with pytest.raises(ValueError, match=r"algo must be one of \['ppo'\], got 'sac'"):
+        evaluate.SB3Policy("agents/trained/tqc/tqc-curriculum-0", "sac")

@@ -337,3 +337,23 @@ def test_a_renamed_zoo_run_folder_keeps_its_observation_statistics(tmp_path) -> 
     bare.mkdir()
     (bare / "best_model.zip").write_bytes(b"")
     assert find_model(bare) == (bare / "best_model.zip", None)
+
+
+def test_rescore_replaces_a_policys_rows_in_place_and_keeps_the_others(tmp_path, capsys) -> None:
+    argv = ["--suite", "tiny", "--n-links", "6", "--out", str(tmp_path)]
+    evaluate.main([*argv, "--policies", "elm", "random"])
+    before, summary = _rows(tmp_path / "episodes.csv"), _rows(tmp_path / "evaluation.csv")
+    path = tmp_path / "episodes.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    stale = [line.replace(",True,", ",False,", 1) if line.startswith("elm,") else line for line in lines]
+    path.write_text("".join(stale))  # the expert's rows as an earlier planner left them
+    assert _rows(path) != before
+    evaluate.main([*argv, "--policies", "elm", "--rescore"])
+    assert _rows(path) == before  # the same rows in the same order, the expert's scored anew
+    assert _rows(tmp_path / "evaluation.csv") == summary  # written from every policy's rows
+    for flags, message in ((["--rescore", "--resume"], "exclude each other"), (["--rescore"], "holds no episodes")):
+        with pytest.raises(SystemExit):
+            evaluate.main(
+                ["--suite", "tiny", "--n-links", "6", "--out", str(tmp_path / "new"), "--policies", "elm", *flags]
+            )
+        assert message in capsys.readouterr().err
