@@ -245,18 +245,22 @@ def dagger_round(
     rng: np.random.Generator,
     expert: dict[str, Any] | None = None,
     intervention_weight: float = 0.0,
+    shield_labels: bool = False,
 ) -> tuple[Dataset, int]:
     """Student-driven episodes labelled by the expert; the new pairs and how many labels were made.
 
     ``expert``: keyword arguments of :class:`~baselines.expert.ELMExpert`, none for its defaults.
     ``intervention_weight``: where the student acts and the safety shield would change its
     action, the label weighs ``1 + intervention_weight`` in the loss (0: every label weighs 1).
+    ``shield_labels``: there the label is the shield's action instead of the expert's (the
+    student's own way past the circle, kept clear), so that the bare student learns to stop
+    where the shield would have stopped it.
     """
     from baselines.expert import ELMExpert
     from baselines.shield import SafetyShield
 
     labeller = ELMExpert(env, **(expert or {}))
-    shield = SafetyShield(env) if intervention_weight > 0.0 else None
+    shield = SafetyShield(env) if intervention_weight > 0.0 or shield_labels else None
     obs_list, act_list, weights = [], [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
@@ -265,21 +269,24 @@ def dagger_round(
             fresh = label == "fresh"
             expert_action, _ = labeller.predict(obs, episode_start=np.array([start or fresh]))
             obs_list.append(obs)
-            act_list.append(expert_action)
-            weight = 1.0
+            taught, weight = expert_action, 1.0
             if rng.random() < beta:
                 action = expert_action
             else:
                 action, _ = model.predict(obs, deterministic=True)
-                if shield is not None and shield.filter(obs, action)[1]:
-                    weight += intervention_weight
+                if shield is not None:
+                    safe, changed = shield.filter(obs, action)
+                    if changed:
+                        weight += intervention_weight
+                        taught = safe if shield_labels else taught
+            act_list.append(taught)
             weights.append(weight)
             obs, _, terminated, truncated, _ = env.step(action)
             start, done = False, terminated or truncated
     data = Dataset(
         np.array(obs_list, dtype=np.float32),
         np.array(act_list, dtype=np.float32),
-        np.array(weights, dtype=np.float32) if shield is not None else None,
+        np.array(weights, dtype=np.float32) if intervention_weight > 0.0 else None,
     )
     return data, len(data)
 
@@ -480,8 +487,17 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         "reaching it where that is free (baselines.expert.ELMExpert's finish_radius); 0: the plan's labels",
     )  # fmt: skip
     parser.add_argument(
+        "--joint-search", action="store_true",
+        help="the expert searches joint space where every end-effector route fails (ELMExpert's joint_search; "
+        "off: the labels of the shipped recipes)",
+    )  # fmt: skip
+    parser.add_argument(
         "--intervention-weight", type=float, default=0.0,
         help="a DAgger label where the safety shield would change the student's action weighs 1 + this in the loss",
+    )  # fmt: skip
+    parser.add_argument(
+        "--shield-labels", action="store_true",
+        help="a DAgger label where the safety shield would change the student's action is the shield's action",
     )  # fmt: skip
     parser.add_argument("--loss", choices=["nll", "mse"], default="nll")
     parser.add_argument("--student", choices=STUDENTS, default="gaussian", help="the student's action distribution")
@@ -535,7 +551,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     env = make_env(args.n_links, args.shield, args.env_kwargs)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    expert = {"margin": args.expert_margin, "finish_radius": args.finish_radius}
+    expert = {"margin": args.expert_margin, "finish_radius": args.finish_radius, "joint_search": args.joint_search}
     data = collect_demonstrations(env, args.episodes, expert=expert)
     layout: ObservationLayout = env.get_wrapper_attr("layout")
     if args.mirror:
@@ -561,7 +577,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
             break
         new, _ = dagger_round(
             model, env, args.round_episodes, args.beta**r, args.label, seed, rng, expert,
-            args.intervention_weight,
+            args.intervention_weight, args.shield_labels,
         )  # fmt: skip
         if args.mirror:
             new = new.with_mirror(layout)
