@@ -29,6 +29,9 @@ RESULTS = Path("docs/results")
 PEERS = {"elm": "elm", "ompl": "ompl (RRTConnect)", "fabrik": "fabrik", "dls-avoid": "dls-avoid", "random": "random"}
 
 
+#: Seeds a recipe needs for the leaderboard: fewer is an anecdote beside it.
+HEADLINE_SEEDS = 3
+
 #: What each of the suite's policies is, for the leaderboard.
 METHODS = {
     "elm": "the ELM expert (planner)",
@@ -166,11 +169,12 @@ def outside_scenes(root: Path) -> str:
         share = f"{int(r['elm_solved']) / anyone:.2f}" if anyone else "-"
         out.append([
             r["family"], r["n_links"], f"{r['elm_solved']} / {scenes}", r["elm_contacts"],
-            f"{r['elm_timeouts']} ({r['elm_timeouts_without_reason']})", f"{r['ompl_solved']} / {scenes}",
-            r["ompl_contacts"], str(anyone), share,
+            f"{r['elm_timeouts']} ({r['elm_timeouts_without_reason']})", f"{r['routes_solved']} / {scenes}",
+            r["routes_contacts"], f"{r['ompl_solved']} / {scenes}", r["ompl_contacts"], str(anyone), share,
         ])  # fmt: skip
-    header = ["scenes", "links", "ELM solved", "ELM contacts", "ELM time-outs (without a reason)", "OMPL solved"]
-    return _table([*header, "OMPL contacts", "solved by any", "ELM / any"], out)
+    header = ["scenes", "links", "ELM solved", "ELM contacts", "ELM time-outs (without a reason)"]
+    header += ["routes alone: solved", "contacts", "OMPL solved", "OMPL contacts", "solved by any", "ELM / any"]
+    return _table(header, out)
 
 
 def _her_table(root: Path, task: str) -> str:
@@ -217,15 +221,14 @@ def planner_ablation(root: Path) -> str:
 
 
 def leaderboard(root: Path) -> str:
-    """The expert, the peers and each recipe on the 300 ``random`` scenes of 6 links.
+    """The expert, the peers and each recipe of :data:`HEADLINE_SEEDS` or more seeds on the suite's 6-link scenes.
 
     A recipe trained over seeds on the current simulation (``docs/results/seeds/runs.json``)
-    shows the mean over its seeds with the 95 % interval (:func:`seed_interval`); one of a single
-    earlier run (``recipe`` in ``agents/agents.json``, and not among the seeds') shows that run.
+    shows the mean over its seeds with the 95 % interval (:func:`seed_interval`). Recipes of
+    fewer seeds, and single earlier runs, are in the documentation's recipe and agent tables.
     """
     suite = [r for r in _rows(root / "evaluation.csv") if r["scenario"] == "random" and r["n_links"] == "6"]
     peers = {r["policy"]: r for r in suite}
-    agents = {r["policy"]: r for r in _rows(root / "agents" / "evaluation.csv") if r["scenario"] == "random"}
     out = [
         [f"`{policy}`", METHODS[policy], "-", _num(peers[policy]["success_rate"], 3),
          _num(peers[policy]["collision_rate"], 3), "-", "-"]
@@ -233,19 +236,12 @@ def leaderboard(root: Path) -> str:
     ]  # fmt: skip
     runs, rows = _seed_runs(root)
     for recipe, mine in _recipes_of(runs).items():
+        if len(mine) < HEADLINE_SEEDS:
+            continue
         cells = [", ".join(f"`{Path(r['run']).name}`" for r in mine), recipe, str(len(mine))]
         for suffix in ("", "+shield"):
             cells += [_over_seeds(mine, rows, suffix, key)[0] for key in ("success_rate", "collision_rate")]
         out.append(cells)
-    seeded = {r["recipe"] for r in runs}
-    for a in json.loads((root / "agents" / "agents.json").read_text()):
-        if "recipe" in a and a["recipe"] not in seeded:
-            r, s = agents[a["label"]], agents[a["label"] + "+shield"]
-            short = re.search(r"`([^`]+)`", a["name"])
-            out.append([
-                f"`{short[1] if short else a['label']}`", a["recipe"], "1", _num(r["success_rate"], 3),
-                _num(r["collision_rate"], 3), _num(s["success_rate"], 3), _num(s["collision_rate"], 3),
-            ])  # fmt: skip
     header = ["policy", "method", "seeds", "success [95 % CI]", "contact", "behind the shield: success", "contact"]
     return _table(header, out)
 

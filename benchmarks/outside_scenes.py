@@ -9,8 +9,10 @@ limits); a target at the end effector of a random collision-free posture within 
 Scenes go in through ``reset(options={"obstacles", "target", "q0"})``. The generator is
 this file's own (numpy only), not ``hrm_gym.scenarios``.
 
-Prints, per arm: ELM's successes, contacts, time-outs, time-outs with no reason, and (with
-``--ompl``) the OMPL peer's; "solved by any" counts the scenes that some method solved.
+Prints, per arm: the ELM expert's successes, contacts, time-outs, time-outs with no reason, the
+successes of the expert without its joint-space search (``joint_search=False``: the
+equivalent-links routes alone), and (with ``--ompl``) the OMPL peer's; "solved by any" counts
+the scenes that some method solved.
 ``--out`` appends the rows to a CSV (``docs/results/outside/outside.csv`` holds the
 README's; ``python -m baselines.report`` turns it into the table).
 """
@@ -98,8 +100,8 @@ def main() -> None:
     )
     from baselines.expert import ELMExpert
 
-    print("| arm | ELM solved | ELM contacts | ELM time-outs | no reason | OMPL solved | OMPL contacts | any | s |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| arm | ELM solved | ELM contacts | ELM time-outs | no reason | routes alone", end="")
+    print(" | OMPL solved | OMPL contacts | any | s |\n|---|---|---|---|---|---|---|---|---|---|")
     for n in args.n_links:
         spec = arm_for(n)
         rng = np.random.default_rng(args.seed + n)
@@ -108,7 +110,7 @@ def main() -> None:
         env = gym.make(
             "HRMAvoid-v0", n_links=n, link_length=spec.link_length, link_width=spec.link_width, max_obstacles=12
         )
-        policies: dict[str, PlanFollowingPolicy] = {"elm": ELMExpert(env)}
+        policies: dict[str, PlanFollowingPolicy] = {"elm": ELMExpert(env), "routes": ELMExpert(env, joint_search=False)}
         if args.ompl:
             from baselines.peers import OMPLPolicy
 
@@ -132,8 +134,8 @@ def main() -> None:
         ompl = f"{sum(solved['ompl'])} | {contacts['ompl']}" if args.ompl else "- | -"
         seconds = time.perf_counter() - t0
         print(
-            f"| {n} | {sum(solved['elm'])} | {contacts['elm']} | {timeouts} | {silent} | {ompl} | {anyone} "
-            f"| {seconds:.0f} |",
+            f"| {n} | {sum(solved['elm'])} | {contacts['elm']} | {timeouts} | {silent} | {sum(solved['routes'])} "
+            f"| {ompl} | {anyone} | {seconds:.0f} |",
             flush=True,
         )
         for why, count in reasons.most_common():
@@ -143,7 +145,8 @@ def main() -> None:
             row = {
                 "family": family, "n_links": n, "scenes": args.scenes, "seed": args.seed,
                 "elm_solved": sum(solved["elm"]), "elm_contacts": contacts["elm"], "elm_timeouts": timeouts,
-                "elm_timeouts_without_reason": silent,
+                "elm_timeouts_without_reason": silent, "routes_solved": sum(solved["routes"]),
+                "routes_contacts": contacts["routes"],
                 "ompl_solved": sum(solved["ompl"]) if args.ompl else "",
                 "ompl_contacts": contacts["ompl"] if args.ompl else "",
                 "solved_by_any": int(anyone),

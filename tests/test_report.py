@@ -75,3 +75,14 @@ def test_one_run_is_shown_without_an_interval() -> None:
     assert report._over_seeds([{"label": "a"}], rows, "", "success_rate") == ["0.900", "-"]
     both = report._over_seeds([{"label": "a"}, {"label": "b"}], rows, "", "success_rate")
     assert both[0].startswith("0.800 [") and both[1] == "0.800"
+
+
+def test_the_leaderboard_holds_only_recipes_of_three_seeds_and_the_recipe_table_the_rest() -> None:
+    root = ROOT / "docs/results"
+    runs, _ = report._seed_runs(root)
+    counts = {recipe: len(mine) for recipe, mine in report._recipes_of(runs).items()}
+    board, table = report.leaderboard(root), report.recipes(root)
+    assert any(c < report.HEADLINE_SEEDS for c in counts.values())  # the split is tested on both kinds
+    for recipe, count in counts.items():
+        assert (f"| {recipe} | {count} |" in board) == (count >= report.HEADLINE_SEEDS)
+        assert f"| {recipe} | {count} |" in table
