@@ -235,8 +235,8 @@ def leaderboard(root: Path) -> str:
         for policy in PEERS
     ]  # fmt: skip
     runs, rows = _seed_runs(root)
-    for recipe, mine in _recipes_of(runs).items():
-        if len(mine) < HEADLINE_SEEDS:
+    for (recipe, n_links), mine in _recipes_of(runs).items():
+        if len(mine) < HEADLINE_SEEDS or n_links != 6:
             continue
         cells = [", ".join(f"`{Path(r['run']).name}`" for r in mine), recipe, str(len(mine))]
         for suffix in ("", "+shield"):
@@ -396,17 +396,28 @@ def _seed_interval(scores: tuple[float, ...]) -> tuple[float, float, float, floa
     return float(mean), float(iqm), float(low), float(high)
 
 
+def _arm(run: dict[str, Any]) -> int:
+    """The arm a seed run was trained on (``n_links`` of ``runs.json``, 6 where it says none)."""
+    return int(run.get("n_links", 6))
+
+
 def _seed_runs(root: Path) -> tuple[list[dict[str, Any]], dict[str, dict[str, str]]]:
+    """The seed runs of ``seeds/runs.json``, and the ``random`` row of each run (bare and shielded) on its arm."""
     runs = json.loads((root / "seeds" / "runs.json").read_text())
-    rows = {r["policy"]: r for r in _rows(root / "seeds" / "evaluation.csv") if r["scenario"] == "random"}
+    wanted = {(r["label"] + suffix, str(_arm(r))) for r in runs for suffix in ("", "+shield")}
+    rows = {
+        r["policy"]: r
+        for r in _rows(root / "seeds" / "evaluation.csv")
+        if r["scenario"] == "random" and (r["policy"], r["n_links"]) in wanted
+    }
     return runs, rows
 
 
-def _recipes_of(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
-    """The seed runs of each recipe, in the order the recipes first appear."""
-    out: dict[str, list[dict[str, Any]]] = {}
+def _recipes_of(runs: list[dict[str, Any]]) -> dict[tuple[str, int], list[dict[str, Any]]]:
+    """The seed runs of each recipe and arm, in the order they first appear."""
+    out: dict[tuple[str, int], list[dict[str, Any]]] = {}
     for r in runs:
-        out.setdefault(r["recipe"], []).append(r)
+        out.setdefault((r["recipe"], _arm(r)), []).append(r)
     return out
 
 
@@ -423,16 +434,16 @@ def _over_seeds(mine: list[dict[str, Any]], rows: dict[str, dict[str, str]], suf
 
 
 def recipes(root: Path) -> str:
-    """Each recipe over its seeds on the 300 ``random`` scenes of 6 links: mean, 95 % interval, IQM."""
+    """Each recipe over its seeds on the suite's ``random`` scenes of its arm: mean, 95 % interval, IQM."""
     runs, rows = _seed_runs(root)
     out = []
-    for recipe, mine in _recipes_of(runs).items():
-        cells = [recipe, str(len(mine))]
+    for (recipe, n_links), mine in _recipes_of(runs).items():
+        cells = [recipe, str(n_links), str(len(mine))]
         for suffix in ("", "+shield"):
             cells += _over_seeds(mine, rows, suffix, "success_rate")
             cells += _over_seeds(mine, rows, suffix, "collision_rate")[:1]
         out.append(cells)
-    header = ["recipe", "seeds", "success: mean [95 % CI]", "IQM", "contact: mean [95 % CI]"]
+    header = ["recipe", "links", "seeds", "success: mean [95 % CI]", "IQM", "contact: mean [95 % CI]"]
     return _table([*header, "behind the shield: success", "IQM", "contact"], out)
 
 
@@ -440,12 +451,13 @@ def recipe_runs(root: Path) -> str:
     """Every seed's run of :func:`recipes`, with what trained it."""
     runs, rows = _seed_runs(root)
     out = [
-        [r["recipe"], str(r["seed"]), f"`{r['run']}`", r["training"], _num(rows[r["label"]]["success_rate"], 3),
-         _num(rows[r["label"]]["collision_rate"], 3), _num(rows[r["label"] + "+shield"]["success_rate"], 3),
-         _num(rows[r["label"] + "+shield"]["collision_rate"], 3)]
+        [r["recipe"], str(_arm(r)), str(r["seed"]), f"`{r['run']}`", r["training"],
+         _num(rows[r["label"]]["success_rate"], 3), _num(rows[r["label"]]["collision_rate"], 3),
+         _num(rows[r["label"] + "+shield"]["success_rate"], 3), _num(rows[r["label"] + "+shield"]["collision_rate"], 3)]
         for r in runs
     ]  # fmt: skip
-    header = ["recipe", "seed", "run", "training", "success", "contact", "behind the shield: success", "contact"]
+    header = ["recipe", "links", "seed", "run", "training", "success", "contact", "behind the shield: success"]
+    header.append("contact")
     return _table(header, out)
 
 

@@ -80,9 +80,11 @@ def test_one_run_is_shown_without_an_interval() -> None:
 def test_the_leaderboard_holds_only_recipes_of_three_seeds_and_the_recipe_table_the_rest() -> None:
     root = ROOT / "docs/results"
     runs, _ = report._seed_runs(root)
-    counts = {recipe: len(mine) for recipe, mine in report._recipes_of(runs).items()}
+    counts = {key: len(mine) for key, mine in report._recipes_of(runs).items()}
     board, table = report.leaderboard(root), report.recipes(root)
     assert any(c < report.HEADLINE_SEEDS for c in counts.values())  # the split is tested on both kinds
-    for recipe, count in counts.items():
-        assert (f"| {recipe} | {count} |" in board) == (count >= report.HEADLINE_SEEDS)
-        assert f"| {recipe} | {count} |" in table
+    for (recipe, n_links), mine in report._recipes_of(runs).items():
+        headline = len(mine) >= report.HEADLINE_SEEDS and n_links == 6
+        assert all((f"`{Path(r['run']).name}`" in board) == headline for r in mine)
+        assert f"| {recipe} | {n_links} | {len(mine)} |" in table
+    assert any(n_links == 12 for _, n_links in counts)  # a recipe of another arm stays off the 6-link board
