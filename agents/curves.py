@@ -1,11 +1,13 @@
 """Learning curves: each recipe's success rate against environment steps, one panel per arm size.
 
-    python -m agents.curves [--out docs/learning_curves.png] [--results docs/results]
+    python -m agents.curves [--out docs/learning_curves.png] [--results docs/results] [--min-seeds 3]
 
-One line per recipe: the mean over its seeds (``docs/results/seeds/runs.json``) with the
-band of the seeds' range, or its one run (the entries of ``agents/agents.json`` and
-``agents-12/agents.json`` that name a ``recipe``). The curve of a run is its
-``evaluations.npz`` (the zoo's, or a fine-tuning's); the steps of a fine-tuning count the
+One line per recipe of at least ``--min-seeds`` runs (3, as on the leaderboard): the mean over
+its seeds (``docs/results/seeds/runs.json``) with the band of the seeds' range, or its one run
+(the entries of ``agents/agents.json`` and ``agents-12/agents.json`` that name a ``recipe``)
+where ``--min-seeds 1``. The curve of a run is its ``evaluations.npz`` (the zoo's, or a
+fine-tuning's), or for a student that only imitated the evaluations of its ``report.json``
+after each stage, at the steps it had labelled; the steps of a fine-tuning count the
 environment steps of the start it began from (the expert and DAgger episodes of a student,
 the PPO steps of a run it continued). The ELM expert's success on the suite's ``random``
 scenes of that arm is a horizontal line.
@@ -59,6 +61,17 @@ def _own_steps(run: Path) -> int:
     return _labelled_steps(data, data["stages"][-1])
 
 
+def _imitation_curve(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """Labelled steps and success of each evaluated stage of an imitation run's report, or ``None``."""
+    report = run / "report.json"
+    data = json.loads(report.read_text()) if report.is_file() else {}
+    stages = [s for s in data.get("stages", []) if s.get("success") is not None and int(s.get("labels", 0)) > 0]
+    if not stages:
+        return None
+    steps = np.array([_labelled_steps(data, s) for s in stages])
+    return steps, np.array([float(s["success"]) for s in stages])
+
+
 def _labelled_steps(report: dict, stage: dict) -> int:
     labels = int(stage["labels"])
     return labels // 2 if str(report.get("args", {}).get("mirror")) == "True" else labels
@@ -89,10 +102,14 @@ def recipe_runs(results: Path, root: Path = TRAINED) -> dict[int, dict[str, list
 
 
 def _curve(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """Environment steps and success rate of a run's evaluations, or ``None`` where it has none."""
+    """Environment steps and success rate of a run's evaluations, or ``None`` where it has none.
+
+    A fine-tuning's are its ``evaluations.npz``; a student that only imitated has its report's
+    evaluation after each stage (``report.json``), at the steps it had labelled by then.
+    """
     npz = run / "evaluations.npz"
     if not npz.is_file():
-        return None
+        return _imitation_curve(run)
     data = np.load(npz)
     if "successes" not in data.files or data["successes"].size == 0:
         return None
@@ -116,8 +133,11 @@ def _expert_success(results: Path, arm: int) -> float | None:
     return float(hits[0]["success_rate"]) if hits else None
 
 
-def plot_curves(out: Path, results: Path = Path("docs/results"), root: Path = TRAINED) -> Path:
-    """Draw every recipe's curve, one panel per arm size, into ``out`` (a PNG)."""
+def plot_curves(out: Path, results: Path = Path("docs/results"), root: Path = TRAINED, min_seeds: int = 3) -> Path:
+    """Draw the curve of every recipe of at least ``min_seeds`` runs, one panel per arm size, into ``out`` (a PNG).
+
+    The steps are on a log axis: imitation labels thousands of steps where RL takes millions.
+    """
     from baselines._plotting import pyplot
 
     plt = pyplot()
@@ -128,7 +148,7 @@ def plot_curves(out: Path, results: Path = Path("docs/results"), root: Path = TR
     for ax, (arm, recipes) in zip(axes[0], sorted(arms.items())):
         for recipe, runs in recipes.items():
             curves = [c for c in map(_curve, runs) if c is not None]
-            if not curves:
+            if not curves or len(curves) < min_seeds:
                 continue
             steps, mean, low, high = _mean_curve(curves)
             seeds = f"{len(curves)} seeds" if len(curves) > 1 else "1 run"
@@ -139,10 +159,11 @@ def plot_curves(out: Path, results: Path = Path("docs/results"), root: Path = TR
         if expert is not None:
             ax.axhline(expert, color="k", lw=1.5, label="ELM expert")
         ax.set_title(f"{arm} links")
+        ax.set_xscale("log")
         ax.set_xlabel("environment steps (with the start a fine-tuning began from)")
         ax.set_ylim(0, 1.05)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7)
     axes[0][0].set_ylabel("success rate (evaluation episodes)")
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")
@@ -155,15 +176,18 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("docs/learning_curves.png"))
     parser.add_argument("--results", type=Path, default=Path("docs/results"), help="the committed results folder")
+    parser.add_argument("--min-seeds", type=int, default=3, help="draw only the recipes of at least this many runs")
     args = parser.parse_args(argv)
     try:
+        if args.min_seeds < 1:
+            raise ValueError(f"--min-seeds must be >= 1, got {args.min_seeds}")
         check_out_folder(args.out.parent, "--out")
         if args.out.is_dir():
             raise ValueError(f"--out {args.out} is a folder; give the image's file name")
         _check_results(args.results)
     except ValueError as exc:
         parser.error(str(exc))
-    print(f"wrote {plot_curves(args.out, args.results)}")
+    print(f"wrote {plot_curves(args.out, args.results, min_seeds=args.min_seeds)}")
 
 
 def _check_results(path: Path) -> None:

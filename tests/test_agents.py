@@ -180,8 +180,15 @@ def test_learning_curves_draw_each_recipe_as_the_mean_of_its_seeds(tmp_path) -> 
     steps, mean, low, high = curves._mean_curve(both)
     assert steps.tolist() == [10, 20] and mean.tolist() == [0.5, 0.75]  # up to the shorter run
     assert low.tolist() == [0.0, 0.5] and high.tolist() == [1.0, 1.0]
-    out = curves.plot_curves(tmp_path / "curves.png", results, tmp_path / "trained")
+    out = curves.plot_curves(tmp_path / "curves.png", results, tmp_path / "trained", min_seeds=1)
     assert out.stat().st_size > 1000
+    student = tmp_path / "trained" / "student"
+    student.mkdir()
+    stages = [{"stage": "bc", "labels": 400, "success": 0.5}, {"stage": "dagger-1", "labels": 1000, "success": 0.75}]
+    (student / "report.json").write_text(json.dumps({"args": {"mirror": "True"}, "stages": stages}))
+    steps, success = curves._curve(student)
+    assert steps.tolist() == [200, 500] and success.tolist() == [0.5, 0.75]  # each label mirrored: half are steps
+    assert curves._curve(tmp_path / "trained" / "nothing") is None
 
 
 def test_a_fine_tuning_counts_the_steps_of_the_students_it_began_from(tmp_path) -> None:

@@ -87,6 +87,7 @@ BAD_LINES = [
     ("offpolicy", ["--max-minutes", "nan"], "--max-minutes"),
     ("curves", ["--out", "{file}/x.png"], "is a file"),
     ("curves", ["--results", "{file}"], "--results"),
+    ("curves", ["--min-seeds", "0"], "--min-seeds"),
 ]
 #: The flag each command writes its output under, and what its error line starts with.
 OUTPUT = {"train": ("-f", "hrm-train: error:"), "curves": ("--out", "")}
