@@ -246,6 +246,8 @@ def dagger_round(
     expert: dict[str, Any] | None = None,
     intervention_weight: float = 0.0,
     shield_labels: bool = False,
+    scenes: list[int] | None = None,
+    failed: set[int] | None = None,
 ) -> tuple[Dataset, int]:
     """Student-driven episodes labelled by the expert; the new pairs and how many labels were made.
 
@@ -255,6 +257,9 @@ def dagger_round(
     ``shield_labels``: there the label is the shield's action instead of the expert's (the
     student's own way past the circle, kept clear), so that the bare student learns to stop
     where the shield would have stopped it.
+    ``scenes``: the reset seeds of the episodes (``seed .. seed + episodes - 1`` if none);
+    ``failed``: where given, the seeds of the episodes that did not end in success are added to
+    it and those that did are taken out.
     """
     from baselines.expert import ELMExpert
     from baselines.shield import SafetyShield
@@ -262,9 +267,10 @@ def dagger_round(
     labeller = ELMExpert(env, **(expert or {}))
     shield = SafetyShield(env) if intervention_weight > 0.0 or shield_labels else None
     obs_list, act_list, weights = [], [], []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
+    for scene in scenes if scenes is not None else range(seed, seed + episodes):
+        obs, _ = env.reset(seed=scene)
         start, done = True, False
+        info: dict[str, Any] = {}
         while not done:
             fresh = label == "fresh"
             expert_action, _ = labeller.predict(obs, episode_start=np.array([start or fresh]))
@@ -281,14 +287,28 @@ def dagger_round(
                         taught = safe if shield_labels else taught
             act_list.append(taught)
             weights.append(weight)
-            obs, _, terminated, truncated, _ = env.step(action)
+            obs, _, terminated, truncated, info = env.step(action)
             start, done = False, terminated or truncated
+        if failed is not None:
+            (failed.discard if info.get("is_success") and not info.get("collision") else failed.add)(scene)
     data = Dataset(
         np.array(obs_list, dtype=np.float32),
         np.array(act_list, dtype=np.float32),
         np.array(weights, dtype=np.float32) if intervention_weight > 0.0 else None,
     )
     return data, len(data)
+
+
+def revisited_scenes(failed: set[int], share: float, episodes: int, seed: int, rng: np.random.Generator) -> list[int]:
+    """The reset seeds of a DAgger round: up to ``share`` of its episodes on scenes the student failed, the rest new.
+
+    The revisits are drawn from ``failed`` without repeats (in sorted order first, so that a
+    run is reproducible); the new scenes are ``seed``, ``seed + 1``, ... as without revisits.
+    """
+    pool = sorted(failed)
+    count = min(len(pool), int(share * episodes))
+    again = [pool[i] for i in rng.choice(len(pool), size=count, replace=False)] if count else []
+    return again + list(range(seed, seed + episodes - count))
 
 
 def evaluate(model: Any, env: gym.Env, episodes: int, seed: int = EVAL_SEED) -> dict[str, float]:
@@ -496,6 +516,11 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         help="a DAgger label where the safety shield would change the student's action weighs 1 + this in the loss",
     )  # fmt: skip
     parser.add_argument(
+        "--revisit", type=float, default=0.0,
+        help="share of a DAgger round's episodes spent again on training scenes the student failed in earlier "
+        "rounds (0: every round's scenes are new)",
+    )  # fmt: skip
+    parser.add_argument(
         "--shield-labels", action="store_true",
         help="a DAgger label where the safety shield would change the student's action is the shield's action",
     )  # fmt: skip
@@ -572,12 +597,14 @@ def main(argv: list[str] | None = None) -> list[Stage]:
     save(model, stages)
     seed = TRAIN_SEED + args.episodes
     dagger_episodes = 0
+    failed: set[int] = set()
     for r in range(1, args.rounds + 1):
         if args.dagger_minutes is not None and time.perf_counter() - t0 > 60.0 * args.dagger_minutes:
             break
+        scenes = revisited_scenes(failed, args.revisit, args.round_episodes, seed, rng)
         new, _ = dagger_round(
             model, env, args.round_episodes, args.beta**r, args.label, seed, rng, expert,
-            args.intervention_weight, args.shield_labels,
+            args.intervention_weight, args.shield_labels, scenes, failed,
         )  # fmt: skip
         if args.mirror:
             new = new.with_mirror(layout)
@@ -617,6 +644,8 @@ def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
     if min(args.net_arch) < 1:
         parser.error("--net-arch widths must be >= 1")
+    if not 0.0 <= args.revisit <= 1.0:
+        parser.error(f"--revisit must be a share in [0, 1], got {args.revisit}")
     if args.w_intervention < 0 or (args.w_intervention and not args.shield):
         parser.error("--w-intervention must be >= 0 and needs --shield")
     if args.validate == "shield" and not args.shield:

@@ -299,3 +299,25 @@ def test_intervention_weight_marks_the_steps_the_shield_would_change() -> None:
     np.testing.assert_array_equal(taught.actions[changed_rows], safe[changed_rows])
     np.testing.assert_array_equal(taught.actions[~changed_rows], plain.actions[~changed_rows])
     assert taught.weights is None and not np.array_equal(taught.actions, plain.actions)
+
+
+def test_a_round_revisits_the_scenes_the_student_failed_and_forgets_those_it_solved() -> None:
+    class Still:
+        """A student that never moves: it fails every scene whose target is not already reached."""
+
+        def predict(self, obs, deterministic=True):
+            return np.zeros(6, dtype=np.float32), None
+
+    env = imitate.make_env(6, env_kwargs={"n_obstacles": 2})
+    failed: set[int] = set()
+    imitate.dagger_round(Still(), env, 3, 0.0, "fresh", 500, np.random.default_rng(0), failed=failed)
+    assert failed == {500, 501, 502}
+    rng = np.random.default_rng(0)
+    scenes = imitate.revisited_scenes(failed, 0.5, 4, 600, rng)
+    assert len(scenes) == 4 and set(scenes[:2]) <= failed and scenes[2:] == [600, 601]
+    assert imitate.revisited_scenes(failed, 0.0, 4, 600, rng) == [600, 601, 602, 603]
+    assert imitate.revisited_scenes(set(), 1.0, 2, 7, rng) == [7, 8]
+    imitate.dagger_round(Still(), env, 0, 1.0, "fresh", 0, np.random.default_rng(0), scenes=[501], failed=failed)
+    assert failed == {500, 502}  # the expert drove (beta 1) and solved it
+    with pytest.raises(SystemExit):
+        imitate.main(["--revisit", "1.5"])
