@@ -1,9 +1,10 @@
 """Whether the learned agents touch circles in the same scenes: contacts by scene over many runs.
 
-    python benchmarks/shared_contacts.py [--results docs/results/seeds] [--match approach] [--scenario random]
+    python benchmarks/shared_contacts.py [--results docs/results/seeds] [--match approach] [--n-links 6]
 
 Reads the scored episodes of a results folder (``episodes.csv`` of ``baselines.evaluate``),
-takes every bare policy (no ``+shield``) whose label contains ``--match``, and prints each
+takes every bare policy (no ``+shield``) whose label contains ``--match`` on the ``--scenario``
+scenes of the ``--n-links`` arm (a seed names another scene on another arm), and prints each
 run's contacts, then how many scenes any run touched, how many every run touched, and the
 scenes touched most often: the median step of the contact (an episode ends at its first) beside
 the expert's steps to the target there. Contacts that fall on the same few scenes in every seed
@@ -19,12 +20,14 @@ from collections import Counter
 from pathlib import Path
 
 
-def contacts_by_run(rows: list[dict[str, str]], match: str, scenario: str) -> dict[str, dict[str, int]]:
+def contacts_by_run(rows: list[dict[str, str]], match: str, scenario: str, n_links: int) -> dict[str, dict[str, int]]:
     """The step of each contact (by scene seed) of each bare policy matching ``match``, by policy label."""
     runs: dict[str, dict[str, int]] = {}
     for r in rows:
         policy = r["policy"]
-        if r["scenario"] != scenario or policy.endswith("+shield") or match not in policy or policy == "elm":
+        if r["scenario"] != scenario or r["n_links"] != str(n_links) or policy == "elm":
+            continue
+        if policy.endswith("+shield") or match not in policy:
             continue
         touched = runs.setdefault(policy, {})
         if r["collision"] == "True":
@@ -38,6 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--results", type=Path, default=Path("docs/results/seeds"))
     parser.add_argument("--match", default="", help="keep the policies whose label contains this")
     parser.add_argument("--scenario", default="random")
+    parser.add_argument("--n-links", type=int, default=6, help="the arm whose episodes are read")
     parser.add_argument("--top", type=int, default=10, help="scenes listed")
     args = parser.parse_args(argv)
     path = args.results / "episodes.csv"
@@ -45,10 +49,15 @@ def main(argv: list[str] | None = None) -> None:
         raise ValueError(f"--results must be a folder holding episodes.csv, got {args.results}")
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    runs = contacts_by_run(rows, args.match, args.scenario)
+    runs = contacts_by_run(rows, args.match, args.scenario, args.n_links)
     if not runs:
-        raise ValueError(f"--match {args.match!r} names no bare policy on {args.scenario!r} in {path}")
-    expert = {r["seed"]: r for r in rows if r["policy"] == "elm" and r["scenario"] == args.scenario}
+        raise ValueError(
+            f"--match {args.match!r} names no bare policy on {args.scenario!r} at {args.n_links} links in {path}"
+        )
+    arm = str(args.n_links)
+    expert = {
+        r["seed"]: r for r in rows if r["policy"] == "elm" and r["scenario"] == args.scenario and r["n_links"] == arm
+    }
     for policy, touched in runs.items():
         print(f"{len(touched):3d} contacts  {policy}")
     count = Counter(seed for touched in runs.values() for seed in touched)

@@ -237,6 +237,29 @@ def test_the_time_out_table_counts_every_episode() -> None:
     assert all(0 <= r["end at a joint limit"] <= r["episodes"] for r in rows)
 
 
+def test_shared_contacts_counts_each_bare_run_on_one_arm(capsys) -> None:
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "shared_contacts.py"
+    module_spec = importlib.util.spec_from_file_location("shared_contacts", path)
+    assert module_spec is not None and module_spec.loader is not None
+    shared = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(shared)
+
+    def row(policy: str, seed: int, n_links: int, collision: bool, steps: int = 9) -> dict[str, str]:
+        return {"policy": policy, "scenario": "random", "seed": str(seed), "n_links": str(n_links),
+                "collision": str(collision), "steps": str(steps)}  # fmt: skip
+
+    rows = [
+        row("ppo:a", 1, 6, True, 4), row("ppo:a", 2, 6, False), row("ppo:b", 1, 6, True, 6),
+        row("ppo:b+shield", 2, 6, True), row("ppo:a", 2, 12, True), row("elm", 1, 6, False), row("tqc:c", 2, 6, True),
+    ]  # fmt: skip
+    assert shared.contacts_by_run(rows, "ppo:", "random", 6) == {"ppo:a": {"1": 4}, "ppo:b": {"1": 6}}
+    assert shared.contacts_by_run(rows, "ppo:", "random", 12) == {"ppo:a": {"2": 9}}
+    shared.main(["--match", "approach"])
+    assert "scenes touched by every run" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="--match"):
+        shared.main(["--match", "no-such-run"])
+
+
 def test_the_lean_her_buffer_keeps_what_compute_reward_reads_and_copies_it_for_free() -> None:
     import copy
 
