@@ -431,7 +431,8 @@ class HRMAvoidEnv(gym.Env):
             raise ValueError(
                 f"the scene has {scene.obstacles.shape[0]} obstacles, more than max_obstacles={self.max_obstacles}"
             )
-        if in_collision(scene.q0, self.spec_arm, scene.obstacles):
+        # A drawn random scene's start keeps clear of its circles and itself by construction.
+        if scene.name != "random" and in_collision(scene.q0, self.spec_arm, scene.obstacles):
             raise ValueError("options['q0']: the start posture collides with an obstacle or with itself")
 
     # ------------------------------------------------------------------- api
@@ -446,7 +447,10 @@ class HRMAvoidEnv(gym.Env):
         self.target = scene.target.copy()
         self._t = 0
         self._contacts = 0
-        self._sim = ArmSim(self.spec_arm, self.obstacles, scene.q0, self.physics)
+        if self._sim is not None and self._sim.spec == self.spec_arm and self._sim.config == self.physics:
+            self._sim.restart(self.obstacles, scene.q0)
+        else:
+            self._sim = ArmSim(self.spec_arm, self.obstacles, scene.q0, self.physics)
         self._sim.command(scene.q0, "position")
         if self.control == "velocity":
             self._sim.command(np.zeros(self.spec_arm.n_links), "velocity")

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from hrm_gym.kinematics import as_joints, chain_points, reach_postures
 from hrm_gym.spec import ArmSpec
-from hrm_gym.type_aliases import FloatArray, Obstacles, Points
+from hrm_gym.type_aliases import FloatArray, Joints, Obstacles, Points
 
 __all__ = [
     "as_obstacles",
@@ -34,6 +34,7 @@ __all__ = [
     "points_pair_clearances",
     "pair_gaps",
     "self_clearance_bound",
+    "postures_self_clear",
     "in_collision",
 ]
 
@@ -241,26 +242,82 @@ def _nearest_one(points: Points, circles: Obstacles) -> tuple[FloatArray, FloatA
     return distance, direction
 
 
+#: How far [m] beyond its margin a circle must be from the box around a link's positions
+#: for :func:`_circles_clear` to pass them without measuring each: far above the rounding of
+#: the exact distances, so the answers are the exact ones.
+_BOX_SLACK = 1e-9
+#: Consecutive postures whose positions of a link :func:`_circles_clear` puts in one box.
+_BOX_POSTURES = 8
+
+
+@njit(cache=True)
+def _link_boxes(points: Points) -> tuple[FloatArray, FloatArray]:
+    """Room for every link's frame in postures ``(T, n + 1, 2)``, ``(n, T, 6)``, and boxes around its positions.
+
+    The boxes ``(n, B, 4)``, ``[x_min, x_max, y_min, y_max]``, each hold a link's positions in
+    a run of :data:`_BOX_POSTURES` postures; :func:`_boxes_clear` fills in the
+    :func:`_link_frame` of a link in a posture where it needs it (column 5 set to 1).
+    """
+    count, links = points.shape[0], points.shape[1] - 1
+    blocks = (count + _BOX_POSTURES - 1) // _BOX_POSTURES
+    box = np.empty((links, blocks, 4))
+    for i in range(links):
+        for b in range(blocks):
+            box[i, b, 0] = box[i, b, 2] = np.inf
+            box[i, b, 1] = box[i, b, 3] = -np.inf
+        for t in range(count):
+            b = t // _BOX_POSTURES
+            for end in (i, i + 1):
+                x, y = points[t, end, 0], points[t, end, 1]
+                box[i, b, 0], box[i, b, 1] = min(box[i, b, 0], x), max(box[i, b, 1], x)
+                box[i, b, 2], box[i, b, 3] = min(box[i, b, 2], y), max(box[i, b, 3], y)
+    frames = np.zeros((links, count, 6))
+    return frames, box
+
+
+@njit(cache=True)
+def _boxes_clear(
+    points: Points, frames: FloatArray, box: FloatArray, circles: Obstacles, half_width: float, margin: float
+) -> np.ndarray:
+    """:func:`_circles_clear` of postures ``(T, n + 1, 2)`` whose :func:`_link_boxes` these are."""
+    links, count = frames.shape[0], frames.shape[1]
+    out = np.ones(circles.shape[0], dtype=np.bool_)
+    for k in range(circles.shape[0]):
+        cx, cy = circles[k, 0], circles[k, 1]
+        needed = circles[k, 2] + half_width + margin + _BOX_SLACK
+        for i in range(links):
+            for b in range(box.shape[1]):
+                dx = max(box[i, b, 0] - cx, 0.0, cx - box[i, b, 1])
+                dy = max(box[i, b, 2] - cy, 0.0, cy - box[i, b, 3])
+                if math.sqrt(dx * dx + dy * dy) >= needed:
+                    continue
+                for t in range(b * _BOX_POSTURES, min(count, (b + 1) * _BOX_POSTURES)):
+                    row = frames[i, t]
+                    if row[5] == 0.0:
+                        row[0], row[1], row[2], row[3], row[4] = _link_frame(points[t], i)
+                        row[5] = 1.0
+                    if _frame_circle(row[0], row[1], row[2], row[3], row[4], circles[k]) - half_width < margin:
+                        out[k] = False
+                        break
+                if not out[k]:
+                    break
+            if not out[k]:
+                break
+    return out
+
+
 @njit(cache=True)
 def _circles_clear(points: Points, circles: Obstacles, half_width: float, margin: float) -> np.ndarray:
     """Whether every link of postures ``(T, n + 1, 2)`` keeps ``margin`` from each circle, ``(K,)``.
 
     Each link's :func:`segment_circle_distance` less ``half_width``, compared with ``margin``
     (the arithmetic of :func:`link_clearances`), up to a circle's first link closer than that.
+    The positions of a link in :data:`_BOX_POSTURES` consecutive postures share a box (around
+    both ends); where a circle is farther than ``margin`` from it by :data:`_BOX_SLACK`, they
+    are clear of the circle and are not measured.
     """
-    count, links = points.shape[0], points.shape[1] - 1
-    frames = np.empty((count * links, 5))
-    for t in range(count):
-        for i in range(links):
-            frames[t * links + i] = _link_frame(points[t], i)
-    out = np.ones(circles.shape[0], dtype=np.bool_)
-    for k in range(circles.shape[0]):
-        for f in range(frames.shape[0]):
-            row = frames[f]
-            if _frame_circle(row[0], row[1], row[2], row[3], row[4], circles[k]) - half_width < margin:
-                out[k] = False
-                break
-    return out
+    frames, box = _link_boxes(points)
+    return _boxes_clear(points, frames, box, circles, half_width, margin)
 
 
 def circles_clear(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None, margin: float) -> np.ndarray:
@@ -271,9 +328,8 @@ def circles_clear(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None, marg
     first link that settles it.
     """
     q = as_joints(q, spec).reshape(-1, spec.n_links)
-    obs = as_obstacles(obstacles)
     pts = np.ascontiguousarray(chain_points(q, spec.link_length))
-    return _circles_clear(pts, obs, 0.5 * spec.link_width, margin)
+    return _circles_clear(pts, as_obstacles(obstacles), 0.5 * spec.link_width, margin)
 
 
 def clearance(q: ArrayLike, spec: ArmSpec, obstacles: ArrayLike | None) -> FloatArray:
@@ -354,6 +410,59 @@ def self_clearance_bound(q: ArrayLike, spec: ArmSpec) -> FloatArray:
         if spec.n_links >= 3
         else np.full(span.shape, np.inf)
     )
+
+
+@njit(cache=True)
+def _point_link(points: Points, p: int, link: int) -> tuple[float, float]:
+    """:func:`point_segment_distance` from joint point ``p`` to link ``link`` of one posture, and the cross product.
+
+    The cross product of the link with the point (from the link's start) is the orientation
+    :func:`points_pair_clearances` tests crossings by.
+    """
+    ax, ay = points[link, 0], points[link, 1]
+    abx, aby = points[link + 1, 0] - ax, points[link + 1, 1] - ay
+    apx, apy = points[p, 0] - ax, points[p, 1] - ay
+    denom = max(abx * abx + aby * aby, 1e-300)
+    t = min(max((apx * abx + apy * aby) / denom, 0.0), 1.0)
+    dx, dy = apx - t * abx, apy - t * aby
+    return math.sqrt(dx * dx + dy * dy), abx * apy - aby * apx
+
+
+@njit(cache=True)
+def _pair_clearance(points: Points, i: int, j: int, width: float) -> float:
+    """:func:`points_pair_clearances` of links ``i`` and ``j >= i + 2`` of one posture, operation for operation."""
+    d0, o0 = _point_link(points, i, j)
+    d1, o1 = _point_link(points, i + 1, j)
+    d2, o2 = _point_link(points, j, i)
+    d3, o3 = _point_link(points, j + 1, i)
+    crossing = o0 * o1 < 0 and o2 * o3 < 0
+    return (0.0 if crossing else min(min(d0, d1), min(d2, d3))) - width
+
+
+@njit(cache=True)
+def postures_self_clear(q: Joints, points: Points, link_length: float, width: float, margin: float) -> bool:
+    """Whether every posture ``q`` ``(T, n)`` (joint points ``(T, n + 1, 2)``) keeps more than ``margin`` from itself.
+
+    :func:`self_clearance` (between non-adjacent links) measured only where
+    :func:`self_clearance_bound` is below ``margin``, operation for operation.
+    """
+    n = q.shape[1]
+    if n < 3:
+        return math.inf > margin
+    for t in range(q.shape[0]):
+        phi, low, high = 0.0, math.inf, -math.inf
+        for i in range(n):
+            phi += q[t, i]
+            low, high = min(low, phi), max(high, phi)
+        span = high - low
+        bound = link_length * math.cos(0.5 * min(span, math.pi)) - width if span < math.pi else -math.inf
+        if bound >= margin:
+            continue
+        for i in range(n - 2):
+            for j in range(i + 2, n):
+                if _pair_clearance(points[t], i, j, width) <= margin:
+                    return False
+    return True
 
 
 def self_clearance(q: ArrayLike, spec: ArmSpec) -> FloatArray:

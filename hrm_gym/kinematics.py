@@ -54,6 +54,9 @@ def chain_points(q: Joints, link_length: float) -> Points:
     """
     if _one_posture(q):
         return _chain_one(q, float(link_length))
+    if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.ndim >= 2:
+        flat = _chain_many(np.ascontiguousarray(q.reshape(-1, q.shape[-1])), float(link_length))
+        return flat.reshape(q.shape[:-1] + flat.shape[-2:])
     phi = np.cumsum(q, axis=-1)
     out = np.zeros(q.shape[:-1] + (q.shape[-1] + 1, 2))
     out[..., 1:, 0] = np.cumsum(np.cos(phi), axis=-1)
@@ -65,6 +68,20 @@ def chain_points(q: Joints, link_length: float) -> Points:
 def _one_posture(a: object) -> bool:
     """Whether ``a`` is one posture's float array ``(n,)``, for the compiled path."""
     return isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64
+
+
+@njit(cache=True)
+def _chain_many(q: Joints, link_length: float) -> Points:
+    """:func:`chain_points` of postures ``(T, n)``, operation for operation as :func:`_chain_one` does each."""
+    out = np.zeros((q.shape[0], q.shape[1] + 1, 2))
+    for t in range(q.shape[0]):
+        phi, x, y = 0.0, 0.0, 0.0
+        for i in range(q.shape[1]):
+            phi += q[t, i]
+            x += math.cos(phi)
+            y += math.sin(phi)
+            out[t, i + 1, 0], out[t, i + 1, 1] = x * link_length, y * link_length
+    return out
 
 
 @njit(cache=True)

@@ -11,8 +11,10 @@ joint limits (:meth:`ArmSim._project`).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
+import weakref
 from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -22,7 +24,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 from llvmlite import ir
-from numba import carray, njit, types
+from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _chipmunk
@@ -84,22 +86,20 @@ class _SpaceCalls:
     through pymunk's batch functions on fixed arrays, in the order of Chipmunk's body
     iteration (the dynamic bodies as they were added, then the static ones).
     :attr:`addresses` and :attr:`motor_addresses` begin a simulation's address table
-    (:func:`_address_table`); they stay valid while this object and the space live.
+    (:func:`_address_table`); they stay valid while this object and the space it was last
+    bound to (:meth:`bind`) live.
 
     Args:
-        space: The space, with all its bodies added.
-        motors: The joints' motors, in joint order.
+        bodies: How many bodies the spaces hold.
     """
 
-    def __init__(self, space: pymunk.Space, motors: list[pymunk.SimpleMotor]) -> None:
-        self._space = space._space
-        probe = pymunk.batch.Buffer()
-        pymunk.batch.get_space_bodies(space, _STATE_FIELDS, probe)
-        rows = np.frombuffer(probe.float_buf(), dtype=np.float64).reshape(-1, 6)
-        #: The rows :meth:`write` puts into the space, ``(bodies, 6)``; the space's state when made.
-        self.out = rows.copy()
+    def __init__(self, bodies: int) -> None:
+        self._space: Any = _ffi.NULL
+        self._reader, self._writer, self._functions = _functions()
         #: What a read fills (beyond the rows, the slack pymunk's reader keeps free).
-        self.read_rows = np.zeros(self.out.size + _READ_SLACK)
+        self.read_rows = np.zeros(6 * bodies + _READ_SLACK)
+        #: The rows :meth:`write` puts into the space, ``(bodies, 6)``; the space's state when bound.
+        self.out = np.zeros((bodies, 6))
         self._read_buffer, self._write_buffer = pymunk.batch.Buffer(), pymunk.batch.Buffer()
         self._read_buffer.set_float_buf(self.read_rows)
         self._write_buffer.set_float_buf(self.out)
@@ -108,23 +108,18 @@ class _SpaceCalls:
         #: The ``num`` fields of the read and write arrays, which a call must start at 0.
         self.read_count = _count_field(self._read_buffer)
         self.write_count = _count_field(self._write_buffer)
-        self._reader = _ffi.addressof(_chipmunk, "pmSpaceBodyGetIteratorFuncBatched")
-        self._writer = _ffi.addressof(_chipmunk, "pmSpaceBodySetIteratorFuncBatched")
-        fixed = [
-            self._space,
-            _ffi.addressof(_chipmunk, "cpSpaceStep"),
-            _ffi.addressof(_chipmunk, "cpSimpleMotorSetRate"),
-            _ffi.addressof(_chipmunk, "cpSpaceSetIterations"),
-            _ffi.addressof(_chipmunk, "cpSpaceEachBody"),
-            self._reader,
-            self._writer,
-            self._read_data,
-            self._write_data,
-        ]
+        self.addresses: list[int] = []
+        self.motor_addresses: list[int] = []
+
+    def bind(self, space: Any, motors: list[Any]) -> None:
+        """Read and write ``space`` (all its bodies added) from now on; :attr:`out` gets its rows."""
+        self._space = space
+        self.out[:] = self.read(len(self.out))
         #: The addresses of the space, the C functions, the call data and the read and write
         #: arrays' ``num`` fields (the first entries of :func:`_address_table`), and of the motors.
-        self.addresses = [_address(c) for c in fixed] + [self.read_count.ctypes.data, self.write_count.ctypes.data]
-        self.motor_addresses = [_address(m._constraint) for m in motors]
+        self.addresses = [_address(space), *self._functions, _address(self._read_data), _address(self._write_data)]
+        self.addresses += [self.read_count.ctypes.data, self.write_count.ctypes.data]
+        self.motor_addresses = [_address(m) for m in motors]
 
     def read(self, count: int) -> FloatArray:
         """A copy of the first ``count`` bodies' rows ``(count, 6)``, as the space has them now."""
@@ -191,6 +186,16 @@ _TABLE_FIELDS = (
     _LEVER,
     _MOTORS,
 ) = range(len(_TABLE_FIELDS))
+
+
+@functools.cache
+def _functions() -> tuple[Any, Any, tuple[int, ...]]:
+    """The batch reader and writer, and the addresses of the C functions a control step calls, in table order."""
+    reader = _ffi.addressof(_chipmunk, "pmSpaceBodyGetIteratorFuncBatched")
+    writer = _ffi.addressof(_chipmunk, "pmSpaceBodySetIteratorFuncBatched")
+    names = ("cpSpaceStep", "cpSimpleMotorSetRate", "cpSpaceSetIterations", "cpSpaceEachBody")
+    functions = tuple(_address(_ffi.addressof(_chipmunk, f)) for f in names)
+    return reader, writer, (*functions, _address(reader), _address(writer))
 
 
 def _address(cdata: Any) -> int:
@@ -281,6 +286,95 @@ def _pointer_to(item: Any) -> Any:
 
 _float_pointer = _pointer_to(types.float64)
 _int32_pointer = _pointer_to(types.int32)
+
+
+@cfunc(types.void(types.intp, types.intp, types.intp), cache=True)
+def _count_touching(arbiter: int, space: int, counter: int) -> None:
+    """Chipmunk's pre-solve callback: one more pair in touch (Chipmunk calls it only for pairs with contacts).
+
+    Compiled, so that a physics step with contacts calls no Python and needs no interpreter lock.
+    """
+    count = carray(_float_pointer(counter), (1,))
+    count[0] += 1.0
+
+
+class _Parts:
+    """A Chipmunk space and its bodies, shapes and constraints, made and freed through Chipmunk's C API.
+
+    What pymunk's ``Space`` would hold, without its Python objects: they cost more to make than
+    the whole rest of a reset, and a simulation needs none of what they add. A compiled
+    pre-solve callback (:func:`_count_touching`) counts the pairs in touch, links with circles and
+    links with each other; :meth:`free` frees everything (run by a finalizer when the
+    simulation is collected).
+
+    Args:
+        config: Physical constants (gravity, damping, solver iterations).
+    """
+
+    def __init__(self, config: PhysicsConfig) -> None:
+        self._config = config
+        #: Pairs in touch counted since the count was last reset (what :func:`_count_touching` adds to).
+        self.touching = np.zeros(1)
+        self._callback = _ffi.cast("void(*)(struct cpArbiter *, struct cpSpace *, void *)", _count_touching.address)
+        self._counter = _ffi.cast("void *", self.touching.ctypes.data)
+        self.space: Any = _ffi.NULL
+        self._bodies: list[Any] = []
+        self._shapes: list[Any] = []
+        self._constraints: list[Any] = []
+        self.renew()
+
+    def renew(self) -> None:
+        """Free what there is and start an empty space, as a new one is made."""
+        self.free()
+        self.space = _chipmunk.cpSpaceNew()
+        _chipmunk.cpSpaceSetGravity(self.space, (0.0, -self._config.gravity))
+        _chipmunk.cpSpaceSetDamping(self.space, self._config.damping)
+        _chipmunk.cpSpaceSetCollisionSlop(self.space, 1e-4)
+        _chipmunk.cpSpaceSetIterations(self.space, self._config.iterations)
+        _chipmunk.cpSpaceSetCollisionBias(self.space, _COLLISION_BIAS)
+        for a, b in ((_LINK, _OBSTACLE), (_LINK, _LINK)):
+            handler = _chipmunk.cpSpaceAddCollisionHandler(self.space, a, b)
+            handler.preSolveFunc = self._callback
+            handler.userData = self._counter
+        self.touching[0] = 0.0
+
+    @property
+    def bodies(self) -> int:
+        """How many bodies are in the space."""
+        return len(self._bodies)
+
+    def add_body(self, body: Any) -> Any:
+        """Add ``body`` to the space; returns it."""
+        self._bodies.append(body)
+        _chipmunk.cpSpaceAddBody(self.space, body)
+        return body
+
+    def add_shape(self, shape: Any) -> None:
+        """Add ``shape`` (its body already in) to the space."""
+        self._shapes.append(shape)
+        _chipmunk.cpSpaceAddShape(self.space, shape)
+
+    def add_constraint(self, constraint: Any) -> None:
+        """Add ``constraint`` to the space."""
+        self._constraints.append(constraint)
+        _chipmunk.cpSpaceAddConstraint(self.space, constraint)
+
+    def free(self) -> None:
+        """Take everything out of the space, free it, then free the space (if there is one)."""
+        if self.space == _ffi.NULL:
+            return
+        for constraint in self._constraints:
+            _chipmunk.cpSpaceRemoveConstraint(self.space, constraint)
+            _chipmunk.cpConstraintFree(constraint)
+        for shape in self._shapes:
+            _chipmunk.cpSpaceRemoveShape(self.space, shape)
+            _chipmunk.cpShapeFree(shape)
+        for body in self._bodies:
+            _chipmunk.cpSpaceRemoveBody(self.space, body)
+            _chipmunk.cpBodyFree(body)
+        self._constraints, self._shapes, self._bodies = [], [], []
+        _chipmunk.cpSpaceFree(self.space)
+        self.space = _ffi.NULL
 
 
 #: Duration of a control step the defaults keep [s] (20 Hz).
@@ -438,13 +532,19 @@ class PhysicsConfig:
 
     def torques(self, spec: ArmSpec) -> FloatArray:
         """Motor torque of every joint ``(n,)`` [N m]."""
-        if self.max_torque is not None:
-            return np.full(spec.n_links, self.max_torque)
-        return joint_torques(spec, self.link_mass, self.gravity)
+        return np.array(_torques(self, spec))
 
     def step_travel(self, spec: ArmSpec) -> float:
         """Farthest a link point may move in one physics step [m]: half the link width."""
         return 0.5 * spec.link_width if spec.link_width > 0 else math.inf
+
+
+@functools.lru_cache(maxsize=64)
+def _torques(config: PhysicsConfig, spec: ArmSpec) -> tuple[float, ...]:
+    """:meth:`PhysicsConfig.torques`, worked out once per configuration and arm (every reset builds the motors)."""
+    if config.max_torque is not None:
+        return (float(config.max_torque),) * spec.n_links
+    return tuple(joint_torques(spec, config.link_mass, config.gravity).tolist())
 
 
 class ArmSim:
@@ -462,50 +562,21 @@ class ArmSim:
 
     def __init__(self, spec: ArmSpec, obstacles: Obstacles, q0: Joints, config: PhysicsConfig) -> None:
         self.spec, self.config = spec, config
-        self.space = pymunk.Space()
-        self.space.gravity = (0.0, -config.gravity)
-        self.space.damping = config.damping
-        self.space.collision_slop = 1e-4
-        self.space.iterations = config.iterations
-        self.space.collision_bias = _COLLISION_BIAS
-        self.bodies: list[pymunk.Body] = []
-        self.motors: list[pymunk.SimpleMotor] = []
-        self.pivots: list[pymunk.PivotJoint] = []
-        self.contacts = 0
-        #: What the last step's projection corrected: the largest joint excess past its
-        #: limit [rad] and the largest pivot gap [m] the substeps left (see :meth:`_project`).
-        self.correction = (0.0, 0.0)
-        #: Physics steps the last control step was cut into (see :meth:`_substeps`).
-        self.last_substeps = config.substeps
+        self._parts = _Parts(config)
+        weakref.finalize(self, self._parts.free)
         #: Set to keep where the links are after each physics step of a control step in
         #: ``substep_links``, ``(n, 3)`` rows ``[angle, x, y]`` of each link's origin (for the
         #: soak's contact audit; costs a state read per physics step).
         self.record_substeps = False
-        self.substep_links: list[FloatArray] | None = None
         #: The links' rows as the last step left them (what joint_state reads), updated in place;
         #: read from the space first where not ``_fresh``.
         self._links = np.zeros((spec.n_links, 6))
-        self._fresh = False
-        self._build_arm(np.asarray(q0, dtype=np.float64))
-        # The obstacles get a static body of their own: link 0 is pinned to the space's
-        # static body with collide_bodies=False, which would drop every link-0 contact.
-        self.ground = pymunk.Body(body_type=pymunk.Body.STATIC)
-        self.space.add(self.ground)
-        for x, y, r in np.asarray(obstacles, dtype=np.float64).reshape(-1, 3):
-            shape = pymunk.Circle(self.ground, float(r), offset=(float(x), float(y)))
-            shape.collision_type = _OBSTACLE
-            shape.friction = 0.5
-            self.space.add(shape)
-        self.space.on_collision(_LINK, _OBSTACLE, pre_solve=self._count_contact)
-        self.space.on_collision(_LINK, _LINK, pre_solve=self._count_contact)
-        self.targets = np.asarray(q0, dtype=np.float64).copy()
+        self.targets = np.zeros(spec.n_links)
         self.speeds = np.zeros(spec.n_links)
         self._integral = np.zeros(spec.n_links)
-        self.mode = "position"
-        # What a pickle needs to rebuild this exact state; one entry per command and step.
-        self._obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3).copy()
-        self._q0 = np.asarray(q0, dtype=np.float64).copy()
-        self._log: list[tuple[str, np.ndarray | None]] = []
+        self._motor_rates = np.zeros(spec.n_links)
+        self._step_travel = config.step_travel(spec)
+        self._lever = spec.link_length * np.arange(spec.n_links, 0, -1, dtype=np.float64)
         # What every step's plan reads (see _plan_step): link length, link width, joint limit,
         # control period, physics step, step travel, servo gain, integral gain, largest joint
         # speed, largest point speed, base and most physics steps, solver iterations.
@@ -527,52 +598,101 @@ class ArmSim:
                 config.iterations,
             ]
         )
-        self._motor_rates = np.zeros(spec.n_links)
-        self._space_iterations = config.iterations
-        self._io = _SpaceCalls(self.space, self.motors)
+        self._io = _SpaceCalls(spec.n_links + 2)  # the links, the space's static body and the ground
         self._rows = self._io.out
+        self._start(obstacles, q0)
+
+    def restart(self, obstacles: Obstacles, q0: Joints) -> None:
+        """Start a new episode in this simulation: afterwards it is what ``ArmSim(spec, obstacles, q0, config)`` is.
+
+        The space is made anew (Chipmunk keeps no state from the last episode); the arrays
+        and the compiled code's calls are kept, which is most of what building costs.
+        """
+        self._parts.renew()
+        self.record_substeps = False
+        self._start(obstacles, q0)
+
+    def _start(self, obstacles: Obstacles, q0: Joints) -> None:
+        """Build the arm at ``q0`` among ``obstacles`` in the (empty) space and set every episode's state."""
+        config = self.config
+        #: The Chipmunk space (a ``cpSpace *``), alive while this simulation is and until :meth:`restart`.
+        self.space = self._parts.space
+        #: The links' bodies and the joints' motors, in order (Chipmunk pointers).
+        self.bodies: list[Any] = []
+        self.motors: list[Any] = []
+        #: What the last step's projection corrected: the largest joint excess past its
+        #: limit [rad] and the largest pivot gap [m] the substeps left (see :meth:`_project`).
+        self.correction = (0.0, 0.0)
+        #: Physics steps the last control step was cut into (see :meth:`_substeps`).
+        self.last_substeps = config.substeps
+        self.substep_links: list[FloatArray] | None = None
+        self._fresh = False
+        q0 = np.asarray(q0, dtype=np.float64)
+        self._build_arm(q0)
+        # The obstacles get a static body of their own: link 0 is pinned to the space's
+        # static body with collide_bodies=False, which would drop every link-0 contact.
+        ground = self._parts.add_body(_chipmunk.cpBodyNewStatic())
+        for x, y, r in np.asarray(obstacles, dtype=np.float64).reshape(-1, 3).tolist():
+            shape = _chipmunk.cpCircleShapeNew(ground, r, (x, y))
+            _chipmunk.cpShapeSetCollisionType(shape, _OBSTACLE)
+            _chipmunk.cpShapeSetFriction(shape, 0.5)
+            self._parts.add_shape(shape)
+        self.targets[:] = q0
+        self.speeds[:] = 0.0
+        self._integral[:] = 0.0
+        self._motor_rates[:] = 0.0
+        self.mode = "position"
+        # What a pickle needs to rebuild this exact state; one entry per command and step.
+        self._obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3).copy()
+        self._q0 = q0.copy()
+        self._log: list[tuple[str, np.ndarray | None]] = []
+        self._space_iterations = config.iterations
+        self._io.bind(self.space, self.motors)
         self._table = _address_table(self)
 
     def _build_arm(self, q0: Joints) -> None:
-        spec, cfg = self.spec, self.config
+        """Add the links, their pivots, limits and motors, in the order pymunk's ``Space.add`` would."""
+        spec, cfg, parts = self.spec, self.config, self._parts
         l0, radius = spec.link_length, 0.5 * spec.link_width
-        moment = pymunk.moment_for_segment(cfg.link_mass, (0, 0), (l0, 0), radius)
-        prev = self.space.static_body
+        moment = _chipmunk.cpMomentForSegment(cfg.link_mass, (0.0, 0.0), (l0, 0.0), radius)
+        prev = parts.add_body(_chipmunk.cpBodyNewStatic())
         phi, pos = 0.0, (0.0, 0.0)
-        torques = cfg.torques(spec)
-        self._step_travel = cfg.step_travel(spec)
-        self._lever = spec.link_length * np.arange(spec.n_links, 0, -1, dtype=np.float64)
-        parts: list[Any] = []
-        # Chipmunk's setters called directly: pymunk's properties only pass these values on,
-        # and a reset builds some 30 objects.
-        for i in range(spec.n_links):
-            phi += float(q0[i])
-            body = pymunk.Body(cfg.link_mass, moment)
-            _chipmunk.cpBodySetPosition(body._body, pos)
-            _chipmunk.cpBodySetAngle(body._body, phi)
-            shape = pymunk.Segment(body, (0, 0), (l0, 0), radius)
-            _chipmunk.cpShapeSetCollisionType(shape._shape, _LINK)
-            _chipmunk.cpShapeSetFriction(shape._shape, 0.5)
-            anchor_prev = (0.0, 0.0) if i == 0 else (l0, 0.0)
-            pivot = pymunk.PivotJoint(prev, body, anchor_prev, (0.0, 0.0))
-            _chipmunk.cpConstraintSetCollideBodies(pivot._constraint, False)
-            limit = pymunk.RotaryLimitJoint(prev, body, -spec.joint_limit, spec.joint_limit)
-            motor = pymunk.SimpleMotor(prev, body, 0.0)
-            _chipmunk.cpConstraintSetMaxForce(motor._constraint, float(torques[i]))
-            _chipmunk.cpConstraintSetErrorBias(pivot._constraint, _ERROR_BIAS)
-            _chipmunk.cpConstraintSetErrorBias(limit._constraint, _ERROR_BIAS)
-            parts += (body, shape, pivot, limit, motor)
-            self.bodies.append(body)
-            self.pivots.append(pivot)
+        torques = _torques(cfg, spec)
+        links = []
+        for i, angle in enumerate(np.asarray(q0, dtype=np.float64).tolist()):
+            phi += angle
+            body = _chipmunk.cpBodyNew(cfg.link_mass, moment)
+            _chipmunk.cpBodySetPosition(body, pos)
+            _chipmunk.cpBodySetAngle(body, phi)
+            shape = _chipmunk.cpSegmentShapeNew(body, (0.0, 0.0), (l0, 0.0), radius)
+            _chipmunk.cpShapeSetCollisionType(shape, _LINK)
+            _chipmunk.cpShapeSetFriction(shape, 0.5)
+            pivot = _chipmunk.cpPivotJointNew2(prev, body, (0.0, 0.0) if i == 0 else (l0, 0.0), (0.0, 0.0))
+            _chipmunk.cpConstraintSetCollideBodies(pivot, False)
+            limit = _chipmunk.cpRotaryLimitJointNew(prev, body, -spec.joint_limit, spec.joint_limit)
+            motor = _chipmunk.cpSimpleMotorNew(prev, body, 0.0)
+            _chipmunk.cpConstraintSetMaxForce(motor, torques[i])
+            _chipmunk.cpConstraintSetErrorBias(pivot, _ERROR_BIAS)
+            _chipmunk.cpConstraintSetErrorBias(limit, _ERROR_BIAS)
+            links.append((body, shape, pivot, limit, motor))
             self.motors.append(motor)
             prev = body
             pos = (pos[0] + l0 * math.cos(phi), pos[1] + l0 * math.sin(phi))
-        self.space.add(*parts)
+        # pymunk's Space.add puts the bodies in first, then the rest in the order given.
+        self.bodies = [parts.add_body(body) for body, *_ in links]
+        for _, shape, pivot, limit, motor in links:
+            parts.add_shape(shape)
+            for constraint in (pivot, limit, motor):
+                parts.add_constraint(constraint)
 
-    def _count_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        del space, data
-        if arbiter.contact_point_set.points:
-            self.contacts += 1
+    @property
+    def contacts(self) -> int:
+        """Pairs in touch (a link with a circle or another link) counted over the last control step's physics steps."""
+        return int(self._parts.touching[0])
+
+    @contacts.setter
+    def contacts(self, value: int) -> None:
+        self._parts.touching[0] = value
 
     # --------------------------------------------------------------- pickling
     def __getstate__(self) -> dict:
@@ -631,12 +751,10 @@ class ArmSim:
 
     def pivot_drift(self) -> float:
         """Largest distance between the two anchors of any pivot [m]: how loose the joints are."""
-        worst = 0.0
-        for pivot in self.pivots:
-            a = pivot.a.local_to_world(pivot.anchor_a)
-            b = pivot.b.local_to_world(pivot.anchor_b)
-            worst = max(worst, math.hypot(a[0] - b[0], a[1] - b[1]))
-        return worst
+        rows, l0 = self._body_state(), self.spec.link_length
+        ends = rows[:, 1:3] + l0 * np.stack((np.cos(rows[:, 0]), np.sin(rows[:, 0])), axis=1)
+        anchors = np.vstack(([0.0, 0.0], ends[:-1]))  # where each link's pivot is on its parent
+        return float(np.hypot(*(rows[:, 1:3] - anchors).T).max())
 
     # ---------------------------------------------------------------- control
     def command(self, values: FloatArray, mode: str) -> None:
@@ -686,7 +804,7 @@ class ArmSim:
         """:func:`_substeps` through pymunk's API, keeping the links after each physics step in ``substep_links``."""
         self.substep_links = []
         for _ in range(count):
-            self.space.step(dt)
+            _chipmunk.cpSpaceStep(self.space, dt)
             self.substep_links.append(self._body_state()[:, :3])
         self._links[:] = self._body_state()
         return _step_error(self._links, self.spec.joint_limit, self.spec.link_length)
@@ -804,17 +922,19 @@ def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:
     """Seconds a plain pymunk loop takes to run ``sim``'s space through a control step per row of ``rates``.
 
     The floor under the env's step, for benchmarks: each row ``(n,)`` is written to the
-    motors through pymunk's API, then ``substeps`` calls of ``Space.step`` at the base physics
-    step and the base solver iterations; no servo, substep choice, projection or reading.
+    motors (Chipmunk's setter, which pymunk's ``rate`` property calls), then ``substeps``
+    calls of Chipmunk's ``cpSpaceStep`` through pymunk's binding at the base physics step and
+    the base solver iterations; no servo, substep choice, projection or reading.
     """
-    cfg = sim.config
-    sim.space.iterations = cfg.iterations
+    cfg, space = sim.config, sim.space
+    _chipmunk.cpSpaceSetIterations(space, cfg.iterations)
+    set_rate, step = _chipmunk.cpSimpleMotorSetRate, _chipmunk.cpSpaceStep
     start = time.perf_counter()
     for row in np.asarray(rates, dtype=np.float64).tolist():
         for motor, rate in zip(sim.motors, row):
-            motor.rate = rate
+            set_rate(motor, rate)
         for _ in range(cfg.substeps):
-            sim.space.step(cfg.dt)
+            step(space, cfg.dt)
     return time.perf_counter() - start
 
 

@@ -12,19 +12,23 @@ from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
+from numba import njit
 
 from hrm_gym.geometry import (
+    _boxes_clear,
+    _link_boxes,
     as_obstacles,
     circles_clear,
     link_clearances,
+    postures_self_clear,
     segment_circle_distance,
     self_clearance,
     self_clearance_bound,
 )
-from hrm_gym.kinematics import chain_points, max_point_travel
+from hrm_gym.kinematics import _chain_many, _chain_one, chain_points, max_point_travel
 from hrm_gym.paths import line_arc_line
 from hrm_gym.spec import ArmSpec
-from hrm_gym.type_aliases import Joints, Obstacles, Points
+from hrm_gym.type_aliases import FloatArray, Joints, Obstacles, Points
 
 __all__ = [
     "Scene",
@@ -173,56 +177,177 @@ def random_scene(
     scale = spec.reach / _REF_REACH
     if clearance_min is None:
         clearance_min = 0.02 * scale
-    if n_obstacles is None:
-        n_obstacles = int(rng.integers(0, max_obstacles + 1))
-    lim = spec.joint_limit
-    q0 = np.clip(rng.uniform(-0.25, 0.25, spec.n_links), -lim, lim)
+    found, circles, target, witness = _draw_random(
+        rng,
+        spec.n_links,
+        spec.link_length,
+        spec.link_width,
+        spec.joint_limit,
+        float(clearance_min),
+        -1 if n_obstacles is None else int(n_obstacles),
+        int(max_obstacles),
+    )
+    if not found:  # pragma: no cover - only for arms whose links are nearly as wide as long
+        raise RuntimeError("could not draw a goal posture free of self-collision for this arm")
+    return Scene("random", circles, witness[0].copy(), target, witness=witness)
+
+
+@njit(cache=True)
+def _lerp(q_from: Joints, q_to: Joints, link_length: float, max_move: float) -> Joints:
+    """:func:`_straight_motion`, compiled: ``numpy.linspace`` and the travel bound, operation for operation."""
+    n = q_from.shape[0]
+    travel = 0.0
+    for i in range(n):
+        travel += abs(q_to[i] - q_from[i]) * (link_length * (n - i))
+    count = max(2, int(math.ceil(travel / max_move)) + 1)
+    step = 1.0 / (count - 1)
+    out = np.empty((count, n))
+    for t in range(count):
+        f = 1.0 if t == count - 1 else float(t) * step + 0.0
+        for i in range(n):
+            out[t, i] = q_from[i] + f * (q_to[i] - q_from[i])
+    return out
+
+
+@njit(cache=True)
+def _circles_ok(
+    cand: Obstacles,
+    points: Points,
+    frames: FloatArray,
+    box: FloatArray,
+    target: Points,
+    half_width: float,
+    clearance_min: float,
+) -> np.ndarray:
+    """:func:`_candidates_ok`, compiled, on the witness's :func:`~hrm_gym.geometry._link_boxes`."""
+    ok = np.empty(cand.shape[0], dtype=np.bool_)
+    for k in range(cand.shape[0]):
+        to_target = math.hypot(target[0] - cand[k, 0], target[1] - cand[k, 1]) - cand[k, 2] >= 2.0 * clearance_min
+        ok[k] = to_target and math.hypot(cand[k, 0], cand[k, 1]) - cand[k, 2] > 2.0 * clearance_min
+    if ok.any():
+        ok[ok] = _boxes_clear(points, frames, box, cand[ok], half_width, clearance_min)
+    return ok
+
+
+@njit(cache=True)
+def _draw_random(
+    rng: np.random.Generator,
+    n: int,
+    l0: float,
+    width: float,
+    lim: float,
+    clearance_min: float,
+    n_obstacles: int,
+    max_obstacles: int,
+) -> tuple[bool, Obstacles, Points, Joints]:
+    """The draws and tests of :func:`random_scene`, compiled, in its order and arithmetic.
+
+    ``n_obstacles`` below 0 draws it from ``0..max_obstacles``. Returns whether a goal posture
+    was found, the circles ``(K, 3)``, the target and the witness ``(3, n)`` (start, middle
+    and goal postures).
+    """
+    count = int(rng.integers(0, max_obstacles + 1)) if n_obstacles < 0 else n_obstacles
+    found, keyframes, target, points = _draw_witness(rng, n, l0, width, lim, clearance_min)
+    if not found:
+        return found, np.empty((0, 3)), target, keyframes
+    direct = _lerp(keyframes[0], keyframes[2], l0, clearance_min)
+    circles = _draw_circles(rng, direct, points, target, l0, width, clearance_min, count)
+    return found, circles, target, keyframes
+
+
+@njit(cache=True)
+def _draw_witness(
+    rng: np.random.Generator, n: int, l0: float, width: float, lim: float, clearance_min: float
+) -> tuple[bool, Joints, Points, Points]:
+    """The start, middle and goal postures ``(3, n)`` of a random scene, its target and the witness's joint points.
+
+    The first value is whether a goal posture free of self-collision was found.
+    """
+    reach = n * l0
+    q0 = np.minimum(np.maximum(rng.uniform(-0.25, 0.25, n), -lim), lim)
     q0[0] = rng.uniform(-0.8, 0.8) * min(lim, 1.2)
-    shrink = 6.0 / max(spec.n_links, 6)
+    shrink = 6.0 / max(n, 6)
+    start = _chain_one(q0, l0)[-1]
+    keyframes = np.empty((3, n))
+    keyframes[0] = q0
     for _ in range(10_000):
-        q_goal = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * shrink
+        q_goal = rng.uniform(-0.7 * lim, 0.7 * lim, n) * shrink
         q_goal[0] = rng.uniform(-lim, lim)
-        q_mid = rng.uniform(-0.7 * lim, 0.7 * lim, spec.n_links) * shrink
+        q_mid = rng.uniform(-0.7 * lim, 0.7 * lim, n) * shrink
         q_mid[0] = rng.uniform(-lim, lim)
-        target = chain_points(q_goal, spec.link_length)[-1]
-        far = np.linalg.norm(target - chain_points(q0, spec.link_length)[-1]) > 0.15 * spec.reach
-        if not (far and np.hypot(*target) > 0.25 * spec.reach):
+        target = _chain_one(q_goal, l0)[-1]
+        dx, dy = target[0] - start[0], target[1] - start[1]
+        if not (math.sqrt(dx * dx + dy * dy) > 0.15 * reach and math.hypot(target[0], target[1]) > 0.25 * reach):
             continue
         # Sampled so no link point moves more than clearance_min between samples: the whole
         # motion then keeps at least half of clearance_min.
-        legs = (_straight_motion(q0, q_mid, spec, clearance_min), _straight_motion(q_mid, q_goal, spec, clearance_min))
-        witness = np.vstack(legs)
-        if _self_clear(witness, spec, 0.25 * spec.link_width):
-            break
-    else:  # pragma: no cover - only for arms whose links are nearly as wide as long
-        raise RuntimeError("could not draw a goal posture free of self-collision for this arm")
-    direct = _straight_motion(q0, q_goal, spec, clearance_min)
-    circles: list[np.ndarray] = []
-    if n_obstacles > 0:
-        # The first circle sits on a link point of the straight joint move (so that move
-        # collides), where it keeps clear of the witness.
-        pts = chain_points(direct[rng.integers(0, len(direct), _CHUNK)], spec.link_length)
-        links = rng.integers(0, spec.n_links, _CHUNK)
-        s = rng.uniform(0.0, 1.0, _CHUNK)[:, None]
-        rows = np.arange(_CHUNK)
-        centres = (1 - s) * pts[rows, links] + s * pts[rows, links + 1]
-        cand = np.column_stack((centres, rng.uniform(0.02, 0.06, _CHUNK) * scale))
-        ok = _candidates_ok(cand, witness, target, spec, clearance_min)
+        witness = np.concatenate((_lerp(q0, q_mid, l0, clearance_min), _lerp(q_mid, q_goal, l0, clearance_min)))
+        points = _chain_many(witness, l0)
+        if postures_self_clear(witness, points, l0, width, 0.25 * width):
+            keyframes[1], keyframes[2] = q_mid, q_goal
+            return True, keyframes, target, points
+    return False, keyframes, start, np.empty((0, n + 1, 2))
+
+
+@njit(cache=True)
+def _draw_circles(
+    rng: np.random.Generator,
+    direct: Joints,
+    points: Points,
+    target: Points,
+    l0: float,
+    width: float,
+    clearance_min: float,
+    count: int,
+) -> Obstacles:
+    """Up to ``count`` circles ``(K, 3)`` clear of the witness (its joint points), as :func:`random_scene` draws them.
+
+    The first sits on a link point of the straight joint move ``direct`` (so that move
+    collides), the others anywhere; each keeps ``clearance_min`` from the witness, twice that
+    from the target and does not overlap another.
+    """
+    n = points.shape[1] - 1
+    scale = n * l0 / _REF_REACH
+    frames, box = _link_boxes(points)
+    circles = np.empty((count, 3))
+    kept = 0
+    if count > 0:
+        pts = _chain_many(direct[rng.integers(0, len(direct), _CHUNK)], l0)
+        links = rng.integers(0, n, _CHUNK)
+        s = rng.uniform(0.0, 1.0, _CHUNK)
+        cand = np.empty((_CHUNK, 3))
+        for k in range(_CHUNK):
+            for c in range(2):
+                cand[k, c] = (1 - s[k]) * pts[k, links[k], c] + s[k] * pts[k, links[k] + 1, c]
+        cand[:, 2] = rng.uniform(0.02, 0.06, _CHUNK) * scale
+        ok = _circles_ok(cand, points, frames, box, target, 0.5 * width, clearance_min)
         if ok.any():
-            circles.append(cand[np.flatnonzero(ok)[0]])
+            circles[0] = cand[np.flatnonzero(ok)[0]]
+            kept = 1
     for _ in range(1000 // _CHUNK):  # the others anywhere, tested in chunks
-        if len(circles) >= n_obstacles:
+        if kept >= count:
             break
-        dist = rng.uniform(0.2, 0.95, _CHUNK) * spec.reach
+        dist = rng.uniform(0.2, 0.95, _CHUNK) * (n * l0)
         ang = rng.uniform(-0.75 * math.pi, 0.75 * math.pi, _CHUNK)
-        cand = np.column_stack((dist * np.cos(ang), dist * np.sin(ang), rng.uniform(0.02, 0.06, _CHUNK) * scale))
-        for c in cand[_candidates_ok(cand, witness, target, spec, clearance_min)]:
-            if len(circles) >= n_obstacles:
+        cand = np.empty((_CHUNK, 3))
+        cand[:, 0], cand[:, 1] = dist * np.cos(ang), dist * np.sin(ang)
+        cand[:, 2] = rng.uniform(0.02, 0.06, _CHUNK) * scale
+        for j in np.flatnonzero(_circles_ok(cand, points, frames, box, target, 0.5 * width, clearance_min)):
+            if kept >= count:
                 break
-            if circles and np.any(np.hypot(*(np.asarray(circles)[:, :2] - c[:2]).T) < np.asarray(circles)[:, 2] + c[2]):
-                continue
-            circles.append(c)
-    return Scene("random", as_obstacles(circles), q0, target, witness=np.stack((q0, q_mid, q_goal)))
+            if not _overlaps(circles[:kept], cand[j]):
+                circles[kept] = cand[j]
+                kept += 1
+    return circles[:kept].copy()
+
+
+@njit(cache=True)
+def _overlaps(circles: Obstacles, circle: FloatArray) -> bool:
+    """Whether ``circle`` overlaps any of ``circles``."""
+    for m in range(circles.shape[0]):
+        if math.hypot(circles[m, 0] - circle[0], circles[m, 1] - circle[1]) < circles[m, 2] + circle[2]:
+            return True
+    return False
 
 
 #: The hard families: clutter (6-10 circles), narrow gaps (pairs of circles a witness

@@ -70,6 +70,15 @@ def test_determinism_200_steps(env_id: str, control: str) -> None:
     _assert_equal(_rollout(gym.make(env_id, **kwargs), 7, 200), _rollout(gym.make(env_id, **kwargs), 7, 200))
 
 
+@pytest.mark.parametrize("env_id", IDS)
+def test_a_seed_gives_the_same_episode_whatever_came_before(env_id: str) -> None:
+    # A reset starts its simulation afresh in place (the same space object is not kept), so history must not show.
+    fresh = _rollout(gym.make(env_id), 9, 120)
+    used = gym.make(env_id)
+    _rollout(used, 4, 300)
+    _assert_equal(_rollout(used, 9, 120), fresh)
+
+
 def test_seeds_change_scene() -> None:
     env = gym.make("HRMAvoid-v0")
     a, _ = env.reset(seed=1)

@@ -8,13 +8,16 @@ import pytest
 from hrm_gym import ArmSpec
 from hrm_gym.geometry import (
     as_obstacles,
+    circles_clear,
     clearance,
     in_collision,
     link_clearances,
     nearest_obstacles,
     points_clearance,
+    postures_self_clear,
     segment_segment_distance,
     self_clearance,
+    self_clearance_bound,
 )
 from hrm_gym.kinematics import chain_points, forward
 
@@ -117,3 +120,32 @@ def test_one_postures_nearest_circles_equal_the_batched_ones() -> None:
         batched = nearest_obstacles(points[None], spec, circles)
         assert np.allclose(one[0], batched[0][0], rtol=0.0, atol=1e-12)
         assert np.allclose(one[1], batched[1][0], rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [3, 6, 12])
+def test_postures_self_clear_is_the_bound_then_the_exact_clearance(n: int, rng: np.random.Generator) -> None:
+    spec = ArmSpec(n_links=n, link_length=0.6 / n, link_width=min(0.02, 0.3 / n))
+    for curl in (0.3, 1.0, 1.5):
+        q = rng.uniform(-curl, curl, (40, n))
+        points = chain_points(q, spec.link_length)
+        for margin in (0.0, 0.25 * spec.link_width, 0.01):
+            unsure = self_clearance_bound(q, spec) < margin
+            expected = not unsure.any() or bool(self_clearance(q[unsure], spec).min() > margin)
+            assert postures_self_clear(q, points, spec.link_length, spec.link_width, margin) == expected
+            for row, pts in zip(q[:10], points[:10]):
+                alone = bool(self_clearance(row, spec) > margin) or self_clearance_bound(row, spec) >= margin
+                assert postures_self_clear(row[None], pts[None], spec.link_length, spec.link_width, margin) == alone
+
+
+def test_circles_clear_answers_as_the_clearances_do_at_the_margin(spec: ArmSpec, rng: np.random.Generator) -> None:
+    # Circles placed so that their clearance from the motion is the margin to within 1e-12 m either way:
+    # the boxes that let circles far from a link pass unmeasured must not change a single answer.
+    q = np.linspace(rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), 60)
+    cand = np.column_stack((rng.uniform(-0.7, 0.7, (400, 2)), rng.uniform(0.01, 0.08, 400)))
+    gap = link_clearances(q, spec, cand).min(axis=(0, 1))
+    margin = 0.02
+    near = cand.copy()
+    near[:, 2] += gap - margin + rng.choice([-1e-12, 1e-12], 400)
+    for circles in (cand, near[near[:, 2] > 0]):
+        expected = link_clearances(q, spec, circles).min(axis=(0, 1)) >= margin
+        np.testing.assert_array_equal(circles_clear(q, spec, circles, margin), expected)

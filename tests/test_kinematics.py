@@ -129,3 +129,16 @@ def test_the_compiled_peak_point_speed_is_the_largest_joint_point_speed_at_three
         rim = 0.01 * np.abs(np.cumsum(rates)).max()
         expected = float(np.sqrt((v**2).sum(axis=-1)).max()) + rim
         assert peak_point_speed(q, rates, 0.1, 0.05, 0.01) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 6, 30, 64])
+def test_the_compiled_batch_is_numpys_arithmetic_bit_for_bit(n: int, rng: np.random.Generator) -> None:
+    # Batches of postures take a compiled loop; scenes and plans stay what numpy's passes give only if it agrees.
+    q = rng.uniform(-3.0, 3.0, (4, 50, n))
+    phi = np.cumsum(q, axis=-1)
+    expected = np.zeros(q.shape[:-1] + (n + 1, 2))
+    expected[..., 1:, 0] = np.cumsum(np.cos(phi), axis=-1)
+    expected[..., 1:, 1] = np.cumsum(np.sin(phi), axis=-1)
+    expected *= 0.1
+    np.testing.assert_array_equal(chain_points(q, 0.1), expected)
+    np.testing.assert_array_equal(chain_points(np.asfortranarray(q[0]), 0.1), expected[0])

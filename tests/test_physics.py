@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -91,6 +92,11 @@ def test_the_projection_keeps_the_motion_of_a_free_arm() -> None:
     assert sim.joint_speeds()[0] == pytest.approx(0.5, abs=0.02)
 
 
+def _tip(rows: np.ndarray, link_length: float) -> np.ndarray:
+    """The far end of the last link, from the bodies' rows ``[angle, x, y, ...]``."""
+    return rows[-1, 1:3] + link_length * np.array([np.cos(rows[-1, 0]), np.sin(rows[-1, 0])])
+
+
 def test_the_projection_closes_pivots_and_puts_a_joint_back_with_least_motion() -> None:
     """Joint 2 pushed 0.05 rad past its limit (the links beyond it turned with it) and a pivot
     opened 2 mm: afterwards the chain is closed and within its limits, and its tip has moved
@@ -99,20 +105,23 @@ def test_the_projection_closes_pivots_and_puts_a_joint_back_with_least_motion() 
     lim = spec.joint_limit
     q0 = np.array([0.2, -0.3, lim - 0.01, 0.4, -0.2, 0.1])
     sim = ArmSim(spec, np.zeros((0, 3)), q0, PhysicsConfig())
-    for body in sim.bodies[2:]:
-        pivot = sim.bodies[2].position
-        body.position = pivot + (body.position - pivot).rotated(0.06)
-        body.angle += 0.06
-    sim.bodies[4].position += (0.002, 0.0)
-    tip_before = sim.bodies[-1].local_to_world((spec.link_length, 0.0))
+    rows = sim._body_state()
+    pivot = rows[2, 1:3].copy()
+    turn = np.array([[np.cos(0.06), -np.sin(0.06)], [np.sin(0.06), np.cos(0.06)]])
+    rows[2:, 1:3] = pivot + (rows[2:, 1:3] - pivot) @ turn.T
+    rows[2:, 0] += 0.06
+    rows[4, 1] += 0.002
+    sim._rows[: spec.n_links] = rows
+    sim._io.write()
+    tip_before = _tip(sim._body_state(), spec.link_length)
     sim._links[:] = sim._body_state()
     sim._settle(*_step_error(sim._links, lim, spec.link_length))
     assert sim.correction[0] == pytest.approx(0.05, abs=1e-9)
     assert sim.correction[1] == pytest.approx(0.002, abs=1e-6)
     assert np.abs(sim.joint_angles()).max() <= lim + 1e-12
     assert sim.pivot_drift() < 1e-9
-    tip_after = np.asarray(sim.bodies[-1].local_to_world((spec.link_length, 0.0)))
-    turned_back = 0.05 * (tip_before - sim.bodies[2].position).length
+    tip_after = _tip(sim._body_state(), spec.link_length)
+    turned_back = 0.05 * np.linalg.norm(tip_before - pivot)
     assert np.linalg.norm(tip_after - np.asarray(tip_before)) < 0.5 * turned_back
 
 
@@ -368,3 +377,29 @@ def test_commands_of_many_simulations_are_checked_and_equal_their_own() -> None:
         command_sims(sims, actions[:2], 0.05, "position")
     with pytest.raises(ValueError, match="mode"):
         command_sims(sims, actions, 0.05, "torque")
+
+
+def _run(sim: ArmSim, commands: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """The links' rows after each of a series of position commands (relative to the targets), and the contacts."""
+    rows, contacts = [], []
+    for a in commands:
+        sim.command(sim.targets + a, "position")
+        contacts.append(sim.step())
+        rows.append(sim.link_rows().copy())
+    return np.stack(rows), contacts
+
+
+def test_a_restarted_simulation_steps_as_a_new_one_bit_for_bit() -> None:
+    # Driven into its circles, so the contacts' cached impulses of the first episode would show if they were kept.
+    spec, cfg = ArmSpec(), PhysicsConfig()
+    first, second = (make_scene("random", spec, np.random.default_rng(s), n_obstacles=5) for s in (3, 4))
+    commands = np.random.default_rng(0).uniform(-0.15, 0.15, (60, spec.n_links))
+    fresh_rows, fresh_contacts = _run(ArmSim(spec, second.obstacles, second.q0, cfg), commands)
+    assert sum(fresh_contacts) > 0
+    sim = ArmSim(spec, first.obstacles, first.q0, cfg)
+    _run(sim, commands[::-1])
+    sim.restart(second.obstacles, second.q0)
+    rows, contacts = _run(sim, commands)
+    np.testing.assert_array_equal(rows, fresh_rows)
+    assert contacts == fresh_contacts
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(sim)).link_rows(), rows[-1])
