@@ -266,13 +266,13 @@ def paper_figures(root: Path) -> str:
 
 
 def env_speed(root: Path) -> str:
-    """``benchmarks/bench_env.py``: env steps/s beside the bare pymunk loop of the same arm, and ``reset()``."""
+    """``benchmarks/bench_env.py``: env steps/s beside the bare physics loop of the same arm, and ``reset()``."""
     out = [
         [r["n_links"], r["observation"], f"{int(r['env']):,}", f"{int(r['bare']):,}", _num(r["ratio"], 2),
          f"{float(r['armsim_share']):.0%}", _num(r["reset_ms"], 2), _num(r["substeps"], 1)]
         for r in _rows(root / "speed" / "env.csv")
     ]  # fmt: skip
-    header = ["links", "observation", "env step [steps/s]", "bare pymunk loop [steps/s]", "ratio"]
+    header = ["links", "observation", "env step [steps/s]", "bare physics loop [steps/s]", "ratio"]
     return _table([*header, "in ArmSim.step", "reset() [ms]", "physics steps per control step"], out)
 
 

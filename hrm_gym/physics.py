@@ -548,10 +548,11 @@ def _torques(config: PhysicsConfig, spec: ArmSpec) -> tuple[float, ...]:
 
 
 class ArmSim:
-    """One episode's pymunk space: the arm at ``q0`` (at rest) among static circles.
+    """One episode's Chipmunk space (pymunk's physics): the arm at ``q0`` (at rest) among static circles.
 
     It keeps a log of its commands (a few floats per step) so that a pickled copy
-    replays them and continues bit for bit.
+    replays them and continues bit for bit. :meth:`restart` begins the next episode in the same
+    object, as a new one would.
 
     Args:
         spec: The arm.
@@ -905,7 +906,7 @@ def step_sims(sims: Sequence[ArmSim], executor: Executor | None = None, shares: 
     counts = np.empty(len(sims), dtype=np.int64)
     _prepare_steps(tables, position, touching, iterations, counts)
     dts = np.array([sim.config.control_period for sim in sims]) / counts
-    parts = np.array_split(np.arange(len(sims)), 1 if executor is None else max(1, min(shares, len(sims))))
+    parts = _shares(counts * iterations, 1 if executor is None else max(1, min(shares, len(sims))))
     pending = [executor.submit(_run_spaces, tables[p], dts[p], counts[p]) for p in parts[1:]]  # type: ignore[union-attr]
     _run_spaces(tables[parts[0]], dts[parts[0]], counts[parts[0]])
     for future in pending:
@@ -916,6 +917,17 @@ def step_sims(sims: Sequence[ArmSim], executor: Executor | None = None, shares: 
         sim.last_substeps, sim._space_iterations, sim.substep_links = count, wanted, None
         sim._settle(excess, gap)
     return [sim.contacts for sim in sims]
+
+
+def _shares(costs: np.ndarray, count: int) -> list[np.ndarray]:
+    """``count`` runs of consecutive simulations of about equal cost (physics steps times solver iterations)."""
+    if count == 1:
+        return [np.arange(costs.size)]
+    total = np.concatenate(([0], np.cumsum(costs)))  # the cost of the first i simulations
+    wanted = total[-1] * np.arange(1, count) / count
+    after = np.minimum(np.searchsorted(total, wanted), costs.size)
+    cuts = np.where(total[after] - wanted < wanted - total[after - 1], after, after - 1)
+    return [part for part in np.split(np.arange(costs.size), cuts) if part.size]
 
 
 def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:

@@ -403,3 +403,13 @@ def test_a_restarted_simulation_steps_as_a_new_one_bit_for_bit() -> None:
     np.testing.assert_array_equal(rows, fresh_rows)
     assert contacts == fresh_contacts
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(sim)).link_rows(), rows[-1])
+
+
+def test_thread_shares_are_consecutive_runs_of_about_equal_cost() -> None:
+    from hrm_gym.physics import _shares
+
+    assert [p.tolist() for p in _shares(np.array([10, 10, 30, 10, 10, 10]), 2)] == [[0, 1, 2], [3, 4, 5]]
+    assert [p.tolist() for p in _shares(np.full(16, 5), 2)] == [list(range(8)), list(range(8, 16))]
+    assert [p.tolist() for p in _shares(np.array([100, 1, 1, 1]), 2)] == [[0], [1, 2, 3]]
+    assert [p.tolist() for p in _shares(np.array([1, 1]), 3)] == [[0], [1]]
+    assert [p.tolist() for p in _shares(np.array([7, 7, 7]), 1)] == [[0, 1, 2]]
