@@ -14,20 +14,23 @@ from pathlib import Path
 import pytest
 
 from baselines.evaluate import Episode, evaluate_policy_on, model_spec, run_chunk
+from baselines.results import EpisodeResult
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 
 
 def _rows(path: Path, policy: str) -> dict[tuple[str, int, int], dict[str, str]]:
+    """The committed rows of ``policy``, by (scenario, seed, links)."""
     with path.open() as f:
-        return {(r["scenario"], int(r["seed"]), int(r["n_links"])): r for r in csv.DictReader(f) if r["policy"] == policy}
+        rows = [r for r in csv.DictReader(f) if r["policy"] == policy]
+    return {(r["scenario"], int(r["seed"]), int(r["n_links"])): r for r in rows}
 
 
-def _assert_same(result: object, row: dict[str, str]) -> None:
+def _assert_same(result: EpisodeResult, row: dict[str, str]) -> None:
     for key in ("success", "collision"):
         assert str(getattr(result, key)) == row[key], key
-    assert getattr(result, "steps") == int(row["steps"])
+    assert result.steps == int(row["steps"])
     for key in ("ee_path_length", "joint_path_length"):
         assert math.isclose(getattr(result, key), float(row[key]), rel_tol=1e-9, abs_tol=1e-12), key
 
