@@ -484,9 +484,9 @@ class HRMAvoidEnv(gym.Env):
         sim = self._sim
         assert sim is not None
         if self._position:
-            sim.command(sim.targets + a * self.max_delta, "position")
+            sim._command_own(sim.targets + a * self.max_delta, "position")
         else:
-            sim.command(a * self.physics.max_speed, "velocity")
+            sim._command_own(a * self.physics.max_speed, "velocity")
 
     def _advance_target(self) -> None:
         """Count the step; a moving target moves on along its path."""

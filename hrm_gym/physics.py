@@ -763,7 +763,10 @@ class ArmSim:
 
         ``targets`` and ``speeds`` are updated in place (compiled code reads them by address).
         """
-        values = np.array(values, dtype=np.float64)
+        self._command_own(np.array(values, dtype=np.float64), mode)
+
+    def _command_own(self, values: FloatArray, mode: str) -> None:
+        """:meth:`command` of a ``float64`` array made for it that the caller does not keep (it is logged as it is)."""
         self._log.append((mode, values))
         if mode == "position":
             _clip_into(values, self.spec.joint_limit, self.targets)
@@ -796,8 +799,11 @@ class ArmSim:
     def _start_step(self) -> bool:
         """Log a control step and have the links' rows at hand for its plan; returns whether the last step touched."""
         self._log.append(("step", None))
-        touching, self.contacts = self.contacts > 0, 0
-        self.link_rows()
+        count = self._parts.touching
+        touching = bool(count[0] > 0.0)
+        count[0] = 0.0
+        if not self._fresh:
+            self.link_rows()
         self._fresh = False  # the plan writes the links' start velocities into the space
         return touching
 
