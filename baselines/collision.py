@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
-from hrm_gym.collide import certified_gaps, motions_pass, postures_clearance
+from hrm_gym.collide import certified_gaps, motions_pass, postures_clearance, postures_room, postures_within
 from hrm_gym.geometry import as_obstacles, clearance
 from hrm_gym.kinematics import as_joints
 from hrm_gym.spec import ArmSpec
@@ -56,6 +56,22 @@ class CollisionChecker:
         spec = self.spec
         obstacle, selfc = postures_clearance(q2, spec.link_length, spec.link_width, self.obstacles, self.self_margin)
         return (obstacle >= self.margin) & (selfc >= self.self_margin), obstacle
+
+    def free(self, q: ArrayLike) -> BoolArray:
+        """Whether each posture ``(C, n)`` is free: :meth:`postures_free` without the clearance, so settled sooner."""
+        q2 = np.ascontiguousarray(np.atleast_2d(as_joints(q, self.spec)), dtype=np.float64)
+        spec = self.spec
+        return postures_within(q2, spec.link_length, spec.link_width, self.obstacles, self.margin, self.self_margin)
+
+    def room(self, q: ArrayLike) -> FloatArray:
+        """Obstacle clearance less ``margin`` of postures ``(C, n)`` [m]; ``-inf`` where links break ``self_margin``.
+
+        Non-negative exactly where the posture is free; cheaper than :meth:`slack`, since the
+        links' own clearance is only tested, not measured.
+        """
+        q2 = np.ascontiguousarray(np.atleast_2d(as_joints(q, self.spec)), dtype=np.float64)
+        spec = self.spec
+        return postures_room(q2, spec.link_length, spec.link_width, self.obstacles, self.margin, self.self_margin)
 
     def slack(self, q: ArrayLike) -> FloatArray:
         """How far each posture ``(C, n)`` lies inside the free set [m] (negative outside it).

@@ -38,6 +38,8 @@ __all__ = [
     "solve",
     "solve_batch",
     "solve_grid",
+    "solve_profile",
+    "solve_profiles",
     "chord_length",
     "chord_deviation",
     "beta_range",
@@ -673,4 +675,166 @@ def _solve_packed(
                 qp[0] = q0
                 limits_ok = within_ok and abs(q0) <= lim and between_ok
                 ok[i, p] = valid_g[p] and r <= reach * (1.0 + 1e-12) and limits_ok
+    return q, ok
+
+
+def solve_profile(
+    target: ArrayLike, spec: ArmSpec, group: int, betas: ArrayLike, elbow: int = 1
+) -> tuple[Joints, bool]:
+    """ELM inverse kinematics with a ``beta`` of its own for each equivalent link.
+
+    The paper clears an obstacle by changing the angle between the real links and their
+    equivalent link; here each equivalent link ``i`` may take its own ``betas[i]``. The
+    chords then differ in length, ``L_i = L(beta_i)``, and the equal-angle chain
+    ``x + i y = e^{i alpha} sum_i L_i e^{-i i theta}`` is solved for ``theta`` numerically
+    (the first root from a straight chain). Joints: ``q_0 = alpha + beta_0``, ``-2 beta_i / (k - 1)``
+    inside group ``i``, ``beta_i + beta_{i+1} - theta`` between groups ``i`` and ``i + 1``. Equal betas give
+    :func:`solve`'s posture.
+
+    Args:
+        target: End-effector position ``(x, y)`` [m].
+        spec: The arm.
+        group: Links per equivalent link ``k``, at least 2 and with at least two equivalent links.
+        betas: ``n / k`` angles [rad], each within ``+-beta_range(spec, k)``.
+        elbow: ``+1`` or ``-1``, the sign of ``theta``.
+
+    Returns:
+        ``(q, ok)``: joints ``(n,)`` [rad] (NaN where no chain reaches the target) and whether
+        they reach it within the joint limits.
+
+    Raises:
+        ValueError: For a malformed target, a group that leaves fewer than two equivalent
+            links or has one link, betas of the wrong count or out of range, or an elbow other than +-1.
+    """
+    k = check_group(check_spec(spec), group)
+    m = spec.n_links // k
+    if k < 2 or m < 2:
+        raise ValueError(f"group must be at least 2 and leave at least two equivalent links (n_links={spec.n_links})")
+    x, y = as_target(target)
+    _check_elbow(elbow)
+    b = np.asarray(betas, dtype=np.float64)
+    bound = beta_range(spec, k)
+    if b.shape != (m,) or not np.all(np.isfinite(b)) or np.abs(b).max() > bound:
+        raise ValueError(f"betas must be {m} finite angles within +-{bound:.4g} rad (group {k}), got {betas!r}")
+    q, ok = solve_profiles(np.array([x]), np.array([y]), spec, k, b[None], np.array([float(elbow)]))
+    return q[0], bool(ok[0])
+
+
+def solve_profiles(
+    x: FloatArray, y: FloatArray, spec: ArmSpec, group: int, betas: FloatArray, elbow: FloatArray
+) -> tuple[Joints, BoolArray]:
+    """:func:`solve_profile` of ``P`` rows at once, without input checks: targets ``x, y`` ``(P,)`` or ``(1,)``.
+
+    ``betas`` ``(P, m)``, ``elbow`` ``(P,)``. Returns postures ``(P, n)`` and ``ok`` ``(P,)``.
+    """
+    return _solve_profiles(
+        np.ascontiguousarray(x, dtype=np.float64),
+        np.ascontiguousarray(y, dtype=np.float64),
+        np.ascontiguousarray(betas, dtype=np.float64),
+        np.ascontiguousarray(elbow, dtype=np.float64),
+        group,
+        float(spec.link_length),
+        float(spec.joint_limit) + 1e-12,
+    )
+
+
+#: Scan steps of ``theta`` per ``2 pi / m`` that bracket the root of a profile's chain.
+_PROFILE_SCAN = 8
+
+
+@njit(cache=True)
+def _chain_sum(length: FloatArray, t: float) -> tuple[float, float, float]:
+    """``S = sum_i L_i e^{-i i t}`` as ``(re, im)``, and ``d|S| / dt``, by one rotation per term."""
+    c, s = math.cos(t), math.sin(t)
+    ur, ui = 1.0, 0.0  # e^{-i i t}
+    re, im, dre, dim = 0.0, 0.0, 0.0, 0.0
+    for i in range(length.size):
+        re += length[i] * ur
+        im += length[i] * ui
+        dre += i * length[i] * ui  # d/dt of L_i e^{-i i t} is -i i L_i e^{-i i t}
+        dim -= i * length[i] * ur
+        ur, ui = ur * c + ui * s, ui * c - ur * s
+    size = math.hypot(re, im)
+    slope = (re * dre + im * dim) / size if size > 0.0 else 0.0
+    return re, im, slope
+
+
+@njit(cache=True)
+def _profile_theta(length: FloatArray, r: float) -> float:
+    """The least ``t >= 0`` with ``|sum_i L_i e^{-i i t}| = r``, or NaN where the chain's span never meets ``r``.
+
+    A coarse scan from ``t = 0`` brackets the first crossing; Newton's method, kept inside
+    the bracket (bisection where it would leave it), then converges in a few steps.
+    """
+    m = length.size
+    total = 0.0
+    for i in range(m):
+        total += length[i]
+    if r > total * (1.0 + 1e-12):
+        return math.nan
+    if r >= total:
+        return 0.0
+    h = 2.0 * math.pi / m / _PROFILE_SCAN
+    lo, hi = 0.0, -1.0
+    while lo < math.pi:
+        nxt = min(lo + h, math.pi)
+        re, im, _ = _chain_sum(length, nxt)
+        if math.hypot(re, im) <= r:
+            hi = nxt
+            break
+        lo = nxt
+    if hi < 0.0:
+        return math.nan
+    t = 0.5 * (lo + hi)
+    for _ in range(60):
+        re, im, slope = _chain_sum(length, t)
+        f = math.hypot(re, im) - r
+        if f > 0.0:
+            lo = t
+        else:
+            hi = t
+        if abs(f) <= 1e-15 * total or hi - lo <= 1e-15:
+            break
+        nxt = t - f / slope if slope != 0.0 else lo - 1.0
+        t = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+    return t
+
+
+@njit(cache=True)
+def _solve_profiles(
+    xs: FloatArray, ys: FloatArray, betas: FloatArray, elbow: FloatArray, k: int, l0: float, lim: float
+) -> tuple[FloatArray, np.ndarray]:
+    """The loop of :func:`solve_profiles`."""
+    count, m = betas.shape
+    n = k * m
+    q = np.full((count, n), np.nan)
+    ok = np.zeros(count, dtype=np.bool_)
+    length = np.empty(m)
+    for p in range(count):
+        x, y = xs[min(p, xs.size - 1)], ys[min(p, ys.size - 1)]
+        valid = True
+        for i in range(m):
+            delta = 2.0 * betas[p, i] / (k - 1)
+            s = math.sin(0.5 * delta)
+            length[i] = l0 * (math.sin(0.5 * k * delta) / s if abs(s) > 1e-300 else float(k))
+            valid = valid and length[i] > 0.0 and abs(delta) <= lim
+        if not valid:
+            continue
+        t = _profile_theta(length, math.hypot(x, y))
+        if math.isnan(t):
+            continue
+        theta = elbow[p] * t
+        re, im, _ = _chain_sum(length, theta)
+        alpha = math.atan2(y, x) - math.atan2(im, re)
+        row = q[p]
+        row[0] = _wrap(alpha + betas[p, 0])
+        good = abs(row[0]) <= lim
+        for i in range(m):
+            inner = -2.0 * betas[p, i] / (k - 1)
+            for j in range(i * k + 1, (i + 1) * k):
+                row[j] = inner
+            if i + 1 < m:
+                row[(i + 1) * k] = betas[p, i] + betas[p, i + 1] - theta
+                good = good and abs(row[(i + 1) * k]) <= lim
+        ok[p] = good
     return q, ok

@@ -26,6 +26,7 @@ from baselines.collision import CollisionChecker
 from baselines.nullspace import refine_posture
 from baselines.posture_graph import PostureGraph
 from baselines.postures import PostureFamily, default_groups, posture_family
+from baselines.profiles import adjusted_postures
 from hrm_gym import checks, paths
 from hrm_gym.geometry import (
     as_obstacles,
@@ -110,6 +111,9 @@ class ELMPlanner:
         bridges: Times one search through waypoints may go on from a posture refined onto
             a waypoint in the null space where it reaches no posture of the family there
             (see :mod:`baselines.posture_graph`); 0 never leaves the family.
+        link_betas: Where no posture of the widest family reaching a point is free, search
+            postures with a ``beta`` of their own per equivalent link (:meth:`adjusted`): as
+            goals, and as bridges where a search through waypoints stops.
         joint_search: Where every route of ``plan_to`` fails, search joint space for a way
             to the free postures of the target (:func:`baselines.joint_search.connect`, a
             seeded RRT-Connect with this checker) before giving up. Off by default, so
@@ -131,6 +135,7 @@ class ELMPlanner:
         max_skip: int = 10,
         sides: int = 8,
         bridges: int = 2,
+        link_betas: bool = True,
         joint_search: bool = False,
     ) -> None:
         elm.check_spec(spec)
@@ -150,6 +155,7 @@ class ELMPlanner:
         self.max_skip = checks.integer("max_skip", max_skip, low=0)
         self.broad_phase = checks.flag("broad_phase", broad_phase)
         self.joint_search = checks.flag("joint_search", joint_search)
+        self.link_betas = checks.flag("link_betas", link_betas)
         if groups is not None and len(groups) == 0:
             raise ValueError("groups must name at least one group size, or be None for the default")
         self.spec = spec
@@ -163,6 +169,7 @@ class ELMPlanner:
         self.family = posture_family(spec, self.groups, n_beta)
         self.graph = self._graph(self.family, bridges)
         self._narrow = (self.family, self.graph)
+        self._adjusted: dict[tuple[float, float], Joints] = {}
         self._wide: tuple[PostureFamily, PostureGraph] | None = None
         if sides > 1:
             wide = posture_family(spec, self.groups, n_beta, sides)
@@ -170,7 +177,9 @@ class ELMPlanner:
 
     def _graph(self, family: PostureFamily, bridges: int) -> PostureGraph:
         """The search of a posture family with this planner's checks and refinement."""
-        return PostureGraph(family, self.checker, self._no_config_reason, self._refined_onto, bridges)
+        return PostureGraph(
+            family, self.checker, self._no_config_reason, self._refined_onto, bridges, self._adjusted_onto
+        )
 
     # ----------------------------------------------------------------- checks
     def _config_free(self, q: Joints) -> tuple[np.ndarray, FloatArray]:
@@ -190,7 +199,9 @@ class ELMPlanner:
 
         Searches ``beta`` over its whole range and both elbows for the first tier of
         group sizes (the paper's 2 and 3); only when none is free does it try the other
-        group sizes. Self-collision is not tested here (see :meth:`select`).
+        group sizes, and when none of those is free, a ``beta`` of its own per equivalent link
+        (:meth:`adjusted`, free of self-collision too). Self-collision is not otherwise tested
+        here (see :meth:`select`).
 
         Returns:
             ``(q, clearance)`` with shapes ``(C, n)`` and ``(C,)``.
@@ -217,7 +228,33 @@ class ELMPlanner:
                 free = clr >= self.margin
             if free.any():
                 return q[free], clr[free]
-        return np.zeros((0, self.spec.n_links)), np.zeros(0)
+        adjusted = self._adjusted_onto(np.array([x, y]))
+        return adjusted, self.checker.clearance(adjusted)
+
+    def _adjusted_onto(self, point: Points) -> Joints:
+        """:meth:`adjusted` postures of ``point`` while the widest family is searched, else none."""
+        if self.link_betas and self._widest():
+            return self.adjusted(point)
+        return np.zeros((0, self.spec.n_links))
+
+    def _widest(self) -> bool:
+        """Whether the family searched now is the widest (the wider one, where there is one)."""
+        return self._wide is None or self.family is self._wide[0]
+
+    def adjusted(self, target: Points) -> Joints:
+        """Free postures reaching ``target`` with a ``beta`` of its own per equivalent link (``(A, n)``, maybe none).
+
+        The search of :func:`~baselines.profiles.adjusted_postures` from the widest family's
+        postures of the target, done once per target. The planner turns to it where no posture
+        of the widest family reaching the target is free.
+        """
+        key = (float(target[0]), float(target[1]))
+        if key not in self._adjusted:
+            if len(self._adjusted) > 256:
+                self._adjusted.clear()
+            family = self._narrow[0] if self._wide is None else self._wide[0]
+            self._adjusted[key] = adjusted_postures(target, family, self.checker)
+        return self._adjusted[key]
 
     def select(self, q: Joints, clr: FloatArray, prev_q: Joints | None, batch: int = 8) -> np.ndarray:
         """Indices of candidates free of self-collision, best first (at most ``batch`` checked at a time).
@@ -497,7 +534,7 @@ class ELMPlanner:
         points = paths.resample(route if route is not None else paths.line(start, goal), self.coarse_spacing)
         approach = self.plan_path(points[:-1], q_start=q0, max_skip=self.max_skip) if len(points) > 1 else None
         heads = [list(approach.q)] if approach is not None and approach.q.shape[0] > 1 else []
-        from_family = self.refined_goals(goal)
+        from_family = np.vstack((self._adjusted_onto(goal), self.refined_goals(goal)))
         for head in [*heads, [q0]]:
             goals = np.vstack((self.refined_goals(goal, starts=head[-1][None], seeds=0), from_family))
             if goals.shape[0]:
@@ -529,7 +566,7 @@ class ELMPlanner:
         reach_error = np.hypot(*(chain_points(refined, self.spec.link_length)[:, -1] - goal).T)
         keep = reach_error <= 1e-3 * self.spec.reach
         if keep.any():
-            keep[keep] = self.checker.postures_free(refined[keep])[0]
+            keep[keep] = self.checker.free(refined[keep])
         return refined[keep]
 
     def _refined_onto(self, q: Joints, point: Points) -> Joints | None:
@@ -542,7 +579,7 @@ class ELMPlanner:
     def _reachable(self, goal: Points) -> bool:
         """Whether any searched posture reaching ``goal`` is free of circles and of itself."""
         q, ok = self.family.layer(float(goal[0]), float(goal[1]))
-        return bool(ok.any() and self.checker.postures_free(q[ok])[0].any())
+        return bool(ok.any() and self.checker.free(q[ok]).any())
 
     def _follow(self, route: Points, q0: Joints) -> Plan:
         """``plan_path`` along a route with waypoints ``coarse_spacing`` apart, then ``waypoint_spacing`` apart.

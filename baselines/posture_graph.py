@@ -9,7 +9,7 @@ the least joint motion, as keyframes: postures and the waypoint each reaches.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +24,8 @@ __all__ = ["PostureGraph", "Search"]
 
 #: Postures of the last reached waypoint refined each time a search leaves the family.
 _BRIDGE_SEEDS = 3
+#: Waypoints whose postures are solved and checked together.
+_LAYER_BATCH = 8
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,8 @@ class PostureGraph:
         refine: A posture moved onto a point off the family, or ``None`` where that fails;
             ``None`` for a search that never leaves the family.
         bridges: Times one search may leave the family for a refined posture.
+        adjust: Free postures ``(A, n)`` reaching a point off the family (a ``beta`` per
+            equivalent link), tried by a bridge after the refined ones; ``None`` for none.
     """
 
     def __init__(
@@ -82,20 +86,26 @@ class PostureGraph:
         no_config_reason: Callable[[Points], str],
         refine: Callable[[Joints, Points], Joints | None] | None = None,
         bridges: int = 2,
+        adjust: Callable[[Points], Joints] | None = None,
     ) -> None:
         self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
-        self._refine, self.bridges = refine, bridges
+        self._refine, self.bridges, self._adjust = refine, bridges, adjust
 
-    def _layers(self, pts: Points) -> list[_Layer]:
-        """The free postures of every waypoint, solved and checked as one batch."""
-        q, within = self.family.layers(np.asarray(pts, dtype=np.float64).reshape(-1, 2))
-        count, size = within.shape
-        flat = np.ascontiguousarray(within).reshape(-1)
-        idx = np.flatnonzero(flat)
-        if idx.size:
-            flat[idx] = self.checker.postures_free(q.reshape(flat.size, -1)[idx])[0]
-        free = flat.reshape(count, size)
-        return [_Layer.empty(q[i], free[i].copy(), i) for i in range(count)]
+    def _layers(self, pts: Points) -> Iterator[_Layer]:
+        """The free postures of every waypoint, solved and checked in batches of :data:`_LAYER_BATCH` waypoints.
+
+        A search that stops early leaves the later waypoints unsolved.
+        """
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        for lo in range(0, pts.shape[0], _LAYER_BATCH):
+            q, within = self.family.layers(pts[lo : lo + _LAYER_BATCH])
+            count, size = within.shape
+            flat = np.ascontiguousarray(within).reshape(-1)
+            idx = np.flatnonzero(flat)
+            if idx.size:
+                flat[idx] = self.checker.free(q.reshape(flat.size, -1)[idx])
+            free = flat.reshape(count, size)
+            yield from (_Layer.empty(q[i], free[i].copy(), lo + i) for i in range(count))
 
     def search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int | None = None) -> Search:
         """Postures through the waypoints ``pts`` ``(N, 2)``, from ``q0`` (checked free) if given.
@@ -147,22 +157,24 @@ class PostureGraph:
         max_skip: int,
         bridges: int,
     ) -> Search | None:
-        """The search on from waypoint ``i`` through a refined posture of the last reached layer, or ``None``.
+        """The search on from waypoint ``i`` through a posture off the family, or ``None``.
 
-        The reached postures of least cost (at most :data:`_BRIDGE_SEEDS`) are each refined onto
-        ``pts[i]`` by ``refine``; the first refined posture that is free and reached by a free straight motion
-        starts a search of the remaining waypoints, and the first such search that succeeds is kept.
+        The reached postures of least cost (at most :data:`_BRIDGE_SEEDS`) of the last reached
+        layer (or the start ``q0``, where none was reached) are each refined onto
+        ``pts[i]`` by ``refine``; then, with ``adjust``, its postures of ``pts[i]`` are tried from
+        each of them. The first posture off the family that is free and reached by a free straight
+        motion starts a search of the remaining waypoints, and the first such search that succeeds is kept.
         """
-        prev = layers[-1]
+        if layers:
+            prev = layers[-1]
+        else:  # from the start itself, which the keyframes begin with anyway
+            assert q0 is not None
+            prev = _Layer.empty(q0[None], np.ones(1, bool), -1)
+            prev.reached[0], prev.cost[0] = True, 0.0
         order = np.flatnonzero(prev.reached)
         order = order[np.argsort(prev.cost[order], kind="stable")][:_BRIDGE_SEEDS]
-        for h in order:
-            q_b = refine(prev.q[h], pts[i])
-            if q_b is None or not self.checker.postures_free(q_b[None])[0][0]:
-                continue
-            if not self.checker.motions_free(prev.q[h][None], q_b[None])[0]:
-                continue
-            head = self._trace(layers, int(h)) + [(q_b, i)]
+        for h, q_b in self._bridge_postures(refine, prev, order, pts[i]):
+            head = (self._trace(layers, int(h)) if layers else []) + [(q_b, i)]
             if i == len(pts) - 1:
                 return Search(self._with_start(head, q0), True, "")
             rest = self.search(pts[i + 1 :], q_b, max_skip, bridges)
@@ -170,6 +182,28 @@ class PostureGraph:
                 tail = [(q, w + i + 1 if w >= 0 else -1) for q, w in rest.keyframes[1:]]
                 return Search(self._with_start(head + tail, q0), True, "")
         return None
+
+    def _bridge_postures(
+        self, refine: Callable[[Joints, Points], Joints | None], prev: _Layer, order: np.ndarray, point: Points
+    ) -> Iterator[tuple[int, Joints]]:
+        """Pairs of a reached posture of ``prev`` (in ``order``) and a free posture on ``point`` off the family.
+
+        Each pair is joined by a free straight motion: the refined postures first, then the adjusted ones.
+        """
+        for h in order:
+            q_b = refine(prev.q[h], point)
+            if q_b is None or not self.checker.free(q_b[None])[0]:
+                continue
+            if self.checker.motions_free(prev.q[h][None], q_b[None])[0]:
+                yield int(h), q_b
+        adjusted = self._adjust(point) if self._adjust is not None and order.size else np.zeros((0, 0))
+        if adjusted.shape[0] == 0:
+            return
+        src = np.repeat(order, adjusted.shape[0])
+        dst = np.tile(np.arange(adjusted.shape[0]), order.size)
+        ok = self.checker.motions_free(prev.q[src], adjusted[dst])
+        for h, a in zip(src[ok], dst[ok]):
+            yield int(h), adjusted[a]
 
     def _continue(self, prev: _Layer, layer: _Layer) -> None:
         """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""

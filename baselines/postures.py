@@ -78,6 +78,9 @@ class PostureFamily:
         #: either way and the other elbow) are ``neighbour_index[neighbour_start[g]:neighbour_start[g + 1]]``.
         self.neighbour_start, self.neighbour_index = self._grid_neighbours(self.layer_grids)
         self._packed = elm.PackedGrids([grid for grid, _ in self.layer_grids])
+        #: For every posture of the layer grids: its group size (0 where it has no beta per
+        #: equivalent link to adjust: one link per group, or one group), elbow and signed betas.
+        self.profile_group, self.profile_elbow, self.profile_betas = self._profiles(self.layer_grids)
 
     def _beta_grid(self, k: int, n_beta: int, sides: tuple[float, ...]) -> Grid:
         """The prepared solver for every (beta, elbow) pair of group ``k`` and ``sides``, and each chord deviation."""
@@ -89,6 +92,22 @@ class PostureFamily:
             betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
         beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
         return elm.ELMGrid(self.spec, k, beta, elbow, sides), elm.chord_deviation(self.spec, k, beta)
+
+    def _profiles(self, grids: list[Grid]) -> tuple[np.ndarray, FloatArray, list[FloatArray]]:
+        """The group size, elbow and betas ``(m,)`` (``sides`` times ``beta``) of every posture of ``grids``."""
+        group: list[int] = []
+        elbow: list[float] = []
+        betas: list[FloatArray] = []
+        for grid, _ in grids:
+            flat_beta = np.broadcast_to(grid.beta, np.broadcast_shapes(grid.beta.shape, grid.elbow.shape)).ravel()
+            flat_elbow = np.broadcast_to(grid.elbow, flat_beta.shape).ravel()
+            sides = grid.sides if grid.sides is not None else np.ones(grid.m)
+            adjustable = grid.k > 1 and grid.m > 1
+            for b, e in zip(flat_beta, flat_elbow):
+                group.append(grid.k if adjustable else 0)
+                elbow.append(float(e))
+                betas.append(sides * b)
+        return np.asarray(group, dtype=np.intp), np.asarray(elbow), betas
 
     @staticmethod
     def _grid_neighbours(grids: list[Grid]) -> tuple[np.ndarray, np.ndarray]:

@@ -213,11 +213,12 @@ def planner_ablation(root: Path) -> str:
     out = []
     for r in _rows(root / "outside" / "ablation.csv"):
         scenes = r["scenes"]
-        solved = [f"{r[f'{k}_solved']} / {scenes}" for k in ("paper", "sides", "bridges", "both", "ompl")]
-        times = [r["paper_median_ms"], r["both_median_ms"], r["ompl_median_ms"]]
+        variants = ("paper", "sides", "bridges", "betas", "both", "all", "ompl")
+        solved = [f"{r[f'{k}_solved']} / {scenes}" for k in variants]
+        times = [r["paper_median_ms"], r["all_median_ms"], r["ompl_median_ms"]]
         out.append([r["family"], r["n_links"], *solved, *times])
-    header = ["scenes", "links", "paper's postures", "+ sides", "+ bridges", "both (default)", "OMPL"]
-    return _table([*header, "median ms: paper's", "both", "OMPL"], out)
+    header = ["scenes", "links", "paper's postures", "+ sides", "+ bridges", "+ betas", "sides + bridges"]
+    return _table([*header, "all three (default)", "OMPL", "median ms: paper's", "all three", "OMPL"], out)
 
 
 def leaderboard(root: Path) -> str:

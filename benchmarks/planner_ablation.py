@@ -4,12 +4,13 @@
 
 The scenes of ``benchmarks/outside_scenes.py`` (1-5 and 6-10 circles of 2-7 cm, the same seeds),
 and for each, ``ELMPlanner.plan_to`` from the start to the target (margin 2 cm, then half a link
-width, as the expert plans) with: the paper's postures only (``sides=1, bridges=0``); a side per
-equivalent link (``sides=8``); bridges through refined postures (``bridges=2``); both (the
-default); and, with ``--ompl``, the OMPL peer's RRTConnect on the same checker. Prints, per
-family and arm, how many queries each solves and its median time; ``--out`` writes the rows as
-a CSV (``docs/results/outside/ablation.csv`` holds the documentation's, which
-``python -m baselines.report`` turns into a table).
+width, as the expert plans) with: the paper's postures only (``sides=1, bridges=0,
+link_betas=False``); a side per equivalent link (``sides=8``); bridges through refined postures
+(``bridges=2``); a beta per equivalent link where no posture is free (``link_betas=True``); the
+sides and the bridges; all three (the default); and, with ``--ompl``, the OMPL peer's
+RRTConnect on the same checker. Prints, per family and arm, how many queries each solves and its
+median time; ``--out`` writes the rows as a CSV (``docs/results/outside/ablation.csv`` holds the
+documentation's, which ``python -m baselines.report`` turns into a table).
 """
 
 from __future__ import annotations
@@ -29,16 +30,27 @@ from baselines.planner import ELMPlanner
 from hrm_gym.soak import arm_for
 from hrm_gym.spec import ArmSpec
 
-#: The planners compared: name, ``sides`` and ``bridges``.
-VARIANTS = (("paper", 1, 0), ("sides", 8, 0), ("bridges", 1, 2), ("both", 8, 2))
+#: The planners compared: name, ``sides``, ``bridges`` and ``link_betas``.
+VARIANTS = (
+    ("paper", 1, 0, False),
+    ("sides", 8, 0, False),
+    ("bridges", 1, 2, False),
+    ("betas", 1, 0, True),
+    ("both", 8, 2, False),
+    ("all", 8, 2, True),
+)
 FAMILIES = ((1, 5), (6, 10))
 
 
-def elm_query(spec: ArmSpec, scene: dict[str, np.ndarray], sides: int, bridges: int) -> tuple[bool, float]:
+def elm_query(
+    spec: ArmSpec, scene: dict[str, np.ndarray], sides: int, bridges: int, link_betas: bool
+) -> tuple[bool, float]:
     """Whether ``plan_to`` solves the scene at the margin of 2 cm or of half a link width, and its time [ms]."""
     t0 = time.perf_counter()
     for margin in (0.02, 0.5 * spec.link_width):
-        planner = ELMPlanner(spec, scene["obstacles"], margin=margin, sides=sides, bridges=bridges)
+        planner = ELMPlanner(
+            spec, scene["obstacles"], margin=margin, sides=sides, bridges=bridges, link_betas=link_betas
+        )
         if planner.plan_to(scene["q0"], scene["target"]).ok:
             return True, 1e3 * (time.perf_counter() - t0)
     return False, 1e3 * (time.perf_counter() - t0)
@@ -62,7 +74,10 @@ def main() -> None:
             spec = arm_for(n)
             rng = np.random.default_rng(args.seed + n)
             scenes = [outside_scene(spec, rng, circles, (0.02, 0.07), False) for _ in range(args.scenes)]
-            results = {name: [elm_query(spec, s, sides, bridges) for s in scenes] for name, sides, bridges in VARIANTS}
+            results = {
+                name: [elm_query(spec, s, sides, bridges, betas) for s in scenes]
+                for name, sides, bridges, betas in VARIANTS
+            }
             if args.ompl:
                 results["ompl"] = ompl_queries(spec, scenes)
             row = {"family": f"{circles[0]}-{circles[1]} circles of 2-7 cm", "n_links": n, "scenes": args.scenes}

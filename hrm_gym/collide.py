@@ -22,6 +22,8 @@ from hrm_gym.type_aliases import FloatArray
 
 __all__ = [
     "postures_clearance",
+    "postures_within",
+    "postures_room",
     "motions_free",
     "motions_pass",
     "certified_gaps",
@@ -125,9 +127,16 @@ def _blocked_obstacle_clearance(
 
 @njit(cache=True)
 def _blocked_self_clearance(
-    pts: FloatArray, l0: float, width: float, cap: float, centre: FloatArray, radius: FloatArray, count: int
+    pts: FloatArray,
+    l0: float,
+    width: float,
+    cap: float,
+    centre: FloatArray,
+    radius: FloatArray,
+    count: int,
+    min_gap: int = 0,
 ) -> float:
-    """:func:`_self_clearance` (no gap) passing over pairs of blocks whose bounding circles keep them ``>= best`` apart.
+    """:func:`_self_clearance` passing over pairs of blocks whose bounding circles keep them ``>= best`` apart.
 
     Skipped pairs lie no nearer than the minimum found, so the result is the same to the bit.
     """
@@ -135,12 +144,14 @@ def _blocked_self_clearance(
     best = cap
     for b1 in range(count):
         for b2 in range(b1, count):
+            if min(n, (b2 + 1) * _BLOCK) - 1 < b1 * _BLOCK + 2 + min_gap:
+                continue
             if b2 >= b1 + 2:
                 ex, ey = centre[b1, 0] - centre[b2, 0], centre[b1, 1] - centre[b2, 1]
                 if math.sqrt(ex * ex + ey * ey) - radius[b1] - radius[b2] - width >= best:
                     continue
             for i in range(b1 * _BLOCK, min(n, (b1 + 1) * _BLOCK)):
-                for j in range(max(b2 * _BLOCK, i + 2), min(n, (b2 + 1) * _BLOCK)):
+                for j in range(max(b2 * _BLOCK, i + 2 + min_gap), min(n, (b2 + 1) * _BLOCK)):
                     best = _nearer_pair(pts, i, j, l0, width, best)
     return best
 
@@ -171,6 +182,100 @@ def postures_clearance(
             obstacle[c] = _obstacle_clearance(pts, circles, 0.5 * width)
             selfc[c] = _self_clearance(pts, l0, width, 0, self_cap) if n >= 3 else math.inf
     return obstacle, selfc
+
+
+@njit(cache=True)
+def postures_within(
+    q: FloatArray, l0: float, width: float, circles: FloatArray, margin: float, self_margin: float
+) -> np.ndarray:
+    """Whether each posture ``(C, n)`` keeps ``margin`` from every circle and ``self_margin`` between its links.
+
+    The test of :func:`postures_clearance` against both margins, settled at the first link that
+    breaks the circles' margin; the links' own clearance is then measured only between links
+    further apart along the chain than :func:`certified_gaps` of the posture alone certifies.
+    """
+    count, n = q.shape
+    pts = np.empty((n + 1, 2))
+    centre = np.empty((n // _BLOCK + 1, 2))
+    radius = np.empty(n // _BLOCK + 1)
+    out = np.zeros(count, dtype=np.bool_)
+    blocked = n > 2 * _BLOCK
+    gaps = certified_gaps(q, q, l0, self_margin + width) if n >= 3 else np.zeros(count, dtype=np.int64)
+    for c in range(count):
+        _chain(q[c], l0, pts)
+        blocks = _blocks(pts, centre, radius) if blocked else 1
+        if _breaks_margin(pts, circles, 0.5 * width, margin, centre, radius, blocks, blocked):
+            continue
+        if n < 3 or gaps[c] >= n - 2:
+            out[c] = True
+        elif blocked:
+            selfc = _blocked_self_clearance(pts, l0, width, self_margin, centre, radius, blocks, gaps[c])
+            out[c] = selfc >= self_margin
+        else:
+            out[c] = _self_clearance(pts, l0, width, gaps[c], self_margin) >= self_margin
+    return out
+
+
+@njit(cache=True)
+def postures_room(
+    q: FloatArray, l0: float, width: float, circles: FloatArray, margin: float, self_margin: float
+) -> FloatArray:
+    """Obstacle clearance less ``margin`` of postures ``(C, n)``; ``-inf`` where links come nearer than ``self_margin``.
+
+    The links' own clearance is only tested, and only between links further apart along the
+    chain than :func:`certified_gaps` of the posture certifies.
+    """
+    count, n = q.shape
+    pts = np.empty((n + 1, 2))
+    centre = np.empty((n // _BLOCK + 1, 2))
+    radius = np.empty(n // _BLOCK + 1)
+    out = np.empty(count)
+    blocked = n > 2 * _BLOCK
+    gaps = certified_gaps(q, q, l0, self_margin + width) if n >= 3 else np.zeros(count, dtype=np.int64)
+    for c in range(count):
+        _chain(q[c], l0, pts)
+        if blocked:
+            blocks = _blocks(pts, centre, radius)
+            out[c] = _blocked_obstacle_clearance(pts, circles, 0.5 * width, centre, radius, blocks) - margin
+        else:
+            blocks = 1
+            out[c] = _obstacle_clearance(pts, circles, 0.5 * width) - margin
+        if n < 3 or gaps[c] >= n - 2:
+            continue
+        if blocked:
+            selfc = _blocked_self_clearance(pts, l0, width, self_margin, centre, radius, blocks, gaps[c])
+        else:
+            selfc = _self_clearance(pts, l0, width, gaps[c], self_margin)
+        if selfc < self_margin:
+            out[c] = -math.inf
+    return out
+
+
+@njit(cache=True)
+def _breaks_margin(
+    pts: FloatArray,
+    circles: FloatArray,
+    half_width: float,
+    margin: float,
+    centre: FloatArray,
+    radius: FloatArray,
+    count: int,
+    blocked: bool,
+) -> bool:
+    """Whether a link comes nearer a circle than ``margin``; blocks whose bounding circle keeps it are passed over."""
+    n = pts.shape[0] - 1
+    for k in range(circles.shape[0]):
+        for b in range(count):
+            lo, hi = (b * _BLOCK, min(n, (b + 1) * _BLOCK)) if blocked else (0, n)
+            if blocked:
+                ex, ey = circles[k, 0] - centre[b, 0], circles[k, 1] - centre[b, 1]
+                if math.sqrt(ex * ex + ey * ey) - radius[b] - circles[k, 2] - half_width >= margin:
+                    continue
+            for i in range(lo, hi):
+                d = _point_segment(circles[k, 0], circles[k, 1], pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1])
+                if d - circles[k, 2] - half_width < margin:
+                    return True
+    return False
 
 
 @njit(cache=True)
@@ -350,6 +455,7 @@ def motions_free(
     circles: FloatArray,
     margin: float,
     self_margin: float,
+    probe: bool = True,
 ) -> np.ndarray:
     """Whether each straight motion ``q_from + t dq`` keeps the margins, by conservative advancement.
 
@@ -357,7 +463,9 @@ def motions_free(
     free all along it (pairs with at most that many links between are not measured).
     Samples are at most half a link width of travel apart where clearance is tight and
     further where it is not (see :func:`_step`). The start is stepped from, not tested
-    (callers check it).
+    (callers check it). With ``probe``, the rest of a motion that takes more than a few
+    samples is probed at a few points (:func:`_probe_fails`), which refuses sooner what
+    advancement would refuse; the answers are the same without it.
     """
     count, n = q_from.shape
     pts = np.empty((n + 1, 2))
@@ -374,6 +482,7 @@ def motions_free(
         _link_travel(dq[p], l0, tau, turn, moment)
         guard = 0.5 * width / travel[p]
         t = min(1.0, guard)
+        samples = 0
         while True:
             for i in range(n):
                 q[i] = q_from[p, i] + t * dq[p, i]
@@ -386,8 +495,73 @@ def motions_free(
                 break
             if t >= 1.0:
                 break
+            samples += 1
+            if (
+                probe
+                and samples == _PROBE_AFTER
+                and _probe_fails(
+                    q_from[p], dq[p], t, q, pts, circles, width, l0, margin, self_margin, gap[p], centre, radius
+                )
+            ):
+                ok[p] = False
+                break
             t = min(1.0, t + max(guard, step))
     return ok
+
+
+#: Samples of conservative advancement after which the rest of a motion is probed (:func:`_probe_fails`).
+_PROBE_AFTER = 12
+#: Where the rest of a motion is probed, as fractions of it: its end, then halves, quarters, eighths.
+_PROBES = (1.0, 0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
+#: Rounding allowance of a probe [m]: it refuses only what advancement would surely refuse.
+_PROBE_SLACK = 1e-12
+
+
+@njit(cache=True)
+def _probe_fails(
+    q_from: FloatArray,
+    dq: FloatArray,
+    t0: float,
+    q: FloatArray,
+    pts: FloatArray,
+    circles: FloatArray,
+    width: float,
+    l0: float,
+    margin: float,
+    self_margin: float,
+    min_gap: int,
+    centre: FloatArray,
+    radius: FloatArray,
+) -> bool:
+    """Whether a few samples of the rest of a motion, from ``t0`` on, show that advancement would refuse it.
+
+    Advancement refuses an end that breaks the margins, and any motion it passes keeps at least
+    ``margin - w / 4`` from every circle and ``self_margin - w / 2`` between links all along (see
+    :func:`_step`); a sample below those bounds settles the motion as refused at the cost of a few
+    postures, where advancement in a tight place could take hundreds of small steps to reach it.
+    The answer is the same either way. ``q``, ``pts``, ``centre`` and ``radius`` are work space.
+    """
+    n = q.shape[0]
+    blocked = n > 2 * _BLOCK
+    for f in _PROBES:
+        t = t0 + f * (1.0 - t0)
+        for i in range(n):
+            q[i] = q_from[i] + t * dq[i]
+        _chain(q, l0, pts)
+        floor = margin if f == 1.0 else margin - 0.25 * width
+        self_floor = self_margin if f == 1.0 else self_margin - 0.5 * width
+        blocks = _blocks(pts, centre, radius) if blocked else 1
+        if _breaks_margin(pts, circles, 0.5 * width, floor - _PROBE_SLACK, centre, radius, blocks, blocked):
+            return True
+        if n < 3 or min_gap >= n - 2:
+            continue
+        if blocked:
+            selfc = _blocked_self_clearance(pts, l0, width, self_floor, centre, radius, blocks, min_gap)
+        else:
+            selfc = _self_clearance(pts, l0, width, min_gap, self_floor)
+        if selfc < self_floor - _PROBE_SLACK:
+            return True
+    return False
 
 
 @njit(cache=True)

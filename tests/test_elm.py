@@ -191,3 +191,53 @@ def test_packed_grids_solve_as_each_grid_does(n: int, sides: int, rng: np.random
         np.testing.assert_allclose(q1, np.concatenate([s.q for s in one]), rtol=0.0, atol=1e-12)
     with pytest.raises(ValueError, match="grids"):
         elm.PackedGrids([])
+
+
+@pytest.mark.parametrize("n,k", [(6, 2), (6, 3), (12, 4), (30, 3), (64, 2)])
+def test_profile_of_equal_betas_is_the_uniform_posture(n: int, k: int, rng: np.random.Generator) -> None:
+    spec = _arm(n)
+    compared = 0
+    for _ in range(60):
+        beta = float(rng.uniform(-0.9, 0.9) * elm.beta_range(spec, k))
+        r, phi = rng.uniform(0.1, 0.95) * spec.reach, rng.uniform(-math.pi, math.pi)
+        target, elbow = (r * math.cos(phi), r * math.sin(phi)), int(rng.choice([-1, 1]))
+        uniform = elm.solve(target, spec, k, beta, elbow)
+        q, ok = elm.solve_profile(target, spec, k, np.full(n // k, beta), elbow)
+        assert ok == uniform.ok
+        if ok:
+            compared += 1
+            np.testing.assert_allclose(q, uniform.q, atol=1e-12)
+    assert compared > 5
+
+
+@pytest.mark.parametrize("n,k", [(6, 2), (12, 3), (30, 2), (64, 4)])
+def test_profile_reaches_its_target_within_the_limits(n: int, k: int, rng: np.random.Generator) -> None:
+    spec, m = _arm(n), n // k
+    bound = elm.beta_range(spec, k)
+    reached = 0
+    for _ in range(80):
+        betas = np.clip(rng.uniform(-0.6, 0.6) * bound + rng.normal(0.0, 0.1, m), -bound, bound)
+        r, phi = rng.uniform(0.1, 0.95) * spec.reach, rng.uniform(-math.pi, math.pi)
+        target = np.array([r * math.cos(phi), r * math.sin(phi)])
+        q, ok = elm.solve_profile(target, spec, k, betas, int(rng.choice([-1, 1])))
+        if ok:
+            reached += 1
+            assert within_limits(q, spec)
+            np.testing.assert_allclose(forward(q, spec)[-1], target, atol=1e-12)
+            np.testing.assert_allclose(q[1:k], -2.0 * betas[0] / (k - 1), atol=1e-15)  # inside group 0
+    assert reached > 10
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"group": 2, "betas": [0.1, 0.2]}, "betas must be 3"),
+        ({"group": 2, "betas": [0.1, 0.2, 9.0]}, "within"),
+        ({"group": 2, "betas": [0.1, float("nan"), 0.2]}, "finite"),
+        ({"group": 1, "betas": [0.0] * 6}, "at least 2"),
+        ({"group": 6, "betas": [0.1]}, "at least two equivalent links"),
+    ],
+)
+def test_profile_bad_input(spec: ArmSpec, kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        elm.solve_profile([0.3, 0.1], spec, **kwargs)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from baselines.collision import CollisionChecker
 from hrm_gym import ArmSpec
+from hrm_gym.collide import motions_free
 from hrm_gym.geometry import (
     as_obstacles,
     circles_clear,
@@ -149,3 +151,40 @@ def test_circles_clear_answers_as_the_clearances_do_at_the_margin(spec: ArmSpec,
     for circles in (cand, near[near[:, 2] > 0]):
         expected = link_clearances(q, spec, circles).min(axis=(0, 1)) >= margin
         np.testing.assert_array_equal(circles_clear(q, spec, circles, margin), expected)
+
+
+@pytest.mark.parametrize("n_links", [6, 12, 30, 64])
+def test_free_postures_by_either_test_are_the_same(n_links: int) -> None:
+    spec = ArmSpec(n_links, 0.6 / n_links, link_width=min(0.02, 0.3 / n_links))
+    rng = np.random.default_rng(n_links)
+    for spread in (1.0, 0.4):
+        circles = np.column_stack((rng.uniform(-0.6, 0.6, (6, 2)), rng.uniform(0.01, 0.08, 6)))
+        checker = CollisionChecker(spec, circles, margin=0.01)
+        q = rng.uniform(-1.0, 1.0, (1500, n_links)) * spec.joint_limit * spread
+        free = checker.free(q)
+        assert 0 < free.sum() < free.size
+        np.testing.assert_array_equal(free, checker.postures_free(q)[0])
+        room = checker.room(q)
+        np.testing.assert_array_equal(room >= 0.0, free)
+        finite = np.isfinite(room)
+        np.testing.assert_allclose(room[finite], checker.postures_free(q[finite])[1] - checker.margin, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_links", [12, 30, 64])
+def test_probing_long_motions_changes_no_answer(n_links: int) -> None:
+    spec = ArmSpec(n_links, 0.6 / n_links, link_width=min(0.02, 0.3 / n_links))
+    rng = np.random.default_rng(7)
+    circles = np.column_stack((rng.uniform(-0.5, 0.5, (5, 2)), rng.uniform(0.02, 0.07, 5)))
+    checker = CollisionChecker(spec, circles, margin=0.01)
+    scale = 6.0 / n_links
+    q_from = rng.uniform(-1.0, 1.0, (300, n_links)) * scale
+    q_to = np.clip(q_from + rng.uniform(-1.5, 1.5, (300, n_links)) * scale, -1.4, 1.4)
+    q_from, q_to = q_from[checker.free(q_from)], q_to[checker.free(q_from)]
+    args = checker.motion_params()
+    dq = q_to - q_from
+    travel = np.abs(dq) @ (spec.link_length * np.arange(n_links, 0, -1.0))
+    gaps = checker.certified_gap(q_from, q_to)
+    probed = motions_free(q_from, dq, travel, gaps, *args, probe=True)
+    advanced = motions_free(q_from, dq, travel, gaps, *args, probe=False)
+    assert 0 < probed.sum() < probed.size
+    np.testing.assert_array_equal(probed, advanced)

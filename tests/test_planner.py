@@ -381,3 +381,42 @@ def test_shorten_keeps_the_ends_and_free_motions_and_never_lengthens_a_joint(spe
     assert np.abs(np.diff(short, axis=0)).max(axis=1).sum() < np.abs(np.diff(keys, axis=0)).max(axis=1).sum()
     detour = np.array([q0, np.r_[-0.6, 0.5, np.zeros(4)], np.r_[-0.3, -0.5, np.zeros(4)], np.r_[-0.7, np.zeros(5)]])
     np.testing.assert_array_equal(shorten(checker, detour, np.random.default_rng(0)), detour[[0, -1]])
+
+
+#: Twelve links among eight circles, with a target that no posture of either family reaches
+#: free of them, nor a null-space refinement of one.
+_ADJUSTED_SCENE = (
+    np.array(
+        [
+            [-0.2945, 0.4011, 0.0496],
+            [-0.2803, 0.3465, 0.0664],
+            [0.2182, -0.1762, 0.0332],
+            [-0.1154, -0.1848, 0.0524],
+            [-0.2933, -0.45, 0.0538],
+            [-0.3365, -0.0812, 0.0418],
+            [0.4738, -0.0722, 0.0291],
+            [-0.1539, -0.2177, 0.0659],
+        ]
+    ),  # fmt: skip
+    np.array([-0.3846, -0.0066]),
+)
+
+
+def test_a_beta_per_equivalent_link_reaches_what_the_family_cannot() -> None:
+    spec = ArmSpec(n_links=12, link_length=0.05, link_width=0.01)
+    obstacles, target = _ADJUSTED_SCENE
+    planner = ELMPlanner(spec, obstacles, margin=0.01)
+    for family in (planner.family, planner._wide[0] if planner._wide else planner.family):
+        q, ok = family.layer(*target)
+        assert not planner.checker.postures_free(q[ok])[0].any()
+    assert planner.refined_goals(target).shape[0] == 0
+    adjusted = planner.adjusted(target)
+    assert adjusted.shape[0] > 0
+    assert np.all(within_limits(adjusted, spec))
+    np.testing.assert_allclose(
+        chain_points(adjusted, spec.link_length)[:, -1], np.broadcast_to(target, (len(adjusted), 2)), atol=1e-9
+    )
+    assert clearance(adjusted, spec, obstacles).min() >= 0.01
+    assert self_clearance(adjusted, spec).min() >= 0.0
+    plan = planner.configure(target)
+    assert plan.ok and clearance(plan.q, spec, obstacles).min() >= 0.01
