@@ -8,13 +8,17 @@ from typing import Any
 import numpy as np
 
 from baselines.peers import dls_ik, start_margin
-from baselines.planner import ELMPlanner
-from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy
+from baselines.planner import ELMPlanner, Plan
+from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy, path_lengths
 from hrm_gym import checks
+from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import forward
 from hrm_gym.type_aliases import Joints, Obstacles, Points
 
 __all__ = ["ELMExpert", "predict_path"]
+
+#: Share of an episode's steps left that a plan may need before a plan the arm finishes sooner is looked for.
+_IN_TIME = 0.9
 
 
 class ELMExpert(PlanFollowingPolicy):
@@ -43,7 +47,10 @@ class ELMExpert(PlanFollowingPolicy):
             plans of a redundant arm may each pick another posture.
         joint_search: Where every end-effector route fails, let the planner search joint
             space for a way to the target (``ELMPlanner``'s ``joint_search``) before it
-            gives up; ``False`` for the equivalent-links method alone.
+            gives up, and where a plan needs more steps than the episode has left, take a
+            plan through joint space that the arm finishes sooner
+            (:meth:`~baselines.planner.ELMPlanner.joint_plan`) if there is one; ``False``
+            for the equivalent-links method alone.
     """
 
     name = "elm"
@@ -63,6 +70,8 @@ class ELMExpert(PlanFollowingPolicy):
         self.joint_search = checks.flag("joint_search", joint_search)
         self.finish_radius = checks.number("finish_radius", finish_radius, low=0.0)
         self._planners: dict[bytes, ELMPlanner] = {}
+        #: Whether the last plan keeps less than ``margin`` because its start did (see :meth:`plan`).
+        self._narrow = False
         #: The planner's reason for the last plan ("" when it reached the target).
         self.last_reason = ""
 
@@ -82,17 +91,36 @@ class ELMExpert(PlanFollowingPolicy):
         """``plan_to`` with the margin, and with half a link width where that fails.
 
         A legal start closer to a circle than the margin is planned from with the margin
-        it has (see :func:`~baselines.peers.start_margin`).
+        it has (see :func:`~baselines.peers.start_margin`); once the arm following that plan
+        keeps the whole margin, the rest is planned again with it (see :meth:`desired`), so
+        that the narrow margin of the start does not hold all the way to the target.
         """
-        plan = self.planner_for(obstacles, start_margin(q, self.c.spec, obstacles, self.margin)).plan_to(q, target)
+        planner = self.planner_for(obstacles, start_margin(q, self.c.spec, obstacles, self.margin))
+        self._narrow = planner.margin < self.margin
+        plan = planner.plan_to(q, target)
         if not plan.ok:
-            fallback = self.planner_for(obstacles, 0.5 * self.c.spec.link_width).plan_to(q, target)
+            fallback_planner = self.planner_for(obstacles, 0.5 * self.c.spec.link_width)
+            fallback = fallback_planner.plan_to(q, target)
             if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
-                plan = fallback
+                plan, planner, self._narrow = fallback, fallback_planner, False
+        if plan.ok and self.joint_search:
+            plan = self._in_time(planner, q, target, plan)
         self.last_reason = plan.reason
         if not plan.ok:
             self.failures.append(plan.reason)
         return plan.q, plan.ok
+
+    def _in_time(self, planner: ELMPlanner, q: Joints, target: Points, plan: Plan) -> Plan:
+        """``plan``, or where the arm may not finish it in the steps left, a joint-space plan it finishes sooner.
+
+        A plan may not be finished in time where it needs more than :data:`_IN_TIME` of the
+        steps left: the estimate (:meth:`steps_to_finish`) leaves out the arm's start.
+        """
+        needed = self.steps_to_finish(path_lengths(plan.q), 0.0)
+        if self.steps_left is None or needed <= _IN_TIME * self.steps_left:
+            return plan
+        other = planner.joint_plan(q, target)
+        return other if other.ok and self.steps_to_finish(path_lengths(other.q), 0.0) < needed else plan
 
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
         """The plan's next posture, or within ``finish_radius`` of a fixed target the free finish."""
@@ -102,7 +130,17 @@ class ELMExpert(PlanFollowingPolicy):
             if q_finish is not None:
                 slot.target, slot.plan = ob.target.copy(), None  # leaving the radius plans afresh
                 return q_finish
-        return super().desired(slot, ob)
+        if slot.plan is not None and slot.extra.get("narrow", False) and self._has_margin(ob):
+            slot.plan = None  # out of the start's narrow place: plan the rest with the whole margin
+        planned = len(self.planning_times)
+        q_des = super().desired(slot, ob)
+        if len(self.planning_times) > planned:
+            slot.extra["narrow"] = self._narrow
+        return q_des
+
+    def _has_margin(self, ob: Observation) -> bool:
+        """Whether the measured arm keeps the whole ``margin`` from the circles."""
+        return ob.obstacles.shape[0] == 0 or float(clearance(ob.q, self.c.spec, ob.obstacles)) >= self.margin
 
     def finish(self, ob: Observation) -> Joints | None:
         """The damped least-squares posture of the target nearest the commanded one, if the way there is free.

@@ -436,6 +436,26 @@ class ELMPlanner:
             plan = self._joint_plan(q0, goal) or plan
         return self.shortcut(plan) if shortcut and plan.ok else plan
 
+    def joint_plan(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
+        """A plan through joint space alone, from ``q_start`` until the end effector is on ``target``.
+
+        What :meth:`plan_to` falls back on with ``joint_search`` where every end-effector route
+        fails (see :meth:`_joint_plan`), shortcut; without routes first, its motion is often the
+        shorter where the routes take the end effector the long way round. A failed plan says why.
+        """
+        q0 = as_joints(q_start, self.spec, "q_start")
+        if q0.ndim != 1 or not within_limits(q0, self.spec):
+            lim = self.spec.joint_limit
+            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
+        goal = paths.as_points(target, "target")[0]
+        refused = self._refusal(q0, goal)
+        if refused is not None:
+            return refused
+        plan = self._joint_plan(q0, goal)
+        if plan is None:
+            return self._plan([q0], False, "no joint-space path to a free posture reaching the target was found")
+        return self.shortcut(plan)
+
     def _joint_plan(self, q0: Joints, goal: Points, goals: int = 8) -> Plan | None:
         """A plan through joint space to one of ``goals`` free postures reaching ``goal``, nearest ``q0``, or ``None``.
 

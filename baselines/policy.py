@@ -252,6 +252,8 @@ class PlanFollowingPolicy(JointTargetPolicy):
         #: Why plans did not bring the arm to the target: the planner's reasons, plans that
         #: stop short, plans that cannot be finished in the steps left, and stalls.
         self.failures: list[str] = []
+        #: Control steps the episode has left while :meth:`plan` runs (``None`` outside a plan of a fixed target).
+        self.steps_left: int | None = None
 
     def desired(self, slot: EnvSlot, ob: Observation) -> Joints:
         moving = slot.target is not None and float(np.linalg.norm(ob.target - slot.target)) > 1e-6
@@ -274,7 +276,11 @@ class PlanFollowingPolicy(JointTargetPolicy):
             # The measured arm may sit a fraction of a degree past a limit; plans start within them.
             lim = self.c.spec.joint_limit
             known = len(self.failures)
-            slot.plan, complete = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
+            self.steps_left = self.c.episode_steps - slot.extra["t"] + 1
+            try:
+                slot.plan, complete = self.plan(np.clip(ob.q, -lim, lim), ob.target, ob.obstacles)
+            finally:
+                self.steps_left = None
             self.planning_times.append(time.perf_counter() - t0)
             if not complete and len(self.failures) == known:
                 self.failures.append(f"the {self.name} plan stops short of the target")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import replace
 
@@ -192,6 +193,42 @@ def _close_start() -> dict:
 def test_the_expert_leaves_a_legal_start_inside_its_margin() -> None:
     env = gym.make("HRMAvoid-v0")
     assert _episode(ELMExpert(env), env, _close_start()) == (True, False)
+
+
+def test_a_plan_from_a_start_inside_the_margin_is_made_again_with_the_whole_margin(monkeypatch) -> None:
+    margins: list[float] = []
+    plan_to = ELMPlanner.plan_to
+
+    def recorded(self: ELMPlanner, *args, **kwargs):
+        margins.append(self.margin)
+        return plan_to(self, *args, **kwargs)
+
+    monkeypatch.setattr(ELMPlanner, "plan_to", recorded)
+    env = gym.make("HRMAvoid-v0")
+    expert = ELMExpert(env)
+    assert _episode(expert, env, _close_start()) == (True, False)
+    assert margins[0] < expert.margin  # the start keeps 8 mm
+    assert expert.margin in margins[1:]  # the rest, once the arm has left the circle
+
+
+def test_a_plan_the_arm_cannot_finish_in_time_gives_way_to_a_joint_plan_it_finishes_sooner(monkeypatch) -> None:
+    env = gym.make("HRMAvoid-v0")
+    expert = ELMExpert(env)
+    scene = _close_start()
+    q0, target, obstacles = scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"])
+    direct = ELMPlanner(expert.c.spec, obstacles, margin=0.005).plan_to(q0, target)
+    assert direct.ok
+    detour = dataclasses.replace(direct, q=np.vstack((direct.q, direct.q[::-1], direct.q)))  # there, back, there
+    monkeypatch.setattr(ELMPlanner, "plan_to", lambda self, q, t: detour)
+    monkeypatch.setattr(ELMPlanner, "joint_plan", lambda self, q, t: direct)
+    np.testing.assert_array_equal(expert.plan(q0, target, obstacles)[0], detour.q)  # outside an episode
+    expert.steps_left = 1000
+    np.testing.assert_array_equal(expert.plan(q0, target, obstacles)[0], detour.q)
+    expert.steps_left = 1
+    np.testing.assert_array_equal(expert.plan(q0, target, obstacles)[0], direct.q)
+    failed = dataclasses.replace(direct, ok=False, reason="none")
+    monkeypatch.setattr(ELMPlanner, "joint_plan", lambda self, q, t: failed)
+    np.testing.assert_array_equal(expert.plan(q0, target, obstacles)[0], detour.q)  # nothing sooner: the route
 
 
 def test_ompl_leaves_a_legal_start_inside_its_margin_and_times_its_parts() -> None:

@@ -342,6 +342,23 @@ def test_joint_search_plans_where_every_route_fails(curled_12: dict[str, np.ndar
         ELMPlanner(spec, scene["obstacles"], joint_search="yes")  # type: ignore[arg-type]
 
 
+def test_joint_plan_goes_through_joint_space_alone(curled_12: dict[str, np.ndarray]) -> None:
+    from hrm_gym.soak import arm_for
+
+    spec, scene = arm_for(12), curled_12
+    planner = ELMPlanner(spec, scene["obstacles"], margin=0.02, max_joint_step=0.05)
+    plan = planner.joint_plan(scene["q0"], scene["target"])  # without joint_search too
+    assert plan.ok and plan.reason == ""
+    np.testing.assert_allclose(plan.q[0], scene["q0"])
+    np.testing.assert_allclose(forward(plan.q[-1], spec)[-1], scene["target"], atol=1e-6)
+    assert np.abs(np.diff(plan.q, axis=0)).max() <= 0.05 + 1e-12
+    assert_plan_collision_free(plan.q, spec, scene["obstacles"])
+    far = planner.joint_plan(scene["q0"], [2.0, 0.0])
+    assert not far.ok and "beyond the arm's reach" in far.reason
+    with pytest.raises(ValueError, match="q_start"):
+        planner.joint_plan(np.full(12, 2.0), scene["target"])
+
+
 def test_connect_joins_start_and_goals_by_free_motions(spec: ArmSpec) -> None:
     from baselines.collision import CollisionChecker
     from baselines.joint_search import connect
