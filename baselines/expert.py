@@ -17,15 +17,17 @@ from hrm_gym.type_aliases import Joints, Obstacles, Points
 
 __all__ = ["ELMExpert", "predict_path"]
 
+#: Least margin of the second plan where one with the expert's margin fails [m per 0.6 m of reach].
+_FALLBACK_MARGIN = 0.005
 #: Share of an episode's steps left that a plan may need before a plan the arm finishes sooner is looked for.
-_IN_TIME = 0.9
+_IN_TIME = 0.5
 
 
 class ELMExpert(PlanFollowingPolicy):
     """The expert and baseline policy: :class:`~baselines.planner.ELMPlanner` plans, the arm follows.
 
-    For a target it plans with ``plan_to`` (with ``margin``; again with half a link
-    width, so that a passed motion still keeps a quarter of it, if that fails; a failed
+    For a target it plans with ``plan_to`` (with ``margin``; again with
+    :attr:`fallback_margin` if that fails; a failed
     plan is followed as far as it goes, then planned again from there, and its reason
     kept in ``last_reason`` and ``failures``); for a moving
     target (``circle-track``) it solves the ELM posture for the next target point near
@@ -87,8 +89,19 @@ class ELMExpert(PlanFollowingPolicy):
             )
         return self._planners[key]
 
+    @property
+    def fallback_margin(self) -> float:
+        """The margin of a second plan where one with ``margin`` fails [m].
+
+        Half a link width, so that a passed motion still keeps a quarter of it, and at least
+        5 mm per 0.6 m of reach: a long arm's links follow their servo targets a few
+        millimetres off in a bend, more than half its thin links' width.
+        """
+        spec = self.c.spec
+        return max(0.5 * spec.link_width, _FALLBACK_MARGIN * spec.reach / 0.6)
+
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
-        """``plan_to`` with the margin, and with half a link width where that fails.
+        """``plan_to`` with the margin, and with :attr:`fallback_margin` where that fails.
 
         A legal start closer to a circle than the margin is planned from with the margin
         it has (see :func:`~baselines.peers.start_margin`); once the arm following that plan
@@ -99,7 +112,7 @@ class ELMExpert(PlanFollowingPolicy):
         self._narrow = planner.margin < self.margin
         plan = planner.plan_to(q, target)
         if not plan.ok:
-            fallback_planner = self.planner_for(obstacles, 0.5 * self.c.spec.link_width)
+            fallback_planner = self.planner_for(obstacles, self.fallback_margin)
             fallback = fallback_planner.plan_to(q, target)
             if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
                 plan, planner, self._narrow = fallback, fallback_planner, False
@@ -132,6 +145,8 @@ class ELMExpert(PlanFollowingPolicy):
                 return q_finish
         if slot.plan is not None and slot.extra.get("narrow", False) and self._has_margin(ob):
             slot.plan = None  # out of the start's narrow place: plan the rest with the whole margin
+        if slot.plan is not None and slot.extra.get("late", False) and not slot.extra.get("replanned_late", False):
+            slot.plan, slot.extra["replanned_late"] = None, True  # behind its plan: once, a way that may be sooner
         planned = len(self.planning_times)
         q_des = super().desired(slot, ob)
         if len(self.planning_times) > planned:

@@ -36,12 +36,26 @@ from hrm_gym.kinematics import as_joints, chain_points, max_point_travel, within
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Points
 
-__all__ = ["Plan", "ELMPlanner", "motion_substeps", "MIN_JOINT_STEP", "MIN_SPACING_FRACTION"]
+__all__ = [
+    "Plan",
+    "ELMPlanner",
+    "motion_substeps",
+    "MIN_JOINT_STEP",
+    "MIN_SPACING_FRACTION",
+    "JOINT_SEARCH_SAMPLES",
+    "joint_search_samples",
+    "JOINT_GOAL_SEEDS",
+]
 
 #: Smallest ``max_joint_step`` [rad]: a full turn of a joint is then 6,000 rows at most.
 MIN_JOINT_STEP = 1e-3
 #: Smallest ``waypoint_spacing``, as a fraction of the reach.
 MIN_SPACING_FRACTION = 1e-3
+#: Samples the joint-space search draws at most before it gives up, up to 12 links; beyond, 12 / n
+#: of it (a sample's checks grow with the links), and never fewer than 4,000.
+JOINT_SEARCH_SAMPLES = 20_000
+#: Postures drawn within the limits and refined onto the target, as goals of the joint-space search.
+JOINT_GOAL_SEEDS = 16
 
 
 @dataclass(frozen=True)
@@ -66,6 +80,11 @@ class Plan:
     reason: str
     min_clearance: float
     waypoint_rows: np.ndarray | None = None
+
+
+def joint_search_samples(n_links: int) -> int:
+    """Samples the joint-space search of an arm of ``n_links`` draws at most (:data:`JOINT_SEARCH_SAMPLES`)."""
+    return max(4_000, min(JOINT_SEARCH_SAMPLES, JOINT_SEARCH_SAMPLES * 12 // n_links))
 
 
 def motion_substeps(dq: FloatArray, spec: ArmSpec, max_move: float) -> int:
@@ -459,18 +478,14 @@ class ELMPlanner:
     def _joint_plan(self, q0: Joints, goal: Points, goals: int = 8) -> Plan | None:
         """A plan through joint space to one of ``goals`` free postures reaching ``goal``, nearest ``q0``, or ``None``.
 
-        The goal postures are the family's free ones (self-collision tested), else refined ones
-        (:meth:`refined_goals`); the search is :func:`~baselines.joint_search.connect`, its path
-        then shortened by :func:`~baselines.joint_search.shorten`, with a generator of fixed seed,
-        so that the same query gives the same plan.
+        The goal postures are :meth:`joint_goals`; the search is :func:`~baselines.joint_search.connect`
+        (at most :func:`joint_search_samples` samples), its path then shortened by
+        :func:`~baselines.joint_search.shorten`, with a generator of fixed seed, so that the same
+        query gives the same plan.
         """
-        q, _ = self.candidates(goal)
-        q = q[np.argsort(np.sum((q - q0) ** 2, axis=1), kind="stable")][: 4 * goals]
-        targets = q[self.checker.self_free(q)][:goals] if q.shape[0] else q
-        if targets.shape[0] == 0:
-            targets = self.refined_goals(goal, starts=q0[None])[:goals]
+        targets = self.joint_goals(q0, goal, goals)
         rng = np.random.default_rng(0)
-        keys = joint_search.connect(self.checker, q0, targets, rng)
+        keys = joint_search.connect(self.checker, q0, targets, rng, samples=joint_search_samples(self.spec.n_links))
         if keys is None:
             return None
         keys = joint_search.shorten(self.checker, keys, rng)
@@ -478,6 +493,24 @@ class ELMPlanner:
         for a, b in zip(keys[:-1], keys[1:]):
             rows.extend(self._interpolate(a, b))
         return self._plan(rows, True, "")
+
+    def joint_goals(self, q0: Joints, goal: Points, goals: int = 8) -> Joints:
+        """Goal postures of a joint-space search from ``q0`` to ``goal`` ``(G, n)``: up to ``goals`` of each kind.
+
+        The family's free postures reaching ``goal`` (self-collision tested), nearest ``q0``
+        first, then postures refined onto it (:meth:`refined_goals`) from ``q0`` and from
+        :data:`JOINT_GOAL_SEEDS` postures drawn within the limits (a generator of fixed seed),
+        nearest ``q0`` first: the family's postures of a point are few and alike, and where a
+        circle shuts them all in, other arms of the arm's redundancy still reach it.
+        """
+        q, _ = self.candidates(goal)
+        q = q[np.argsort(np.sum((q - q0) ** 2, axis=1), kind="stable")][: 4 * goals]
+        family = q[self.checker.self_free(q)][:goals] if q.shape[0] else q
+        lim, n = self.spec.joint_limit, self.spec.n_links
+        seeds = np.vstack((q0[None], np.random.default_rng(0).uniform(-lim, lim, (JOINT_GOAL_SEEDS, n))))
+        refined = self.refined_goals(goal, starts=seeds, seeds=0)
+        refined = refined[np.argsort(np.sum((refined - q0) ** 2, axis=1), kind="stable")][:goals]
+        return np.vstack((family.reshape(-1, n), refined.reshape(-1, n)))
 
     def _refusal(self, q0: Joints, goal: Points) -> Plan | None:
         """The failed plan of a start in collision or inside the margin, or of a target out of reach; else ``None``."""

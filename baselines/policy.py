@@ -225,7 +225,9 @@ class PlanFollowingPolicy(JointTargetPolicy):
     the target (a planner's partial answer) to its end. It follows the path by pursuit: each step it
     finds the path posture nearest the measured arm (its joint points nearest theirs, on
     the rows and the straight segments between them, at or ahead of where it was) and
-    commands the posture ``lookahead`` further along the path. The lookahead shrinks as
+    heads for the posture ``lookahead`` further along the path; in position control the
+    servo targets move along the path towards it, at most ``max_delta`` of path a step, so
+    that they never cut across a bend (:meth:`_command_on_path`). The lookahead shrinks as
     the arm strays from the path, to nothing at ``max_deviation`` or at half the plan's
     own clearance from the circles if that is less, where the command pulls the arm back
     onto the path before it goes on: the arm then keeps the plan's clearance less that
@@ -284,7 +286,7 @@ class PlanFollowingPolicy(JointTargetPolicy):
             self.planning_times.append(time.perf_counter() - t0)
             if not complete and len(self.failures) == known:
                 self.failures.append(f"the {self.name} plan stops short of the target")
-            slot.extra.update(s=0.0, late=False, progress=(slot.extra["t"], 0.0))
+            slot.extra.update(s=0.0, late=False, progress=(slot.extra["t"], 0.0), command=None)
             slot.extra["complete"] = complete or slot.plan.shape[0] <= 1
             if slot.plan.shape[0] == 0:
                 slot.plan = ob.q[None].copy()
@@ -297,7 +299,30 @@ class PlanFollowingPolicy(JointTargetPolicy):
         slot.index = int(s)
         bound = slot.extra.get("max_deviation", self.max_deviation)
         ahead = self.lag * max(0.0, 1.0 - deviation / bound)
-        return self._at(slot.plan, self._advance(slot.plan, s, ahead))
+        goal = self._advance(slot.plan, s, ahead)
+        if self.c.control != "position" or slot.servo_target is None:
+            return self._at(slot.plan, goal)
+        return self._at(slot.plan, self._command_on_path(slot, goal))
+
+    def _command_on_path(self, slot: EnvSlot, goal: float) -> float:
+        """The path position of the next servo command: from the last one towards ``goal``, along the path.
+
+        At most ``max_delta`` of path (its largest joint change) a step either way, so that the
+        servo targets, which move at most ``max_delta`` a step in every joint, land on the path
+        and never cut across a bend of it: at 64 links a shortcut of a few hundredths of a
+        radian in joint space is centimetres at the links. A new plan starts from the path
+        position nearest the servo targets.
+        """
+        assert slot.plan is not None and slot.servo_target is not None
+        command = slot.extra.get("command")
+        if command is None:
+            command = self._nearest_on_path(slot.plan, slot.servo_target, 0.0)[0]
+        if goal >= command:
+            command = min(goal, self._advance(slot.plan, command, self.c.max_delta))
+        else:
+            command = max(goal, self._retreat(slot.plan, command, self.c.max_delta))
+        slot.extra["command"] = command
+        return command
 
     def steps_to_finish(self, lengths: FloatArray, s: float) -> int:
         """Control steps the arm needs to follow a plan from path position ``s`` to its end and settle.
@@ -367,6 +392,19 @@ class PlanFollowingPolicy(JointTargetPolicy):
             distance -= left
             s = float(k + 1)
         return min(s, float(plan.shape[0] - 1))
+
+    @staticmethod
+    def _retreat(plan: Joints, s: float, distance: float) -> float:
+        """The path position ``distance`` further back than ``s``, the largest joint change counted."""
+        while distance > 0.0 and s > 0.0:
+            k = math.ceil(s) - 1
+            length = float(np.abs(plan[k + 1] - plan[k]).max())
+            left = (s - k) * length
+            if length <= 0.0 or left > distance:
+                return s - (distance / length if length > 0.0 else 1.0)
+            distance -= left
+            s = float(k)
+        return max(s, 0.0)
 
     def _nearest_on_path(self, plan: Joints, q: Joints, s: float, window: int = 6) -> tuple[float, float]:
         """The path position at or after ``s`` (within ``window`` rows) nearest ``q``, and the distance.

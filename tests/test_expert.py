@@ -231,6 +231,34 @@ def test_a_plan_the_arm_cannot_finish_in_time_gives_way_to_a_joint_plan_it_finis
     np.testing.assert_array_equal(expert.plan(q0, target, obstacles)[0], detour.q)  # nothing sooner: the route
 
 
+def test_the_servo_targets_move_along_the_plan_and_never_cut_a_bend() -> None:
+    env = gym.make("HRMAvoid-v0")
+    expert = ELMExpert(env)
+    obs, _ = env.reset(options=_close_start())
+    off: list[float] = []
+    done = False
+    while not done:
+        action, _ = expert.predict(obs)
+        slot = expert.slots[0]
+        if slot.plan is not None and slot.plan.shape[0] > 1:
+            on_path = expert._at(slot.plan, slot.extra["command"])
+            off.append(float(np.abs(slot.servo_target - on_path).max()))
+        obs, _, term, trunc, info = env.step(action)
+        done = term or trunc
+    assert info["is_success"] and len(off) > 20
+    assert max(off) < 1e-5  # each step's servo targets are a posture of the plan
+
+
+def test_the_follower_retreats_along_the_path() -> None:
+    expert = ELMExpert(gym.make("HRMAvoid-v0"))
+    plan = np.zeros((3, 6))
+    plan[1, 0], plan[2, :2] = 0.1, (0.1, 0.2)  # two segments of 0.1 and 0.2 rad (largest joint)
+    assert expert._retreat(plan, 2.0, 0.1) == pytest.approx(1.5)
+    assert expert._retreat(plan, 2.0, 0.25) == pytest.approx(0.5)
+    assert expert._retreat(plan, 1.5, 1.0) == 0.0
+    assert expert._advance(plan, expert._retreat(plan, 1.75, 0.12), 0.12) == pytest.approx(1.75)
+
+
 def test_ompl_leaves_a_legal_start_inside_its_margin_and_times_its_parts() -> None:
     pytest.importorskip("ompl")
     from baselines.peers import OMPLPolicy
