@@ -34,7 +34,9 @@ class CollisionChecker:
         obstacles: ``(K, 3)`` circles ``(x, y, radius)`` [m], or ``None``.
         margin: Clearance every free posture keeps to every circle [m]; at least a
             quarter link width is always kept, so that a passed motion never touches.
-        self_margin: Clearance between non-adjacent links [m]; ``None`` for half a link width.
+        self_margin: Clearance between non-adjacent links [m], above 0; ``None`` for half a link
+            width. Below half a link width, motions are sampled that much more finely, so that a
+            passed motion still never lets two links touch (for starts curled that tight).
     """
 
     def __init__(
@@ -43,8 +45,10 @@ class CollisionChecker:
         self.spec = spec
         self.obstacles = as_obstacles(obstacles)
         self.margin = max(checks.number("margin", margin, low=0.0), 0.25 * spec.link_width)
-        half = 0.5 * spec.link_width
-        self.self_margin = half if self_margin is None else checks.number("self_margin", self_margin, low=half)
+        if self_margin is None:
+            self.self_margin = 0.5 * spec.link_width
+        else:
+            self.self_margin = checks.number("self_margin", self_margin, low=0.0, low_open=True)
 
     def clearance(self, q: ArrayLike) -> FloatArray:
         """Smallest link-to-circle clearance of postures ``(..., n)`` [m]; ``inf`` without circles."""

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.peers import dls_ik, start_margin
+from baselines.peers import dls_ik, start_margin, start_self_margin
 from baselines.planner import ELMPlanner, Plan
 from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy, path_lengths
 from hrm_gym import checks
@@ -49,8 +49,8 @@ class ELMExpert(PlanFollowingPolicy):
             plans of a redundant arm may each pick another posture.
         joint_search: Where every end-effector route fails, let the planner search joint
             space for a way to the target (``ELMPlanner``'s ``joint_search``) before it
-            gives up, and where a plan needs more steps than the episode has left, take a
-            plan through joint space that the arm finishes sooner
+            gives up, and where a plan needs more than half the steps the episode has left,
+            take a plan through joint space that the arm finishes sooner
             (:meth:`~baselines.planner.ELMPlanner.joint_plan`) if there is one; ``False``
             for the equivalent-links method alone.
     """
@@ -77,15 +77,23 @@ class ELMExpert(PlanFollowingPolicy):
         #: The planner's reason for the last plan ("" when it reached the target).
         self.last_reason = ""
 
-    def planner_for(self, obstacles: Obstacles, margin: float | None = None) -> ELMPlanner:
-        """The planner for a set of obstacles, built once per scene."""
+    def planner_for(
+        self, obstacles: Obstacles, margin: float | None = None, self_margin: float | None = None
+    ) -> ELMPlanner:
+        """The planner for a set of obstacles and margins (``None``: the expert's, half a link width), built once."""
         margin = self.margin if margin is None else margin
-        key = np.round(obstacles, 9).tobytes() + np.float64(margin).tobytes()
+        self_margin = 0.5 * self.c.spec.link_width if self_margin is None else self_margin
+        key = np.round(obstacles, 9).tobytes() + np.float64(margin).tobytes() + np.float64(self_margin).tobytes()
         if key not in self._planners:
             if len(self._planners) > 64:
                 self._planners.clear()
             self._planners[key] = ELMPlanner(
-                self.c.spec, obstacles, margin=margin, max_joint_step=self.c.max_delta, joint_search=self.joint_search
+                self.c.spec,
+                obstacles,
+                margin=margin,
+                max_joint_step=self.c.max_delta,
+                joint_search=self.joint_search,
+                self_margin=self_margin,
             )
         return self._planners[key]
 
@@ -103,19 +111,24 @@ class ELMExpert(PlanFollowingPolicy):
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
         """``plan_to`` with the margin, and with :attr:`fallback_margin` where that fails.
 
-        A legal start closer to a circle than the margin is planned from with the margin
-        it has (see :func:`~baselines.peers.start_margin`); once the arm following that plan
-        keeps the whole margin, the rest is planned again with it (see :meth:`desired`), so
-        that the narrow margin of the start does not hold all the way to the target.
+        A legal start closer to a circle than the margin, or curled with two links nearer
+        than half a link width, is planned from with the margins it has (see
+        :func:`~baselines.peers.start_margin` and :func:`~baselines.peers.start_self_margin`);
+        once the arm following that plan keeps the whole margins, the rest is planned again
+        with them (see :meth:`desired`), so that the narrow margins of the start do not hold
+        all the way to the target.
         """
-        planner = self.planner_for(obstacles, start_margin(q, self.c.spec, obstacles, self.margin))
-        self._narrow = planner.margin < self.margin
+        spec = self.c.spec
+        self_margin = start_self_margin(q, spec)
+        planner = self.planner_for(obstacles, start_margin(q, spec, obstacles, self.margin), self_margin)
+        self._narrow = planner.margin < self.margin or self_margin < 0.5 * spec.link_width
         plan = planner.plan_to(q, target)
         if not plan.ok:
-            fallback_planner = self.planner_for(obstacles, self.fallback_margin)
+            fallback_planner = self.planner_for(obstacles, self.fallback_margin, self_margin)
             fallback = fallback_planner.plan_to(q, target)
             if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
-                plan, planner, self._narrow = fallback, fallback_planner, False
+                plan, planner = fallback, fallback_planner
+                self._narrow = self_margin < 0.5 * spec.link_width
         if plan.ok and self.joint_search:
             plan = self._in_time(planner, q, target, plan)
         self.last_reason = plan.reason
@@ -154,8 +167,11 @@ class ELMExpert(PlanFollowingPolicy):
         return q_des
 
     def _has_margin(self, ob: Observation) -> bool:
-        """Whether the measured arm keeps the whole ``margin`` from the circles."""
-        return ob.obstacles.shape[0] == 0 or float(clearance(ob.q, self.c.spec, ob.obstacles)) >= self.margin
+        """Whether the measured arm keeps the whole ``margin`` from the circles and half a link width from itself."""
+        spec = self.c.spec
+        if start_self_margin(ob.q, spec) < 0.5 * spec.link_width:
+            return False
+        return ob.obstacles.shape[0] == 0 or float(clearance(ob.q, spec, ob.obstacles)) >= self.margin
 
     def finish(self, ob: Observation) -> Joints | None:
         """The damped least-squares posture of the target nearest the commanded one, if the way there is free.
@@ -173,7 +189,8 @@ class ELMExpert(PlanFollowingPolicy):
         res = dls_ik(ob.target, spec, q0=base, tol=1e-4, max_iter=40)
         if res.error > 1e-3:
             return None
-        checker = self.planner_for(ob.obstacles, start_margin(ob.q, spec, ob.obstacles, self.margin)).checker
+        margin = start_margin(ob.q, spec, ob.obstacles, self.margin)
+        checker = self.planner_for(ob.obstacles, margin, start_self_margin(ob.q, spec)).checker
         free, _ = checker.postures_free(res.q)
         starts = np.stack((base, np.clip(ob.q, -spec.joint_limit, spec.joint_limit)))
         if not free[0] or not checker.motions_free(starts, np.stack((res.q, res.q))).all():

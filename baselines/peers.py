@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 from baselines.elm import as_target
 from baselines.nullspace import repulsion
 from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
-from hrm_gym.geometry import clearance, points_clearance
+from hrm_gym.geometry import clearance, points_clearance, self_clearance
 from hrm_gym.kinematics import as_joints, chain_points, jacobian
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
@@ -28,6 +28,7 @@ __all__ = [
     "RandomPolicy",
     "POLICIES",
     "start_margin",
+    "start_self_margin",
 ]
 
 
@@ -269,7 +270,9 @@ class OMPLPolicy(PlanFollowingPolicy):
 
         spec = self.c.spec
         margin = start_margin(q, spec, obstacles, self.margin)
-        elm_planner = ELMPlanner(spec, obstacles, margin=margin, max_joint_step=self.c.max_delta)
+        elm_planner = ELMPlanner(
+            spec, obstacles, margin=margin, max_joint_step=self.c.max_delta, self_margin=start_self_margin(q, spec)
+        )
         goals = self._goal_postures(elm_planner, q, target)
         if goals.shape[0] == 0:
             return q[None].copy(), False
@@ -343,6 +346,21 @@ def start_margin(q: Joints, spec: ArmSpec, obstacles: Obstacles, margin: float) 
         return margin
     c0 = float(clearance(q, spec, obstacles))
     return margin if c0 >= margin else max(0.25 * spec.link_width, 0.9 * c0)
+
+
+#: Least self margin of a plan from a start curled tight [link widths]: a start nearer than that is refused.
+_LEAST_SELF_MARGIN = 0.01
+
+
+def start_self_margin(q: Joints, spec: ArmSpec) -> float:
+    """The self margin to plan from ``q`` with: half a link width, or 90 % of a start's closer self clearance.
+
+    A start drawn anywhere within the limits may curl two links nearer than half a link width
+    without touching; planned from with the margin it has, the arm can still uncurl.
+    """
+    half = 0.5 * spec.link_width
+    s0 = float(self_clearance(q, spec))
+    return half if s0 >= half else max(0.9 * s0, _LEAST_SELF_MARGIN * spec.link_width)
 
 
 POLICIES: dict[str, type[JointTargetPolicy]] = {

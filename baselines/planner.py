@@ -137,6 +137,9 @@ class ELMPlanner:
             to the free postures of the target (:func:`baselines.joint_search.connect`, a
             seeded RRT-Connect with this checker) before giving up. Off by default, so
             that a plan is the equivalent-links method's own; the expert turns it on.
+        self_margin: Clearance kept between non-adjacent links [m], above 0; ``None`` for half
+            a link width (see :class:`~baselines.collision.CollisionChecker`). A start curled
+            tighter than that is planned from with less (see :func:`~baselines.peers.start_self_margin`).
     """
 
     def __init__(
@@ -156,6 +159,7 @@ class ELMPlanner:
         bridges: int = 2,
         link_betas: bool = True,
         joint_search: bool = False,
+        self_margin: float | None = None,
     ) -> None:
         elm.check_spec(spec)
         margin = checks.number("margin", margin, low=0.0)
@@ -179,7 +183,7 @@ class ELMPlanner:
             raise ValueError("groups must name at least one group size, or be None for the default")
         self.spec = spec
         self.obstacles = as_obstacles(obstacles)
-        self.checker = CollisionChecker(spec, self.obstacles, margin)
+        self.checker = CollisionChecker(spec, self.obstacles, margin, self_margin)
         self.margin, self.self_margin = self.checker.margin, self.checker.self_margin
         self._clearance_cap = 4.0 * self.margin
         self.groups = tuple(elm.check_group(spec, g) for g in (groups or default_groups(spec.n_links)))
@@ -359,7 +363,7 @@ class ELMPlanner:
         if clearance >= self.margin and not self.checker.self_free(q0)[0]:
             return (
                 f"q_start has two of its links closer than self_margin {self.checker.self_margin:.4g} m to each "
-                f"other (its clearance to the circles is {clearance:.4g} m)"
+                f"other (its clearance to the circles is {clearance:.4g} m; plan with a smaller self_margin)"
             )
         return (
             f"q_start is inside the margin: {clearance:.4g} m from a circle, the planner keeps "

@@ -6,9 +6,10 @@ so that a query can stop at the first pair of links that settles it. A motion is
 checked by conservative advancement: each sample bounds how far along the motion it is
 safe to jump. A link of obstacle clearance ``c`` may travel ``c - margin + w / 4`` (``w``
 the link width), bounded by the joints' lever bound; two links of clearance ``s`` may
-close by ``s - self_margin + w / 2``, bounded by the lever bound of the joints between
-them alone, since the joints before both carry them as one rigid body. Samples are at least
-half a link width of travel apart; in open space a few cover a long motion.
+close by ``s - self_margin + h`` (``h`` the self slack, half a link width or ``self_margin`` where
+that is less), bounded by the lever bound of the joints between them alone, since the joints
+before both carry them as one rigid body. Samples are at least ``h`` of travel apart; in open
+space a few cover a long motion. Links therefore keep ``self_margin - h >= 0`` apart all along.
 """
 
 from __future__ import annotations
@@ -366,6 +367,12 @@ def _obstacle_step(
 
 
 @njit(cache=True, inline="always")
+def _self_slack(width: float, self_margin: float) -> float:
+    """How far below ``self_margin`` two links may come between samples: half a link width, at most ``self_margin``."""
+    return min(0.5 * width, self_margin)
+
+
+@njit(cache=True, inline="always")
 def _self_step(
     pts: FloatArray,
     turn: FloatArray,
@@ -386,6 +393,7 @@ def _self_step(
     one block, the last of the other) could not lower ``best``.
     """
     n = pts.shape[0] - 1
+    slack = _self_slack(width, self_margin)
     for b1 in range(count):
         lo1, hi1 = b1 * _BLOCK, min(n, (b1 + 1) * _BLOCK)
         for b2 in range(b1, count):
@@ -396,20 +404,20 @@ def _self_step(
                 ex, ey = centre[b1, 0] - centre[b2, 0], centre[b1, 1] - centre[b2, 1]
                 low = math.sqrt(ex * ex + ey * ey) - radius[b1] - radius[b2] - width
                 rel = _relative_travel(turn, moment, l0, lo1, hi2 - 1)
-                if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
+                if low >= self_margin and (rel <= 0.0 or (low - self_margin + slack) / rel >= best):
                     continue
             for i in range(lo1, hi1):
                 for j in range(max(lo2, i + 2 + min_gap), hi2):
                     rel = _relative_travel(turn, moment, l0, i, j)
                     ex, ey = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
                     low = math.sqrt(ex * ex + ey * ey) - 2.0 * l0 - width
-                    if low >= self_margin and (rel <= 0.0 or (low - self_margin + 0.5 * width) / rel >= best):
+                    if low >= self_margin and (rel <= 0.0 or (low - self_margin + slack) / rel >= best):
                         continue
                     d = _segment_segment(pts, i, j) - width
                     if d < self_margin:
                         return -1.0
                     if rel > 0.0:
-                        best = min(best, (d - self_margin + 0.5 * width) / rel)
+                        best = min(best, (d - self_margin + slack) / rel)
     return best
 
 
@@ -461,8 +469,8 @@ def motions_free(
 
     ``travel`` bounds each motion's link-point travel, ``gap`` the link gaps certified
     free all along it (pairs with at most that many links between are not measured).
-    Samples are at most half a link width of travel apart where clearance is tight and
-    further where it is not (see :func:`_step`). The start is stepped from, not tested
+    Samples are half a link width of travel apart (``self_margin`` where that is less) where
+    clearance is tight and further where it is not (see :func:`_step`). The start is stepped from, not tested
     (callers check it). With ``probe``, the rest of a motion that takes more than a few
     samples is probed at a few points (:func:`_probe_fails`), which refuses sooner what
     advancement would refuse; the answers are the same without it.
@@ -480,7 +488,7 @@ def motions_free(
         if travel[p] <= 0.0:
             continue  # no motion: the start is the whole of it
         _link_travel(dq[p], l0, tau, turn, moment)
-        guard = 0.5 * width / travel[p]
+        guard = _self_slack(width, self_margin) / travel[p]
         t = min(1.0, guard)
         samples = 0
         while True:
@@ -536,7 +544,7 @@ def _probe_fails(
     """Whether a few samples of the rest of a motion, from ``t0`` on, show that advancement would refuse it.
 
     Advancement refuses an end that breaks the margins, and any motion it passes keeps at least
-    ``margin - w / 4`` from every circle and ``self_margin - w / 2`` between links all along (see
+    ``margin - w / 4`` from every circle and ``self_margin - h`` between links all along (see
     :func:`_step`); a sample below those bounds settles the motion as refused at the cost of a few
     postures, where advancement in a tight place could take hundreds of small steps to reach it.
     The answer is the same either way. ``q``, ``pts``, ``centre`` and ``radius`` are work space.
@@ -549,7 +557,7 @@ def _probe_fails(
             q[i] = q_from[i] + t * dq[i]
         _chain(q, l0, pts)
         floor = margin if f == 1.0 else margin - 0.25 * width
-        self_floor = self_margin if f == 1.0 else self_margin - 0.5 * width
+        self_floor = self_margin if f == 1.0 else self_margin - _self_slack(width, self_margin)
         blocks = _blocks(pts, centre, radius) if blocked else 1
         if _breaks_margin(pts, circles, 0.5 * width, floor - _PROBE_SLACK, centre, radius, blocks, blocked):
             return True

@@ -269,6 +269,44 @@ def test_ompl_leaves_a_legal_start_inside_its_margin_and_times_its_parts() -> No
     assert policy.solve_times and policy.simplify_times
 
 
+#: A 12-link start drawn within the limits whose links curl within 3.1 mm of each other (half a link width is 1 cm).
+_CURLED_12 = [-1.44, -1.073, 0.914, -0.498, 0.176, -1.319, 0.151, -1.401, -0.869, -0.155, 0.071, -1.112]
+
+
+def _curled_start() -> dict:
+    """A 12-link start curled nearer to itself than half a link width, a circle beside it, a target ahead."""
+    return {"obstacles": [[0.2, -0.45, 0.05]], "target": [0.6, 0.1], "q0": np.array(_CURLED_12)}
+
+
+def test_a_start_curled_nearer_than_half_a_link_width_is_planned_from_with_the_margin_it_has(monkeypatch) -> None:
+    self_margins: list[float] = []
+    plan_to = ELMPlanner.plan_to
+
+    def recorded(self: ELMPlanner, *args, **kwargs):
+        self_margins.append(self.self_margin)
+        return plan_to(self, *args, **kwargs)
+
+    env = gym.make("HRMAvoid-v0", n_links=12)
+    spec = env.unwrapped.spec_arm
+    scene = _curled_start()
+    assert not ELMPlanner(spec, np.array(scene["obstacles"])).plan_to(scene["q0"], scene["target"]).ok
+    monkeypatch.setattr(ELMPlanner, "plan_to", recorded)
+    expert = ELMExpert(env)
+    assert _episode(expert, env, scene) == (True, False)
+    assert 0.0 < self_margins[0] < 0.5 * spec.link_width
+    assert 0.5 * spec.link_width in self_margins[1:]  # the rest, once the arm has uncurled
+
+
+def test_ompl_plans_from_a_start_curled_nearer_than_half_a_link_width() -> None:
+    pytest.importorskip("ompl")
+    from baselines.peers import OMPLPolicy
+
+    env = gym.make("HRMAvoid-v0", n_links=12)
+    policy, scene = OMPLPolicy(env), _curled_start()
+    policy.plan(scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"]))  # compiled outside its 1 s
+    assert _episode(policy, env, scene) == (True, False)
+
+
 def test_the_expert_stays_on_its_plan_at_30_links() -> None:
     """A hard scene with a 30-link arm: reached without contact, never more than 1.5 cm off the plan."""
     from baselines.evaluate import ARMS

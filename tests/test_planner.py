@@ -190,6 +190,30 @@ def test_motion_checks_of_a_curling_arm_pass_only_self_clear_motions() -> None:
     assert all(_densely_clear(planner, a, b) for a, b in zip(q_from[passed], q_to[passed]))
 
 
+def test_motion_checks_with_a_self_margin_below_half_a_link_width_never_pass_a_self_contact() -> None:
+    """Links allowed within a twentieth of a link width of each other: they must still never touch on the way."""
+    spec = ArmSpec(30, 0.02, link_width=0.006)
+    planner = ELMPlanner(spec, np.zeros((0, 3)), self_margin=0.05 * spec.link_width)
+    rng = np.random.default_rng(2)
+    q_from = rng.uniform(0.15, 0.3, (200, 30))  # spirals, their turns a link width or less apart
+    q_to = q_from + rng.uniform(-0.2, 0.2, (200, 30))
+    start_free = planner.checker.self_free(q_from) & planner.checker.self_free(q_to)
+    q_from, q_to = q_from[start_free], q_to[start_free]
+    tight = self_clearance(q_from, spec) < 0.5 * spec.link_width
+    assert tight.sum() >= 10  # starts the default self margin refuses
+    passed = planner.checker.motions_free(q_from, q_to)
+    assert passed[tight].sum() >= 5
+    assert all(_densely_clear(planner, a, b) for a, b in zip(q_from[passed], q_to[passed]))
+    touching = [i for i in range(passed.size) if not _densely_clear(planner, q_from[i], q_to[i], -1.0)]
+    assert len(touching) >= 5 and not passed[touching].any()
+
+
+def test_self_margin_must_be_above_zero() -> None:
+    for bad in (0.0, -0.001, float("nan")):
+        with pytest.raises(ValueError, match="self_margin"):
+            ELMPlanner(ArmSpec(), None, self_margin=bad)
+
+
 def test_certified_gap_holds_all_along_a_motion() -> None:
     spec = ArmSpec(30, 0.02, link_width=0.006)
     planner = ELMPlanner(spec)
