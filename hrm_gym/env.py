@@ -16,7 +16,7 @@ from hrm_gym import checks
 from hrm_gym.geometry import as_obstacles, closest_free_reach, in_collision, nearest_obstacles, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import APPROACH_SCALE, SPEED_BOUND, ObservationLayout
-from hrm_gym.observe import observe_arm
+from hrm_gym.observe import observe_into
 from hrm_gym.physics import ArmSim, PhysicsConfig
 from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms, step_terms
 from hrm_gym.scenarios import HARD_FAMILIES, SCENARIOS, Scene, make_scene
@@ -270,7 +270,7 @@ class HRMAvoidEnv(gym.Env):
         self._set_state(np.zeros(n), np.zeros(n))
         self._obstacle_block = np.zeros(4 * self.max_obstacles, dtype=np.float32)
         spec = self.spec_arm
-        #: What observe_arm scales by, and where it writes (set at reset: a subclass may change the layout).
+        #: What observe_into scales by, and where it writes (set at reset: a subclass may change the layout).
         half, lim = 0.5 * spec.link_width, spec.joint_limit
         self._scales = (spec.reach, self.physics.max_speed, lim, spec.link_length, half, SPEED_BOUND)
         self._offsets = self.layout.base_offsets
@@ -319,6 +319,11 @@ class HRMAvoidEnv(gym.Env):
     def success_threshold(self) -> float:
         """Distance to the target that counts as reached [m] (see :meth:`set_success_threshold`)."""
         return self._reward.success_threshold
+
+    @property
+    def joint_angles(self) -> np.ndarray:
+        """Joint angles ``(n,)`` [rad] as the last step or reset left them (a copy)."""
+        return self._q.copy()
 
     @property
     def end_effector(self) -> np.ndarray:
@@ -469,7 +474,7 @@ class HRMAvoidEnv(gym.Env):
         if self._sim is None:
             raise RuntimeError("call reset() before step()")
         a = self._check_action(action)
-        ee_prev = self._points[-1]
+        ee_prev = self._points[-1].copy()  # the step writes the points in place
         self._act(a)
         contacts = self._sim.step()
         self._advance_target()
@@ -484,9 +489,9 @@ class HRMAvoidEnv(gym.Env):
         sim = self._sim
         assert sim is not None
         if self._position:
-            sim._command_own(sim.targets + a * self.max_delta, "position")
+            sim.command_action(a, self.max_delta, "position")
         else:
-            sim._command_own(a * self.physics.max_speed, "velocity")
+            sim.command_action(a, self.physics.max_speed, "velocity")
 
     def _advance_target(self) -> None:
         """Count the step; a moving target moves on along its path."""
@@ -523,7 +528,7 @@ class HRMAvoidEnv(gym.Env):
     # --------------------------------------------------------------- helpers
     def _set_state(self, q: np.ndarray, speeds: np.ndarray) -> None:
         """Set the joint state the env reports from ``q`` and ``speeds`` (before any episode)."""
-        self.joint_angles, self._speeds = q, speeds
+        self._q, self._speeds = q, speeds
         self._points = chain_points(q, self.spec_arm.link_length)
         self._distance = float(math.hypot(*(self.target - self._points[-1])))
         self._clearance = float(points_clearance(self._points, self.spec_arm, self.obstacles))
@@ -533,18 +538,21 @@ class HRMAvoidEnv(gym.Env):
         """Read the simulation: joint state, points, distance, clearance and the observation's base blocks."""
         assert self._sim is not None
         self._obs = np.empty(self.layout.size, dtype=np.float32)
-        q, speeds, points, clearance = observe_arm(
+        points, target = self._points, self.target
+        self._clearance = observe_into(
             self._sim.link_rows(),
             self._sim.targets,
-            self.target,
+            target,
             self.obstacles,
             self._obstacle_block,
             self._obs,
             self._offsets,
             self._scales,
+            self._q,
+            self._speeds,
+            points,
         )
-        self.joint_angles, self._speeds, self._points, self._clearance = q, speeds, points, clearance
-        self._distance = math.hypot(self.target[0] - points[-1, 0], self.target[1] - points[-1, 1])
+        self._distance = math.hypot(target[0] - points[-1, 0], target[1] - points[-1, 1])
 
     def _encode_obstacles(self, obstacles: np.ndarray) -> np.ndarray:
         block = np.zeros((self.max_obstacles, 4), dtype=np.float32)

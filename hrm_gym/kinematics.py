@@ -87,14 +87,21 @@ def _chain_many(q: Joints, link_length: float) -> Points:
 @njit(cache=True)
 def _chain_one(q: Joints, link_length: float) -> Points:
     """:func:`chain_points` of one posture ``(n,)``, operation for operation."""
-    out = np.zeros((q.shape[0] + 1, 2))
+    out = np.empty((q.shape[0] + 1, 2))
+    _chain_into(q, link_length, out)
+    return out
+
+
+@njit(cache=True)
+def _chain_into(q: Joints, link_length: float, out: Points) -> None:
+    """:func:`_chain_one` written into ``out`` ``(n + 1, 2)``."""
     phi, x, y = 0.0, 0.0, 0.0
+    out[0, 0], out[0, 1] = 0.0, 0.0
     for i in range(q.shape[0]):
         phi += q[i]
         x += math.cos(phi)
         y += math.sin(phi)
         out[i + 1, 0], out[i + 1, 1] = x * link_length, y * link_length
-    return out
 
 
 def forward(q: ArrayLike, spec: ArmSpec) -> Points:

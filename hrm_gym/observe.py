@@ -15,10 +15,10 @@ import numpy as np
 from numba import njit
 
 from hrm_gym.geometry import _clearance_one
-from hrm_gym.kinematics import _chain_one
+from hrm_gym.kinematics import _chain_into
 from hrm_gym.type_aliases import FloatArray
 
-__all__ = ["observe_arm", "observe_arms"]
+__all__ = ["observe_arm", "observe_into", "observe_arms"]
 
 
 @njit(cache=True)
@@ -51,15 +51,38 @@ def observe_arm(
         with no circle). The distance to the target is left to Python's ``math.hypot``, whose
         rounding numba's does not share.
     """
+    n = rows.shape[0]
+    q, speeds, points = np.empty(n), np.empty(n), np.empty((n + 1, 2))
+    clearance = observe_into(rows, servo, target, circles, obstacle_block, out, offsets, scales, q, speeds, points)
+    return q, speeds, points, clearance
+
+
+@njit(cache=True)
+def observe_into(
+    rows: FloatArray,
+    servo: FloatArray,
+    target: FloatArray,
+    circles: FloatArray,
+    obstacle_block: np.ndarray,
+    out: np.ndarray,
+    offsets: tuple[int, int, int, int, int, int, int, int],
+    scales: tuple[float, float, float, float, float, float],
+    q: FloatArray,
+    speeds: FloatArray,
+    points: FloatArray,
+) -> float:
+    """:func:`observe_arm` into ``q`` ``(n,)``, ``speeds`` ``(n,)`` and ``points`` ``(n + 1, 2)``: returns clearance.
+
+    The env's own arrays: three arrays handed back to Python cost more than the arithmetic.
+    """
     o_sin, o_cos, o_speed, o_servo, o_ee, o_target, o_delta, o_obstacles = offsets
     reach, max_speed, lim, l0, half_width, bound = scales
     n = rows.shape[0]
-    q, speeds = np.empty(n), np.empty(n)
     q[0], speeds[0] = rows[0, 0], rows[0, 5]
     for i in range(1, n):
         q[i] = rows[i, 0] - rows[i - 1, 0]
         speeds[i] = rows[i, 5] - rows[i - 1, 5]
-    points = _chain_one(q, l0)
+    _chain_into(q, l0, points)
     ex, ey = points[n, 0], points[n, 1]
     clearance = _clearance_one(points, circles) - half_width if circles.shape[0] else math.inf
     for i in range(n):
@@ -75,7 +98,7 @@ def observe_arm(
         out[o_target], out[o_target + 1] = tx, ty
         out[o_delta], out[o_delta + 1] = tx - ex, ty - ey
     out[o_obstacles : o_obstacles + obstacle_block.size] = obstacle_block
-    return q, speeds, points, clearance
+    return clearance
 
 
 @njit(cache=True)

@@ -74,9 +74,9 @@ _STATE_FIELDS = (
 #: its array once it comes within two entries of full, which an array it does not own must not.
 _READ_SLACK = 8
 #: Where the compiled kernels outside :func:`_plan_step` find their entries of a simulation's
-#: ``_constants`` (link length, joint limit, largest joint speed, base physics steps, solver
+#: ``_constants`` (link length, joint limit, control period, largest joint speed, base physics steps, solver
 #: iterations), and how many it has.
-_C_LINK_LENGTH, _C_LIMIT, _C_MAX_SPEED, _C_SUBSTEPS, _C_ITERATIONS, _N_CONSTANTS = 0, 2, 8, 10, 12, 13
+_C_LINK_LENGTH, _C_LIMIT, _C_PERIOD, _C_MAX_SPEED, _C_SUBSTEPS, _C_ITERATIONS, _N_CONSTANTS = 0, 2, 3, 8, 10, 12, 13
 
 
 class _SpaceCalls:
@@ -774,6 +774,16 @@ class ArmSim:
             _clip_into(values, self.config.max_speed, self.speeds)
         self.mode = mode
 
+    def command_action(self, action: FloatArray, scale: float, mode: str) -> None:
+        """:meth:`command` of ``targets + scale * action`` (``"position"``) or ``scale * action`` (``"velocity"``).
+
+        In one compiled call, as :func:`command_sims` commands many; ``mode`` is not checked.
+        """
+        values = np.empty(self.spec.n_links)
+        _command_row(self._table, action, scale, mode == "position", values)
+        self._log.append((mode, values))
+        self.mode = mode
+
     def step(self) -> int:
         """Advance one control step; returns the number of contact events during it.
 
@@ -783,17 +793,17 @@ class ArmSim:
         (see :func:`_plan_step`). No command may carry a joint past its limit within the
         step, as a servo drive stops at its limits; the limit joints are the backstop.
         """
-        touching = self._start_step()
-        count, self._space_iterations = _prepare_step(
-            self._table, self.mode == "position", touching, self._space_iterations
-        )
-        self.last_substeps = count
-        dt = self.config.control_period / count
+        touching, position = self._start_step(), self.mode == "position"
         if self.record_substeps:
-            self._settle(*self._recorded_substeps(dt, count))
+            count, self._space_iterations = _prepare_step(self._table, position, touching, self._space_iterations)
+            self.last_substeps = count
+            self._settle(*self._recorded_substeps(self.config.control_period / count, count))
         else:
-            self.substep_links = None
-            self._settle(*_substeps(self._table, dt, count))
+            count, self._space_iterations, excess, gap = _control_step(
+                self._table, position, touching, self._space_iterations
+            )
+            self.last_substeps, self.substep_links = count, None
+            self._settle(excess, gap)
         return self.contacts
 
     def _start_step(self) -> bool:
@@ -1051,21 +1061,37 @@ def _substeps(table: np.ndarray, dt: float, count: int) -> tuple[float, float]:
 
 
 @njit(cache=True)
+def _control_step(table: np.ndarray, position: bool, touching: bool, iterations: int) -> tuple[int, int, float, float]:
+    """:func:`_prepare_step`, then :func:`_substeps` of the control period cut into its physics steps, in one call.
+
+    Returns the physics steps, the solver iterations and what :func:`_step_error` finds after them.
+    """
+    count, wanted = _prepare_step(table, position, touching, iterations)
+    excess, gap = _substeps(table, _floats(table[_CONSTANTS], (_N_CONSTANTS,))[_C_PERIOD] / count, count)
+    return count, wanted, excess, gap
+
+
+@njit(cache=True)
 def _command_rows(tables: np.ndarray, actions: FloatArray, scale: float, position: bool, values: FloatArray) -> None:
     """Each simulation's command of :func:`command_sims` into ``values``, and clipped into its targets or speeds."""
     for i in range(tables.shape[0]):
-        table = tables[i]
-        n = table.shape[0] - _MOTORS
-        constants = _floats(table[_CONSTANTS], (_N_CONSTANTS,))
-        if position:
-            targets = _floats(table[_TARGETS], (n,))
-            for j in range(n):
-                values[i, j] = targets[j] + actions[i, j] * scale
-            _clip_into(values[i], constants[_C_LIMIT], targets)
-        else:
-            for j in range(n):
-                values[i, j] = actions[i, j] * scale
-            _clip_into(values[i], constants[_C_MAX_SPEED], _floats(table[_SPEEDS], (n,)))
+        _command_row(tables[i], actions[i], scale, position, values[i])
+
+
+@njit(cache=True)
+def _command_row(table: np.ndarray, action: FloatArray, scale: float, position: bool, values: FloatArray) -> None:
+    """One simulation's command of ``scale`` times ``action`` into ``values``, clipped into its targets or speeds."""
+    n = table.shape[0] - _MOTORS
+    constants = _floats(table[_CONSTANTS], (_N_CONSTANTS,))
+    if position:
+        targets = _floats(table[_TARGETS], (n,))
+        for j in range(n):
+            values[j] = targets[j] + action[j] * scale
+        _clip_into(values, constants[_C_LIMIT], targets)
+    else:
+        for j in range(n):
+            values[j] = action[j] * scale
+        _clip_into(values, constants[_C_MAX_SPEED], _floats(table[_SPEEDS], (n,)))
 
 
 @njit(cache=True)

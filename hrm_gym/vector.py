@@ -258,7 +258,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         steps_left = np.empty(idx.size, dtype=np.int64)
         ee, clear = points[:, -1].tolist(), clearance.tolist()
         for j, env in enumerate(envs):
-            env.joint_angles, env._speeds, env._points = q[j], speeds[j], points[j]
+            env._q, env._speeds, env._points = q[j], speeds[j], points[j]
             target = env.target
             env._clearance = clear[j]
             env._distance = distance[j] = math.hypot(target[0] - ee[j][0], target[1] - ee[j][1])
