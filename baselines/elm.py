@@ -34,6 +34,8 @@ __all__ = [
     "ELMResult",
     "GridSolution",
     "ELMGrid",
+    "MixedGrid",
+    "mixed_patterns",
     "PackedGrids",
     "solve",
     "solve_batch",
@@ -43,6 +45,7 @@ __all__ = [
     "chord_length",
     "chord_deviation",
     "beta_range",
+    "mixed_beta_range",
     "REASONS",
     "as_target",
     "check_group",
@@ -315,6 +318,75 @@ class ELMGrid:
         return GridSolution(
             q, code == _OK, code, _fit(alpha, shape), _fit(theta, shape), _fit(beta, shape), _fit(length, shape)
         )
+
+
+def mixed_patterns(n: int) -> list[tuple[int, ...]]:
+    """Group sizes of 2 and 3 links that make up ``n`` links where no single size divides it.
+
+    Mostly twos (one three), and mostly threes (one or two twos), the odd groups last: the
+    paper's groups for an arm of, say, 13 links, which has no divisor but 1 and 13. Empty
+    where 2 or 3 divides ``n`` (equal groups serve) or ``n < 5`` (fewer than two groups).
+    """
+    if n < 5 or n % 2 == 0 or n % 3 == 0:
+        return []
+    twos = (2,) * ((n - 3) // 2) + (3,)
+    threes = (3,) * ((n - 4) // 3) + (2, 2) if n % 3 == 1 else (3,) * ((n - 2) // 3) + (2,)
+    return list(dict.fromkeys((twos, threes)))
+
+
+class MixedGrid:
+    """ELM postures of equivalent links of mixed group sizes, every real link at one ``beta`` to its chord.
+
+    The chords then differ in length (a group of ``k`` links spans ``L_k(beta)``), so the
+    equal-angle chain ``x + i y = e^{i alpha} sum_j L_j e^{-i j theta}`` is solved for ``theta``
+    numerically, as for a beta per equivalent link (:func:`solve_profile`); the joints follow
+    the same rules: ``q_0 = alpha + s_0 beta``, ``-2 s_j beta / (k_j - 1)`` inside group ``j``,
+    ``beta (s_j + s_{j+1}) - theta`` between groups. The same attributes as :class:`ELMGrid`
+    (``k`` is 0: no single group size).
+
+    Args:
+        spec: The arm.
+        sizes: Links per group, each at least 2, summing to ``n``.
+        beta: Betas [rad] ``(G,)``, within the range of every size.
+        elbow: Elbow signs ``(G,)``.
+        sides: Side signs ``(m,)`` of the equivalent links, or ``None`` for all +1.
+    """
+
+    def __init__(
+        self, spec: ArmSpec, sizes: tuple[int, ...], beta: ArrayLike, elbow: ArrayLike, sides: ArrayLike | None = None
+    ) -> None:
+        if sum(sizes) != spec.n_links or min(sizes) < 2 or len(sizes) < 2:
+            raise ValueError(f"sizes must be at least two groups of 2 or more links summing to {spec.n_links}")
+        self.spec, self.sizes, self.k, self.m = spec, np.asarray(sizes, dtype=np.int64), 0, len(sizes)
+        self.sides = _check_sides(sides, self.m) if sides is not None else None
+        self.beta = np.asarray(beta, dtype=np.float64).reshape(-1)
+        self.elbow = np.broadcast_to(np.asarray(elbow, dtype=np.float64), self.beta.shape).copy()
+
+    def solve_many(self, x: ArrayLike, y: ArrayLike) -> tuple[Joints, BoolArray]:
+        """Postures ``(P, G, n)`` of every grid posture for targets ``x, y`` ``(P,)``, and which are ``ok``."""
+        return _solve_mixed(
+            np.ascontiguousarray(x, dtype=np.float64).reshape(-1),
+            np.ascontiguousarray(y, dtype=np.float64).reshape(-1),
+            self.sizes,
+            self.beta,
+            self.elbow,
+            np.ones(self.m) if self.sides is None else self.sides,
+            float(self.spec.link_length),
+            float(self.spec.joint_limit) + 1e-12,
+        )
+
+    def solve(self, x: ArrayLike, y: ArrayLike) -> GridSolution:
+        """Solve for one target ``(x, y)``: the :class:`GridSolution` of the ``G`` postures (``length`` is NaN)."""
+        q, ok = self.solve_many(x, y)
+        q, ok = q[0], ok[0]
+        nan = np.full(ok.shape, np.nan)
+        code = np.where(ok, _OK, _OUT_OF_REACH).astype(np.int8)
+        return GridSolution(q, ok, code, nan, nan, self.beta, nan)
+
+
+def mixed_beta_range(spec: ArmSpec, sizes: tuple[int, ...]) -> float:
+    """Largest ``|beta|`` within :func:`beta_range` of every group size of ``sizes``."""
+    return min(min(spec.joint_limit * (k - 1) / 2.0, math.pi * (k - 1) / k) for k in sizes)
 
 
 def _check_sides(sides: ArrayLike, m: int) -> np.ndarray:
@@ -798,6 +870,61 @@ def _profile_theta(length: FloatArray, r: float) -> float:
         nxt = t - f / slope if slope != 0.0 else lo - 1.0
         t = nxt if lo < nxt < hi else 0.5 * (lo + hi)
     return t
+
+
+@njit(cache=True)
+def _solve_mixed(
+    xs: FloatArray,
+    ys: FloatArray,
+    sizes: np.ndarray,
+    betas: FloatArray,
+    elbows: FloatArray,
+    sides: FloatArray,
+    l0: float,
+    lim: float,
+) -> tuple[FloatArray, np.ndarray]:
+    """The loop of :meth:`MixedGrid.solve_many`."""
+    count, total, m = xs.size, betas.size, sizes.size
+    n = 0
+    for j in range(m):
+        n += sizes[j]
+    q = np.full((count, total, n), np.nan)
+    ok = np.zeros((count, total), dtype=np.bool_)
+    length = np.empty(m)
+    for p in range(total):
+        beta = betas[p]
+        valid = True
+        for j in range(m):
+            k = sizes[j]
+            delta = 2.0 * beta / (k - 1)
+            half = math.sin(0.5 * delta)
+            length[j] = l0 * (math.sin(0.5 * k * delta) / half if abs(half) > 1e-300 else float(k))
+            valid = valid and length[j] > 0.0 and abs(delta) <= lim
+        if not valid:
+            continue
+        for i in range(count):
+            x, y = xs[i], ys[i]
+            t = _profile_theta(length, math.hypot(x, y))
+            if math.isnan(t):
+                continue
+            theta = elbows[p] * t
+            re, im, _ = _chain_sum(length, theta)
+            alpha = math.atan2(y, x) - math.atan2(im, re)
+            row = q[i, p]
+            row[0] = _wrap(alpha + sides[0] * beta)
+            good = abs(row[0]) <= lim
+            first = 0
+            for j in range(m):
+                k = sizes[j]
+                inner = -2.0 * sides[j] * beta / (k - 1)
+                for e in range(first + 1, first + k):
+                    row[e] = inner
+                first += k
+                if j + 1 < m:
+                    row[first] = beta * (sides[j] + sides[j + 1]) - theta
+                    good = good and abs(row[first]) <= lim
+            ok[i, p] = good
+    return q, ok
 
 
 @njit(cache=True)

@@ -346,9 +346,11 @@ class ELMPlanner:
         x, y = elm.as_target(target)
         if math.hypot(x, y) > self.spec.reach:
             return f"target ({x:.4g}, {y:.4g}) is beyond the arm's reach {self.spec.reach:.4g} m"
+        mixed = [list(sizes) for sizes in elm.mixed_patterns(self.spec.n_links)] if self.family.mixed_grids else []
+        groups = f"groups {list(self.groups)}" + (f" and mixed groups {mixed}" if mixed else "")
         return (
             f"no ELM configuration reaching ({x:.4g}, {y:.4g}) keeps margin {self.margin:.4g} m "
-            f"within the joint limits (groups {list(self.groups)})"
+            f"within the joint limits ({groups})"
         )
 
     def _interpolate(self, q_from: Joints, q_to: Joints) -> Joints:

@@ -18,8 +18,9 @@ from hrm_gym.type_aliases import FloatArray, Joints, Obstacles, Points
 
 __all__ = ["PostureFamily", "posture_family", "side_patterns", "default_groups", "Grid"]
 
-#: A prepared grid of one group size and the chord deviation of each of its postures.
-Grid = tuple[elm.ELMGrid, FloatArray]
+#: A prepared grid of one group size (or of mixed sizes) and the chord deviation of each of its
+#: postures (zero for mixed sizes, which have no chord bound).
+Grid = tuple[elm.ELMGrid | elm.MixedGrid, FloatArray]
 
 
 def side_patterns(m: int, count: int) -> list[tuple[float, ...]]:
@@ -58,7 +59,9 @@ class PostureFamily:
     Args:
         spec: The arm.
         groups: Checked group sizes, in order of preference. The first two, where they are
-            2 or 3, form the first tier; the rest the second.
+            2 or 3, form the first tier; the rest the second. Where no group of 2 or 3 divides
+            the arm (a prime number of links, say), groups of 2 and 3 mixed
+            (:func:`~baselines.elm.mixed_patterns`, :class:`~baselines.elm.MixedGrid`) come first.
         n_beta: Values of ``beta`` per group, over its whole range.
     """
 
@@ -69,15 +72,25 @@ class PostureFamily:
             k: [self._beta_grid(k, n_beta, pattern) for pattern in side_patterns(spec.n_links // k, sides)]
             for k in groups
         }
-        tiers = [[g for k in primary for g in grids[k]], [g for k in groups if k not in primary for g in grids[k]]]
-        #: Grids searched for one configuration: the second tier only where the first has no free posture.
+        #: Grids of groups of mixed sizes: where no group of 2 or 3 divides the arm.
+        self.mixed_grids: list[Grid] = [
+            self._mixed_grid(sizes, n_beta, pattern)
+            for sizes in elm.mixed_patterns(spec.n_links)
+            for pattern in side_patterns(len(sizes), sides)
+        ]
+        tiers = [
+            self.mixed_grids,
+            [g for k in primary for g in grids[k]],
+            [g for k in groups if k not in primary for g in grids[k]],
+        ]
+        #: Grids searched for one configuration: a tier only where those before have no free posture.
         self.tiers: list[list[Grid]] = [t for t in tiers if t]
-        #: Grids of a path's waypoints, every group size at once.
-        self.layer_grids: list[Grid] = [g for k in groups for g in grids[k]]
+        #: Grids of a path's waypoints, every group size at once (the mixed ones last).
+        self.layer_grids: list[Grid] = [g for k in groups for g in grids[k]] + self.mixed_grids
         #: For every posture ``g`` of the concatenated layer grids, its neighbours (the next beta
         #: either way and the other elbow) are ``neighbour_index[neighbour_start[g]:neighbour_start[g + 1]]``.
         self.neighbour_start, self.neighbour_index = self._grid_neighbours(self.layer_grids)
-        self._packed = elm.PackedGrids([grid for grid, _ in self.layer_grids])
+        self._packed = elm.PackedGrids([grid for grid, _ in self.layer_grids if isinstance(grid, elm.ELMGrid)])
         #: For every posture of the layer grids: its group size (0 where it has no beta per
         #: equivalent link to adjust: one link per group, or one group), elbow and signed betas.
         self.profile_group, self.profile_elbow, self.profile_betas = self._profiles(self.layer_grids)
@@ -92,6 +105,13 @@ class PostureFamily:
             betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
         beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
         return elm.ELMGrid(self.spec, k, beta, elbow, sides), elm.chord_deviation(self.spec, k, beta)
+
+    def _mixed_grid(self, sizes: tuple[int, ...], n_beta: int, sides: tuple[float, ...]) -> Grid:
+        """The prepared solver for every (beta, elbow) pair of groups of ``sizes`` and ``sides``."""
+        bmax = elm.mixed_beta_range(self.spec, sizes) * (1.0 - 1e-9)
+        betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
+        beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
+        return elm.MixedGrid(self.spec, sizes, beta, elbow, sides), np.zeros(beta.size)
 
     def _profiles(self, grids: list[Grid]) -> tuple[np.ndarray, FloatArray, list[FloatArray]]:
         """The group size, elbow and betas ``(m,)`` (``sides`` times ``beta``) of every posture of ``grids``."""
@@ -135,12 +155,21 @@ class PostureFamily:
 
     def layer(self, x: float, y: float) -> tuple[Joints, np.ndarray]:
         """Every posture of the layer grids reaching ``(x, y)`` ``(G, n)``, and which lie within the limits ``(G,)``."""
-        q, ok = self._packed.solve(np.array([x]), np.array([y]), scalar=True)
+        q, ok = self._with_mixed(np.array([x]), np.array([y]), *self._packed.solve(np.array([x]), np.array([y]), True))
         return q[0], ok[0]
 
     def layers(self, points: Points) -> tuple[Joints, np.ndarray]:
         """:meth:`layer` of every point ``(P, 2)`` at once: postures ``(P, G, n)`` and within the limits ``(P, G)``."""
-        return self._packed.solve(points[:, 0], points[:, 1])
+        x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+        return self._with_mixed(x, y, *self._packed.solve(x, y))
+
+    def _with_mixed(self, x: FloatArray, y: FloatArray, q: Joints, ok: np.ndarray) -> tuple[Joints, np.ndarray]:
+        """The packed grids' postures ``q`` ``(P, G, n)`` and ``ok`` with the mixed grids' appended."""
+        if not self.mixed_grids:
+            return q, ok
+        solved = [grid.solve_many(x, y) for grid, _ in self.mixed_grids if isinstance(grid, elm.MixedGrid)]
+        q_all = np.concatenate([q] + [part[0] for part in solved], axis=1)
+        return q_all, np.concatenate([ok] + [part[1] for part in solved], axis=1)
 
     def chord_clearance_bound(
         self, sol: elm.GridSolution, k: int, deviation: FloatArray, obstacles: Obstacles
@@ -148,8 +177,11 @@ class PostureFamily:
         """A lower bound on the clearance of every ``ok`` posture of a solved grid, from its equivalent links.
 
         Conservative: a real link never leaves its chord by more than the chord
-        deviation, so chord clearance minus the deviation bounds the real clearance.
+        deviation, so chord clearance minus the deviation bounds the real clearance. ``-inf``
+        (no bound) for groups of mixed sizes (``k`` 0).
         """
+        if k == 0:
+            return np.full(int(np.count_nonzero(sol.ok)), -np.inf)
         m = self.spec.n_links // k
         ok = sol.ok
         g = np.arange(m)

@@ -241,3 +241,52 @@ def test_profile_reaches_its_target_within_the_limits(n: int, k: int, rng: np.ra
 def test_profile_bad_input(spec: ArmSpec, kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         elm.solve_profile([0.3, 0.1], spec, **kwargs)
+
+
+def test_mixed_patterns_make_up_arms_that_no_group_of_2_or_3_divides() -> None:
+    assert elm.mixed_patterns(13) == [(2, 2, 2, 2, 2, 3), (3, 3, 3, 2, 2)]
+    assert elm.mixed_patterns(31) == [(2,) * 14 + (3,), (3,) * 9 + (2, 2)]
+    assert elm.mixed_patterns(25) == [(2,) * 11 + (3,), (3,) * 7 + (2, 2)]
+    for n in (4, 6, 9, 12, 30, 64):
+        assert elm.mixed_patterns(n) == []
+    for n in (5, 7, 11, 13, 25, 31, 49):
+        assert all(sum(sizes) == n and set(sizes) <= {2, 3} for sizes in elm.mixed_patterns(n))
+
+
+@pytest.mark.parametrize("n", [13, 31])
+def test_mixed_groups_reach_their_target_within_the_limits(n: int, rng: np.random.Generator) -> None:
+    spec = ArmSpec(n, 0.6 / n, link_width=0.12 / n)
+    for sizes in elm.mixed_patterns(n):
+        bound = elm.mixed_beta_range(spec, sizes) * (1.0 - 1e-9)
+        beta = np.repeat(np.linspace(-bound, bound, 9), 2)
+        sides = np.where(np.arange(len(sizes)) % 2 == 0, 1.0, -1.0)
+        for grid in (elm.MixedGrid(spec, sizes, beta, np.tile([1.0, -1.0], 9)),
+                     elm.MixedGrid(spec, sizes, beta, np.tile([1.0, -1.0], 9), sides)):  # fmt: skip
+            for target in rng.uniform(-0.45, 0.45, (5, 2)):
+                sol = grid.solve(target[0], target[1])
+                assert sol.ok.any()
+                q = sol.q[sol.ok]
+                np.testing.assert_allclose(forward(q, spec)[:, -1], np.broadcast_to(target, (q.shape[0], 2)), atol=1e-9)
+                assert within_limits(q, spec).all()
+                first = 0
+                for k in sizes:  # every real link at beta to its chord: equal joints inside a group
+                    inner = q[:, first + 1 : first + k]
+                    np.testing.assert_allclose(inner, np.repeat(inner[:, :1], k - 1, axis=1), atol=1e-12)
+                    first += k
+
+
+def test_mixed_groups_of_one_size_are_the_profile_of_equal_betas() -> None:
+    spec = ArmSpec(12, 0.05, link_width=0.01)
+    grid = elm.MixedGrid(spec, (2,) * 6, np.array([0.3, 0.3, -0.2, -0.2]), np.array([1.0, -1.0, 1.0, -1.0]))
+    q, ok = grid.solve_many([0.3], [0.2])
+    betas = np.repeat([[0.3] * 6, [-0.2] * 6], 2, axis=0)
+    q_ref, ok_ref = elm.solve_profiles(np.array([0.3]), np.array([0.2]), spec, 2, betas, grid.elbow)
+    np.testing.assert_array_equal(ok[0], ok_ref)
+    np.testing.assert_allclose(q[0][ok_ref], q_ref[ok_ref], atol=1e-12)
+
+
+def test_mixed_groups_must_make_up_the_arm() -> None:
+    spec = ArmSpec(13, 0.05, link_width=0.01)
+    for sizes in ((2, 2, 2, 2, 2, 2), (13,), (1, 12)):
+        with pytest.raises(ValueError, match="sizes"):
+            elm.MixedGrid(spec, sizes, np.zeros(2), np.array([1.0, -1.0]))

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from baselines import elm
 from baselines.planner import ELMPlanner, motion_substeps
 from hrm_gym import ArmSpec, paths
 from hrm_gym.geometry import clearance, pair_gaps, points_pair_clearances, self_clearance
@@ -461,3 +462,21 @@ def test_a_beta_per_equivalent_link_reaches_what_the_family_cannot() -> None:
     assert self_clearance(adjusted, spec).min() >= 0.0
     plan = planner.configure(target)
     assert plan.ok and clearance(plan.q, spec, obstacles).min() >= 0.01
+
+
+def test_an_arm_of_a_prime_number_of_links_searches_mixed_groups_first() -> None:
+    spec = ArmSpec(13, 0.6 / 13, link_width=0.12 / 13)
+    planner = ELMPlanner(spec, np.array([[0.3, 0.1, 0.04]]), margin=0.01)
+    family = planner.family
+    assert [tuple(g.sizes) for g, _ in family.tiers[0]] == [(2, 2, 2, 2, 2, 3), (3, 3, 3, 2, 2)]
+    arcs = sum(g.beta.size for g, _ in family.layer_grids if not isinstance(g, elm.MixedGrid))
+    q, ok = family.layer(0.2, 0.35)
+    assert q.shape[0] > arcs and ok[arcs:].sum() > 0
+    np.testing.assert_allclose(forward(q[ok], spec)[:, -1], np.broadcast_to([0.2, 0.35], (int(ok.sum()), 2)), atol=1e-9)
+    points = np.array([[0.2, 0.35], [0.1, -0.4]])
+    q_all, ok_all = family.layers(points)
+    np.testing.assert_array_equal(q_all[0][ok], q[ok])
+    plan = planner.plan_to(np.zeros(13), [0.1, -0.4])
+    assert plan.ok
+    assert all(_densely_clear(planner, a, b) for a, b in zip(plan.q[:-1], plan.q[1:]))
+    assert "mixed groups" in planner._no_config_reason([0.59, 0.0])
