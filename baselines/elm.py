@@ -46,6 +46,7 @@ __all__ = [
     "chord_deviation",
     "beta_range",
     "mixed_beta_range",
+    "solve_mixed_sides",
     "REASONS",
     "as_target",
     "check_group",
@@ -364,16 +365,8 @@ class MixedGrid:
 
     def solve_many(self, x: ArrayLike, y: ArrayLike) -> tuple[Joints, BoolArray]:
         """Postures ``(P, G, n)`` of every grid posture for targets ``x, y`` ``(P,)``, and which are ``ok``."""
-        return _solve_mixed(
-            np.ascontiguousarray(x, dtype=np.float64).reshape(-1),
-            np.ascontiguousarray(y, dtype=np.float64).reshape(-1),
-            self.sizes,
-            self.beta,
-            self.elbow,
-            np.ones(self.m) if self.sides is None else self.sides,
-            float(self.spec.link_length),
-            float(self.spec.joint_limit) + 1e-12,
-        )
+        sides = np.ones((1, self.m)) if self.sides is None else self.sides[None]
+        return solve_mixed_sides(self.spec, self.sizes, self.beta, self.elbow, sides, x, y)
 
     def solve(self, x: ArrayLike, y: ArrayLike) -> GridSolution:
         """Solve for one target ``(x, y)``: the :class:`GridSolution` of the ``G`` postures (``length`` is NaN)."""
@@ -382,6 +375,26 @@ class MixedGrid:
         nan = np.full(ok.shape, np.nan)
         code = np.where(ok, _OK, _OUT_OF_REACH).astype(np.int8)
         return GridSolution(q, ok, code, nan, nan, self.beta, nan)
+
+
+def solve_mixed_sides(
+    spec: ArmSpec, sizes: np.ndarray, beta: FloatArray, elbow: FloatArray, sides: FloatArray, x: ArrayLike, y: ArrayLike
+) -> tuple[Joints, BoolArray]:
+    """:meth:`MixedGrid.solve_many` of the grids of one ``sizes`` and betas for each row of ``sides`` ``(S, m)``.
+
+    The chain and its ``theta`` do not depend on the sides, so they are solved once for all of
+    them. Returns postures ``(P, S * G, n)`` and ``ok`` ``(P, S * G)``, grid after grid.
+    """
+    return _solve_mixed(
+        np.ascontiguousarray(x, dtype=np.float64).reshape(-1),
+        np.ascontiguousarray(y, dtype=np.float64).reshape(-1),
+        np.asarray(sizes, dtype=np.int64),
+        np.ascontiguousarray(beta, dtype=np.float64),
+        np.ascontiguousarray(elbow, dtype=np.float64),
+        np.ascontiguousarray(sides, dtype=np.float64),
+        float(spec.link_length),
+        float(spec.joint_limit) + 1e-12,
+    )
 
 
 def mixed_beta_range(spec: ArmSpec, sizes: tuple[int, ...]) -> float:
@@ -883,13 +896,13 @@ def _solve_mixed(
     l0: float,
     lim: float,
 ) -> tuple[FloatArray, np.ndarray]:
-    """The loop of :meth:`MixedGrid.solve_many`."""
-    count, total, m = xs.size, betas.size, sizes.size
+    """The loop of :func:`solve_mixed_sides`."""
+    count, total, m, patterns = xs.size, betas.size, sizes.size, sides.shape[0]
     n = 0
     for j in range(m):
         n += sizes[j]
-    q = np.full((count, total, n), np.nan)
-    ok = np.zeros((count, total), dtype=np.bool_)
+    q = np.full((count, patterns * total, n), np.nan)
+    ok = np.zeros((count, patterns * total), dtype=np.bool_)
     length = np.empty(m)
     for p in range(total):
         beta = betas[p]
@@ -910,20 +923,22 @@ def _solve_mixed(
             theta = elbows[p] * t
             re, im, _ = _chain_sum(length, theta)
             alpha = math.atan2(y, x) - math.atan2(im, re)
-            row = q[i, p]
-            row[0] = _wrap(alpha + sides[0] * beta)
-            good = abs(row[0]) <= lim
-            first = 0
-            for j in range(m):
-                k = sizes[j]
-                inner = -2.0 * sides[j] * beta / (k - 1)
-                for e in range(first + 1, first + k):
-                    row[e] = inner
-                first += k
-                if j + 1 < m:
-                    row[first] = beta * (sides[j] + sides[j + 1]) - theta
-                    good = good and abs(row[first]) <= lim
-            ok[i, p] = good
+            for s in range(patterns):
+                side = sides[s]
+                row = q[i, s * total + p]
+                row[0] = _wrap(alpha + side[0] * beta)
+                good = abs(row[0]) <= lim
+                first = 0
+                for j in range(m):
+                    k = sizes[j]
+                    inner = -2.0 * side[j] * beta / (k - 1)
+                    for e in range(first + 1, first + k):
+                        row[e] = inner
+                    first += k
+                    if j + 1 < m:
+                        row[first] = beta * (side[j] + side[j + 1]) - theta
+                        good = good and abs(row[first]) <= lim
+                ok[i, s * total + p] = good
     return q, ok
 
 

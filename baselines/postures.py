@@ -91,6 +91,8 @@ class PostureFamily:
         #: either way and the other elbow) are ``neighbour_index[neighbour_start[g]:neighbour_start[g + 1]]``.
         self.neighbour_start, self.neighbour_index = self._grid_neighbours(self.layer_grids)
         self._packed = elm.PackedGrids([grid for grid, _ in self.layer_grids if isinstance(grid, elm.ELMGrid)])
+        #: The mixed grids by group sizes, solved together: ``(sizes, beta, elbow, sides (S, m))``.
+        self._mixed_sets = self._mixed_by_sizes()
         #: For every posture of the layer grids: its group size (0 where it has no beta per
         #: equivalent link to adjust: one link per group, or one group), elbow and signed betas.
         self.profile_group, self.profile_elbow, self.profile_betas = self._profiles(self.layer_grids)
@@ -112,6 +114,17 @@ class PostureFamily:
         betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
         beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
         return elm.MixedGrid(self.spec, sizes, beta, elbow, sides), np.zeros(beta.size)
+
+    def _mixed_by_sizes(self) -> list[tuple[np.ndarray, FloatArray, FloatArray, FloatArray]]:
+        """The mixed grids (consecutive per group sizes, one per side pattern) as one set per sizes."""
+        sets: dict[tuple[int, ...], list[elm.MixedGrid]] = {}
+        for grid, _ in self.mixed_grids:
+            assert isinstance(grid, elm.MixedGrid)
+            sets.setdefault(tuple(grid.sizes.tolist()), []).append(grid)
+        return [
+            (grids[0].sizes, grids[0].beta, grids[0].elbow, np.stack([_sides_of(g) for g in grids]))
+            for grids in sets.values()
+        ]
 
     def _profiles(self, grids: list[Grid]) -> tuple[np.ndarray, FloatArray, list[FloatArray]]:
         """The group size, elbow and betas ``(m,)`` (``sides`` times ``beta``) of every posture of ``grids``."""
@@ -167,7 +180,7 @@ class PostureFamily:
         """The packed grids' postures ``q`` ``(P, G, n)`` and ``ok`` with the mixed grids' appended."""
         if not self.mixed_grids:
             return q, ok
-        solved = [grid.solve_many(x, y) for grid, _ in self.mixed_grids if isinstance(grid, elm.MixedGrid)]
+        solved = [elm.solve_mixed_sides(self.spec, *args, x, y) for args in self._mixed_sets]
         q_all = np.concatenate([q] + [part[0] for part in solved], axis=1)
         return q_all, np.concatenate([ok] + [part[1] for part in solved], axis=1)
 
@@ -191,6 +204,11 @@ class PostureFamily:
         np.cumsum(steps, axis=1, out=verts[:, 1:])
         d = segment_circle_distance(verts[:, :-1], verts[:, 1:], obstacles).min(axis=(1, 2))
         return d - deviation[ok] - 0.5 * self.spec.link_width
+
+
+def _sides_of(grid: elm.MixedGrid) -> FloatArray:
+    """The side signs ``(m,)`` of a mixed grid (all +1 where it has none)."""
+    return np.ones(grid.m) if grid.sides is None else grid.sides
 
 
 @lru_cache(maxsize=64)

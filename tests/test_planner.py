@@ -472,6 +472,9 @@ def test_an_arm_of_a_prime_number_of_links_searches_mixed_groups_first() -> None
     arcs = sum(g.beta.size for g, _ in family.layer_grids if not isinstance(g, elm.MixedGrid))
     q, ok = family.layer(0.2, 0.35)
     assert q.shape[0] > arcs and ok[arcs:].sum() > 0
+    one_by_one = [g.solve(0.2, 0.35) for g, _ in family.mixed_grids]  # solved together, the same postures
+    np.testing.assert_array_equal(ok[arcs:], np.concatenate([sol.ok for sol in one_by_one]))
+    np.testing.assert_array_equal(q[arcs:][ok[arcs:]], np.concatenate([sol.q[sol.ok] for sol in one_by_one]))
     np.testing.assert_allclose(forward(q[ok], spec)[:, -1], np.broadcast_to([0.2, 0.35], (int(ok.sum()), 2)), atol=1e-9)
     points = np.array([[0.2, 0.35], [0.1, -0.4]])
     q_all, ok_all = family.layers(points)
