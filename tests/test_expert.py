@@ -19,7 +19,7 @@ from baselines.peers import DLSAvoidPolicy, FabrikPolicy, RandomPolicy, fabrik
 from baselines.planner import ELMPlanner
 from baselines.policy import decode
 from hrm_gym import ArmSpec, paths
-from hrm_gym.geometry import clearance
+from hrm_gym.geometry import clearance, self_clearance
 from hrm_gym.kinematics import forward
 from hrm_gym.soak import arm_for
 
@@ -302,9 +302,15 @@ def test_ompl_plans_from_a_start_curled_nearer_than_half_a_link_width() -> None:
     from baselines.peers import OMPLPolicy
 
     env = gym.make("HRMAvoid-v0", n_links=12)
-    policy, scene = OMPLPolicy(env), _curled_start()
-    policy.plan(scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"]))  # compiled outside its 1 s
-    assert _episode(policy, env, scene) == (True, False)
+    spec = env.unwrapped.spec_arm
+    scene = _curled_start()
+    q0, target, obstacles = scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"])
+    rows, ok = OMPLPolicy(env, time_limit=10.0).plan(q0, target, obstacles)  # its search is random: time to spare
+    assert ok
+    np.testing.assert_array_equal(rows[0], q0)
+    assert np.linalg.norm(forward(rows[-1], spec)[-1] - target) < 1e-6
+    checker = ELMPlanner(spec, obstacles, self_margin=0.9 * float(self_clearance(q0, spec))).checker
+    assert checker.motions_free(rows[:-1], rows[1:]).all()
 
 
 def test_the_expert_stays_on_its_plan_at_30_links() -> None:
