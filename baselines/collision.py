@@ -92,10 +92,17 @@ class CollisionChecker:
 
     def self_free(self, q: ArrayLike) -> BoolArray:
         """Whether non-adjacent links of each posture ``(C, n)`` keep ``self_margin`` apart."""
+        return self.self_clearance(q) >= self.self_margin
+
+    def self_clearance(self, q: ArrayLike) -> FloatArray:
+        """Distance between the nearest non-adjacent links of postures ``(C, n)`` as the checks measure it [m].
+
+        Exact below ``self_margin``, ``self_margin`` at or above it (the checks' own arithmetic,
+        so that a margin taken from it agrees with them to the last bit).
+        """
         q2 = np.ascontiguousarray(np.atleast_2d(as_joints(q, self.spec)), dtype=np.float64)
         spec = self.spec
-        _, selfc = postures_clearance(q2, spec.link_length, spec.link_width, np.zeros((0, 3)), self.self_margin)
-        return selfc >= self.self_margin
+        return postures_clearance(q2, spec.link_length, spec.link_width, np.zeros((0, 3)), self.self_margin)[1]
 
     def certified_gap(self, q_from: Joints, q_to: Joints) -> np.ndarray:
         """For straight joint motions ``(P, n)``: the most links ``G`` between two links that are sure to stay apart.

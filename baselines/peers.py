@@ -10,10 +10,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from baselines.collision import CollisionChecker
 from baselines.elm import as_target
 from baselines.nullspace import repulsion
 from baselines.policy import EnvSlot, JointTargetPolicy, Observation, PlanFollowingPolicy, RandomPolicy, path_rows
-from hrm_gym.geometry import clearance, points_clearance, self_clearance
+from hrm_gym.geometry import clearance, points_clearance
 from hrm_gym.kinematics import as_joints, chain_points, jacobian
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import Joints, Obstacles, Points
@@ -356,10 +357,11 @@ def start_self_margin(q: Joints, spec: ArmSpec) -> float:
     """The self margin to plan from ``q`` with: half a link width, or 90 % of a start's closer self clearance.
 
     A start drawn anywhere within the limits may curl two links nearer than half a link width
-    without touching; planned from with the margin it has, the arm can still uncurl.
+    without touching; planned from with the margin it has, the arm can still uncurl. Measured
+    as the checker measures it, so that a start it keeps half a width is one the checker frees.
     """
     half = 0.5 * spec.link_width
-    s0 = float(self_clearance(q, spec))
+    s0 = float(CollisionChecker(spec, None).self_clearance(q)[0])
     return half if s0 >= half else max(0.9 * s0, _LEAST_SELF_MARGIN * spec.link_width)
 
 

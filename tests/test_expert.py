@@ -297,6 +297,23 @@ def test_a_start_curled_nearer_than_half_a_link_width_is_planned_from_with_the_m
     assert 0.5 * spec.link_width in self_margins[1:]  # the rest, once the arm has uncurled
 
 
+def test_links_two_thirds_as_wide_as_long_leave_and_regain_half_a_width_between_them() -> None:
+    # Nearly straight, links i and i + 2 are about l0 - w = w / 2 apart: the expert must measure
+    # the start's self clearance as its checker does, or it plans again with a margin the arm
+    # only seems to keep, and the checker refuses the start.
+    env = gym.make("HRMAvoid-v0", n_links=8, link_length=0.075, link_width=0.05, max_obstacles=4)
+    scene = {
+        "q0": np.array([-0.0938125946005989, 0.130500734686368, 0.0699353075199127, -0.0796101598927973,
+                        0.0720054343244152, -0.0721003003815904, -0.08729081379162, -0.0886564101648023]),
+        "obstacles": [[-0.328029011610944, 0.138027585738758, 0.0211030989533459],
+                      [-0.331435515835647, 0.157011838935682, 0.0636975162776965],
+                      [-0.22296691676967, 0.234621731061705, 0.0392177257581216],
+                      [-0.194994751034027, -0.427094777544393, 0.0452022668894989]],
+        "target": [0.365012099881863, -0.288378832602172],
+    }  # fmt: skip
+    assert _episode(ELMExpert(env), env, scene) == (True, False)
+
+
 def test_ompl_plans_from_a_start_curled_nearer_than_half_a_link_width() -> None:
     pytest.importorskip("ompl")
     from baselines.peers import OMPLPolicy
