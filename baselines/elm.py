@@ -903,17 +903,10 @@ def _solve_mixed(
         n += sizes[j]
     q = np.full((count, patterns * total, n), np.nan)
     ok = np.zeros((count, patterns * total), dtype=np.bool_)
-    length = np.empty(m)
+    length, common, signed = np.empty(m), np.empty(m), np.empty(m)
     for p in range(total):
-        beta = betas[p]
-        valid = True
-        for j in range(m):
-            k = sizes[j]
-            delta = 2.0 * beta / (k - 1)
-            half = math.sin(0.5 * delta)
-            length[j] = l0 * (math.sin(0.5 * k * delta) / half if abs(half) > 1e-300 else float(k))
-            valid = valid and length[j] > 0.0 and abs(delta) <= lim
-        if not valid:
+        common[:] = betas[p]
+        if not _chord_lengths(sizes, common, l0, lim, length):
             continue
         for i in range(count):
             x, y = xs[i], ys[i]
@@ -924,21 +917,9 @@ def _solve_mixed(
             re, im, _ = _chain_sum(length, theta)
             alpha = math.atan2(y, x) - math.atan2(im, re)
             for s in range(patterns):
-                side = sides[s]
-                row = q[i, s * total + p]
-                row[0] = _wrap(alpha + side[0] * beta)
-                good = abs(row[0]) <= lim
-                first = 0
                 for j in range(m):
-                    k = sizes[j]
-                    inner = -2.0 * side[j] * beta / (k - 1)
-                    for e in range(first + 1, first + k):
-                        row[e] = inner
-                    first += k
-                    if j + 1 < m:
-                        row[first] = beta * (side[j] + side[j + 1]) - theta
-                        good = good and abs(row[first]) <= lim
-                ok[i, s * total + p] = good
+                    signed[j] = sides[s, j] * betas[p]
+                ok[i, s * total + p] = _chain_joints(sizes, signed, alpha, theta, lim, q[i, s * total + p])
     return q, ok
 
 
@@ -952,15 +933,10 @@ def _solve_profiles(
     q = np.full((count, n), np.nan)
     ok = np.zeros(count, dtype=np.bool_)
     length = np.empty(m)
+    sizes = np.full(m, k, dtype=np.int64)
     for p in range(count):
         x, y = xs[min(p, xs.size - 1)], ys[min(p, ys.size - 1)]
-        valid = True
-        for i in range(m):
-            delta = 2.0 * betas[p, i] / (k - 1)
-            s = math.sin(0.5 * delta)
-            length[i] = l0 * (math.sin(0.5 * k * delta) / s if abs(s) > 1e-300 else float(k))
-            valid = valid and length[i] > 0.0 and abs(delta) <= lim
-        if not valid:
+        if not _chord_lengths(sizes, betas[p], l0, lim, length):
             continue
         t = _profile_theta(length, math.hypot(x, y))
         if math.isnan(t):
@@ -968,15 +944,45 @@ def _solve_profiles(
         theta = elbow[p] * t
         re, im, _ = _chain_sum(length, theta)
         alpha = math.atan2(y, x) - math.atan2(im, re)
-        row = q[p]
-        row[0] = _wrap(alpha + betas[p, 0])
-        good = abs(row[0]) <= lim
-        for i in range(m):
-            inner = -2.0 * betas[p, i] / (k - 1)
-            for j in range(i * k + 1, (i + 1) * k):
-                row[j] = inner
-            if i + 1 < m:
-                row[(i + 1) * k] = betas[p, i] + betas[p, i + 1] - theta
-                good = good and abs(row[(i + 1) * k]) <= lim
-        ok[p] = good
+        ok[p] = _chain_joints(sizes, betas[p], alpha, theta, lim, q[p])
     return q, ok
+
+
+@njit(cache=True)
+def _chord_lengths(sizes: np.ndarray, betas: FloatArray, l0: float, lim: float, length: FloatArray) -> bool:
+    """Each equivalent link's chord length into ``length``: ``sizes[j]`` links at ``betas[j]`` to it.
+
+    Returns whether every chord has length and every within-group joint keeps the limit.
+    """
+    valid = True
+    for j in range(sizes.size):
+        k = sizes[j]
+        delta = 2.0 * betas[j] / (k - 1)
+        half = math.sin(0.5 * delta)
+        length[j] = l0 * (math.sin(0.5 * k * delta) / half if abs(half) > 1e-300 else float(k))
+        valid = valid and length[j] > 0.0 and abs(delta) <= lim
+    return valid
+
+
+@njit(cache=True)
+def _chain_joints(
+    sizes: np.ndarray, betas: FloatArray, alpha: float, theta: float, lim: float, row: FloatArray
+) -> bool:
+    """The joints of a solved chain into ``row``; returns whether they keep the limits.
+
+    ``q_0 = alpha + beta_0``, ``-2 beta_j / (k_j - 1)`` inside group ``j`` of ``k_j`` links,
+    ``beta_j + beta_{j+1} - theta`` between groups (``betas`` signed by each link's side).
+    """
+    row[0] = _wrap(alpha + betas[0])
+    good = abs(row[0]) <= lim
+    first = 0
+    for j in range(sizes.size):
+        k = sizes[j]
+        inner = -2.0 * betas[j] / (k - 1)
+        for e in range(first + 1, first + k):
+            row[e] = inner
+        first += k
+        if j + 1 < sizes.size:
+            row[first] = betas[j] + betas[j + 1] - theta
+            good = good and abs(row[first]) <= lim
+    return good

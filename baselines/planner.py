@@ -448,12 +448,7 @@ class ELMPlanner:
         once, with the plan along the first route as far as that goes (``reason`` says which
         waypoint stopped it and why), unless ``joint_search`` finds a way in joint space.
         """
-        q0 = as_joints(q_start, self.spec, "q_start")
-        if q0.ndim != 1 or not within_limits(q0, self.spec):
-            lim = self.spec.joint_limit
-            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
-        goal = paths.as_points(target, "target")[0]
-        refused = self._refusal(q0, goal)
+        q0, goal, refused = self._query(q_start, target)
         if refused is not None:
             return refused
         plan = self._or_wider(lambda: self._plan_to(q0, goal))
@@ -468,12 +463,7 @@ class ELMPlanner:
         fails (see :meth:`_joint_plan`), shortcut; without routes first, its motion is often the
         shorter where the routes take the end effector the long way round. A failed plan says why.
         """
-        q0 = as_joints(q_start, self.spec, "q_start")
-        if q0.ndim != 1 or not within_limits(q0, self.spec):
-            lim = self.spec.joint_limit
-            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
-        goal = paths.as_points(target, "target")[0]
-        refused = self._refusal(q0, goal)
+        q0, goal, refused = self._query(q_start, target)
         if refused is not None:
             return refused
         plan = self._joint_plan(q0, goal)
@@ -517,6 +507,15 @@ class ELMPlanner:
         refined = self.refined_goals(goal, starts=seeds, seeds=0)
         refined = refined[np.argsort(np.sum((refined - q0) ** 2, axis=1), kind="stable")][:goals]
         return np.vstack((family.reshape(-1, n), refined.reshape(-1, n)))
+
+    def _query(self, q_start: ArrayLike, target: ArrayLike) -> tuple[Joints, Points, Plan | None]:
+        """A point-to-point query checked: the start, the target, and the failed plan that refuses it or ``None``."""
+        q0 = as_joints(q_start, self.spec, "q_start")
+        if q0.ndim != 1 or not within_limits(q0, self.spec):
+            lim = self.spec.joint_limit
+            raise ValueError(f"q_start must be one posture (n,) within the joint limits +-{lim:.4g} rad")
+        goal = paths.as_points(target, "target")[0]
+        return q0, goal, self._refusal(q0, goal)
 
     def _refusal(self, q0: Joints, goal: Points) -> Plan | None:
         """The failed plan of a start in collision or inside the margin, or of a target out of reach; else ``None``."""

@@ -72,12 +72,9 @@ class PostureFamily:
             k: [self._beta_grid(k, n_beta, pattern) for pattern in side_patterns(spec.n_links // k, sides)]
             for k in groups
         }
-        #: Grids of groups of mixed sizes: where no group of 2 or 3 divides the arm.
-        self.mixed_grids: list[Grid] = [
-            self._mixed_grid(sizes, n_beta, pattern)
-            for sizes in elm.mixed_patterns(spec.n_links)
-            for pattern in side_patterns(len(sizes), sides)
-        ]
+        #: Grids of groups of mixed sizes (where no group of 2 or 3 divides the arm), and the same
+        #: solved together, one set per sizes: ``(sizes, beta, elbow, sides (S, m))``.
+        self.mixed_grids, self._mixed_sets = self._mixed(n_beta, sides)
         tiers = [
             self.mixed_grids,
             [g for k in primary for g in grids[k]],
@@ -91,8 +88,6 @@ class PostureFamily:
         #: either way and the other elbow) are ``neighbour_index[neighbour_start[g]:neighbour_start[g + 1]]``.
         self.neighbour_start, self.neighbour_index = self._grid_neighbours(self.layer_grids)
         self._packed = elm.PackedGrids([grid for grid, _ in self.layer_grids if isinstance(grid, elm.ELMGrid)])
-        #: The mixed grids by group sizes, solved together: ``(sizes, beta, elbow, sides (S, m))``.
-        self._mixed_sets = self._mixed_by_sizes()
         #: For every posture of the layer grids: its group size (0 where it has no beta per
         #: equivalent link to adjust: one link per group, or one group), elbow and signed betas.
         self.profile_group, self.profile_elbow, self.profile_betas = self._profiles(self.layer_grids)
@@ -108,23 +103,25 @@ class PostureFamily:
         beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
         return elm.ELMGrid(self.spec, k, beta, elbow, sides), elm.chord_deviation(self.spec, k, beta)
 
-    def _mixed_grid(self, sizes: tuple[int, ...], n_beta: int, sides: tuple[float, ...]) -> Grid:
-        """The prepared solver for every (beta, elbow) pair of groups of ``sizes`` and ``sides``."""
-        bmax = elm.mixed_beta_range(self.spec, sizes) * (1.0 - 1e-9)
-        betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
-        beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
-        return elm.MixedGrid(self.spec, sizes, beta, elbow, sides), np.zeros(beta.size)
+    def _mixed(
+        self, n_beta: int, sides: int
+    ) -> tuple[list[Grid], list[tuple[np.ndarray, FloatArray, FloatArray, FloatArray]]]:
+        """A grid for every (beta, elbow) pair of each of :func:`~baselines.elm.mixed_patterns` and side pattern.
 
-    def _mixed_by_sizes(self) -> list[tuple[np.ndarray, FloatArray, FloatArray, FloatArray]]:
-        """The mixed grids (consecutive per group sizes, one per side pattern) as one set per sizes."""
-        sets: dict[tuple[int, ...], list[elm.MixedGrid]] = {}
-        for grid, _ in self.mixed_grids:
-            assert isinstance(grid, elm.MixedGrid)
-            sets.setdefault(tuple(grid.sizes.tolist()), []).append(grid)
-        return [
-            (grids[0].sizes, grids[0].beta, grids[0].elbow, np.stack([_sides_of(g) for g in grids]))
-            for grids in sets.values()
-        ]
+        Also the grids of one sizes as one set, for :func:`~baselines.elm.solve_mixed_sides`.
+        """
+        grids: list[Grid] = []
+        sets = []
+        for sizes in elm.mixed_patterns(self.spec.n_links):
+            bmax = elm.mixed_beta_range(self.spec, sizes) * (1.0 - 1e-9)
+            betas = np.linspace(-bmax, bmax, n_beta) if n_beta > 1 else np.zeros(1)
+            beta, elbow = np.repeat(betas, 2), np.tile([1.0, -1.0], betas.size)
+            patterns = side_patterns(len(sizes), sides)
+            grids += [
+                (elm.MixedGrid(self.spec, sizes, beta, elbow, pattern), np.zeros(beta.size)) for pattern in patterns
+            ]
+            sets.append((np.asarray(sizes, dtype=np.int64), beta, elbow, np.asarray(patterns, dtype=np.float64)))
+        return grids, sets
 
     def _profiles(self, grids: list[Grid]) -> tuple[np.ndarray, FloatArray, list[FloatArray]]:
         """The group size, elbow and betas ``(m,)`` (``sides`` times ``beta``) of every posture of ``grids``."""
@@ -168,7 +165,8 @@ class PostureFamily:
 
     def layer(self, x: float, y: float) -> tuple[Joints, np.ndarray]:
         """Every posture of the layer grids reaching ``(x, y)`` ``(G, n)``, and which lie within the limits ``(G,)``."""
-        q, ok = self._with_mixed(np.array([x]), np.array([y]), *self._packed.solve(np.array([x]), np.array([y]), True))
+        xs, ys = np.array([x]), np.array([y])
+        q, ok = self._with_mixed(xs, ys, *self._packed.solve(xs, ys, scalar=True))
         return q[0], ok[0]
 
     def layers(self, points: Points) -> tuple[Joints, np.ndarray]:
@@ -204,11 +202,6 @@ class PostureFamily:
         np.cumsum(steps, axis=1, out=verts[:, 1:])
         d = segment_circle_distance(verts[:, :-1], verts[:, 1:], obstacles).min(axis=(1, 2))
         return d - deviation[ok] - 0.5 * self.spec.link_width
-
-
-def _sides_of(grid: elm.MixedGrid) -> FloatArray:
-    """The side signs ``(m,)`` of a mixed grid (all +1 where it has none)."""
-    return np.ones(grid.m) if grid.sides is None else grid.sides
 
 
 @lru_cache(maxsize=64)

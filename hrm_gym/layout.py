@@ -162,7 +162,7 @@ class ObservationLayout:
 
         In order: ``sin_q``, ``cos_q``, ``speed``, ``servo``, ``ee``, ``target``, ``delta``, ``obstacles``.
 
-        What :func:`hrm_gym.observe.observe_arm` writes.
+        What :func:`hrm_gym.observe.observe_into` writes.
         """
         names = ("sin_q", "cos_q", "speed", "servo", "ee", "target", "delta", "obstacles")
         starts = [self.slices[k].start if k in self.slices else -1 for k in names]

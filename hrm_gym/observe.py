@@ -1,6 +1,6 @@
 """What a control step leaves for the env to read, compiled: joint state, joint points, clearance, observation.
 
-One function per arm, :func:`observe_arm`, and its batch form, :func:`observe_arms`, which the
+One function per arm, :func:`observe_into`, and its batch form, :func:`observe_arms`, which the
 vector env calls for all of its arms at once; both write the base blocks of an
 :class:`~hrm_gym.layout.ObservationLayout` (everything up to and with ``obstacles``) with the
 same arithmetic as :func:`hrm_gym.kinematics.chain_points` and
@@ -18,43 +18,7 @@ from hrm_gym.geometry import _clearance_one
 from hrm_gym.kinematics import _chain_into
 from hrm_gym.type_aliases import FloatArray
 
-__all__ = ["observe_arm", "observe_into", "observe_arms"]
-
-
-@njit(cache=True)
-def observe_arm(
-    rows: FloatArray,
-    servo: FloatArray,
-    target: FloatArray,
-    circles: FloatArray,
-    obstacle_block: np.ndarray,
-    out: np.ndarray,
-    offsets: tuple[int, int, int, int, int, int, int, int],
-    scales: tuple[float, float, float, float, float, float],
-) -> tuple[FloatArray, FloatArray, FloatArray, float]:
-    """One arm's joint angles, joint speeds, joint points and clearance.
-
-    Args:
-        rows: ``(n, 6)`` link rows ``[angle, x, y, vx, vy, w]`` of the simulation.
-        servo: The servo targets ``(n,)`` [rad].
-        target: The target ``(2,)`` [m].
-        circles: ``(K, 3)`` obstacles.
-        obstacle_block: The encoded ``obstacles`` block, ``float32``.
-        out: The ``float32`` observation whose base blocks are written.
-        offsets: Start of ``sin_q``, ``cos_q``, ``speed``, ``servo``, ``ee``, ``target``,
-            ``delta`` and ``obstacles`` in ``out`` (-1 for a block the layout has not).
-        scales: Reach, largest joint speed, joint limit, link length, half the link width
-            and the speed block's bound.
-
-    Returns:
-        ``q`` ``(n,)``, speeds ``(n,)``, points ``(n + 1, 2)`` and clearance [m] (``inf``
-        with no circle). The distance to the target is left to Python's ``math.hypot``, whose
-        rounding numba's does not share.
-    """
-    n = rows.shape[0]
-    q, speeds, points = np.empty(n), np.empty(n), np.empty((n + 1, 2))
-    clearance = observe_into(rows, servo, target, circles, obstacle_block, out, offsets, scales, q, speeds, points)
-    return q, speeds, points, clearance
+__all__ = ["observe_into", "observe_arms"]
 
 
 @njit(cache=True)
@@ -71,9 +35,29 @@ def observe_into(
     speeds: FloatArray,
     points: FloatArray,
 ) -> float:
-    """:func:`observe_arm` into ``q`` ``(n,)``, ``speeds`` ``(n,)`` and ``points`` ``(n + 1, 2)``: returns clearance.
+    """One arm's joint angles, joint speeds and joint points, written into the caller's arrays, and its clearance.
 
-    The env's own arrays: three arrays handed back to Python cost more than the arithmetic.
+    The caller's arrays (the env's own, or rows of the vector env's batch): three arrays handed
+    back to Python would cost more than the arithmetic.
+
+    Args:
+        rows: ``(n, 6)`` link rows ``[angle, x, y, vx, vy, w]`` of the simulation.
+        servo: The servo targets ``(n,)`` [rad].
+        target: The target ``(2,)`` [m].
+        circles: ``(K, 3)`` obstacles.
+        obstacle_block: The encoded ``obstacles`` block, ``float32``.
+        out: The ``float32`` observation whose base blocks are written.
+        offsets: Start of ``sin_q``, ``cos_q``, ``speed``, ``servo``, ``ee``, ``target``,
+            ``delta`` and ``obstacles`` in ``out`` (-1 for a block the layout has not).
+        scales: Reach, largest joint speed, joint limit, link length, half the link width
+            and the speed block's bound.
+        q: Written: the joint angles ``(n,)``.
+        speeds: Written: the joint speeds ``(n,)``.
+        points: Written: the joint points ``(n + 1, 2)``.
+
+    Returns:
+        The clearance [m] (``inf`` with no circle). The distance to the target is left to
+        Python's ``math.hypot``, whose rounding numba's does not share.
     """
     o_sin, o_cos, o_speed, o_servo, o_ee, o_target, o_delta, o_obstacles = offsets
     reach, max_speed, lim, l0, half_width, bound = scales
@@ -113,7 +97,7 @@ def observe_arms(
     offsets: tuple[int, int, int, int, int, int, int, int],
     scales: tuple[float, float, float, float, float, float],
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """:func:`observe_arm` of ``N`` arms: rows ``(N, n, 6)``, servo ``(N, n)``, targets ``(N, 2)``.
+    """:func:`observe_into` of ``N`` arms: rows ``(N, n, 6)``, servo ``(N, n)``, targets ``(N, 2)``.
 
     ``circles`` ``(N, K, 3)`` holds ``n_circles[i]`` circles of arm ``i`` (the rest is
     padding), ``obstacle_blocks`` ``(N, 4 K)`` and ``out`` ``(N, size)``. Returns the
@@ -124,8 +108,8 @@ def observe_arms(
     points = np.empty((count, n + 1, 2))
     clearance = np.empty(count)
     for a in range(count):
-        qa, sa, pa, ca = observe_arm(
-            rows[a], servo[a], targets[a], circles[a, : n_circles[a]], obstacle_blocks[a], out[a], offsets, scales
-        )
-        q[a], speeds[a], points[a], clearance[a] = qa, sa, pa, ca
+        clearance[a] = observe_into(
+            rows[a], servo[a], targets[a], circles[a, : n_circles[a]], obstacle_blocks[a], out[a], offsets, scales,
+            q[a], speeds[a], points[a],
+        )  # fmt: skip
     return q, speeds, points, clearance

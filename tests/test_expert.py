@@ -195,15 +195,21 @@ def test_the_expert_leaves_a_legal_start_inside_its_margin() -> None:
     assert _episode(ELMExpert(env), env, _close_start()) == (True, False)
 
 
-def test_a_plan_from_a_start_inside_the_margin_is_made_again_with_the_whole_margin(monkeypatch) -> None:
+def _record_plan_margins(monkeypatch, attribute: str) -> list[float]:
+    """The ``margin`` or ``self_margin`` of every planner whose ``plan_to`` is called from now on, in order."""
     margins: list[float] = []
     plan_to = ELMPlanner.plan_to
 
     def recorded(self: ELMPlanner, *args, **kwargs):
-        margins.append(self.margin)
+        margins.append(getattr(self, attribute))
         return plan_to(self, *args, **kwargs)
 
     monkeypatch.setattr(ELMPlanner, "plan_to", recorded)
+    return margins
+
+
+def test_a_plan_from_a_start_inside_the_margin_is_made_again_with_the_whole_margin(monkeypatch) -> None:
+    margins = _record_plan_margins(monkeypatch, "margin")
     env = gym.make("HRMAvoid-v0")
     expert = ELMExpert(env)
     assert _episode(expert, env, _close_start()) == (True, False)
@@ -279,18 +285,11 @@ def _curled_start() -> dict:
 
 
 def test_a_start_curled_nearer_than_half_a_link_width_is_planned_from_with_the_margin_it_has(monkeypatch) -> None:
-    self_margins: list[float] = []
-    plan_to = ELMPlanner.plan_to
-
-    def recorded(self: ELMPlanner, *args, **kwargs):
-        self_margins.append(self.self_margin)
-        return plan_to(self, *args, **kwargs)
-
     env = gym.make("HRMAvoid-v0", n_links=12)
     spec = env.unwrapped.spec_arm
     scene = _curled_start()
     assert not ELMPlanner(spec, np.array(scene["obstacles"])).plan_to(scene["q0"], scene["target"]).ok
-    monkeypatch.setattr(ELMPlanner, "plan_to", recorded)
+    self_margins = _record_plan_margins(monkeypatch, "self_margin")
     expert = ELMExpert(env)
     assert _episode(expert, env, scene) == (True, False)
     assert 0.0 < self_margins[0] < 0.5 * spec.link_width
