@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -19,6 +20,10 @@ __all__ = ["ELMExpert", "predict_path"]
 
 #: Least margin of the second plan where one with the expert's margin fails [m per 0.6 m of reach].
 _FALLBACK_MARGIN = 0.005
+#: Turns from the way straight out of the nearest circle of the points :meth:`ELMExpert.near_goals` gives [rad].
+_NEAR_TURNS = (0.0, 0.7, -0.7)
+#: Share of the reach within which those points must lie.
+_NEAR_REACH = 0.999
 #: Share of an episode's steps left that a plan may need before a plan the arm finishes sooner is looked for.
 _IN_TIME = 0.5
 
@@ -26,8 +31,9 @@ _IN_TIME = 0.5
 class ELMExpert(PlanFollowingPolicy):
     """The expert and baseline policy: :class:`~baselines.planner.ELMPlanner` plans, the arm follows.
 
-    For a target it plans with ``plan_to`` (with ``margin``; again with
-    :attr:`fallback_margin` if that fails; a failed
+    For a target it plans with ``plan_to`` (with ``margin``; again with narrower
+    :meth:`margins` down to :attr:`fallback_margin` if that fails, then to points within the
+    success threshold of the target beside its nearest circle; a failed
     plan is followed as far as it goes, then planned again from there, and its reason
     kept in ``last_reason`` and ``failures``); for a moving
     target (``circle-track``) it solves the ELM posture for the next target point near
@@ -78,12 +84,21 @@ class ELMExpert(PlanFollowingPolicy):
         self.last_reason = ""
 
     def planner_for(
-        self, obstacles: Obstacles, margin: float | None = None, self_margin: float | None = None
+        self,
+        obstacles: Obstacles,
+        margin: float | None = None,
+        self_margin: float | None = None,
+        joint_search: bool | None = None,
     ) -> ELMPlanner:
-        """The planner for a set of obstacles and margins (``None``: the expert's, half a link width), built once."""
+        """The planner for a set of obstacles and margins (``None``: the expert's, half a link width), built once.
+
+        ``joint_search`` ``None`` is the expert's own.
+        """
         margin = self.margin if margin is None else margin
         self_margin = 0.5 * self.c.spec.link_width if self_margin is None else self_margin
+        joint_search = self.joint_search if joint_search is None else joint_search
         key = np.round(obstacles, 9).tobytes() + np.float64(margin).tobytes() + np.float64(self_margin).tobytes()
+        key += bytes([joint_search])
         if key not in self._planners:
             if len(self._planners) > 64:
                 self._planners.clear()
@@ -92,7 +107,7 @@ class ELMExpert(PlanFollowingPolicy):
                 obstacles,
                 margin=margin,
                 max_joint_step=self.c.max_delta,
-                joint_search=self.joint_search,
+                joint_search=joint_search,
                 self_margin=self_margin,
             )
         return self._planners[key]
@@ -108,33 +123,87 @@ class ELMExpert(PlanFollowingPolicy):
         spec = self.c.spec
         return max(0.5 * spec.link_width, _FALLBACK_MARGIN * spec.reach / 0.6)
 
+    def margins(self, q: Joints, obstacles: Obstacles) -> list[float]:
+        """The margins plans from ``q`` are tried with, widest first.
+
+        The start's margin (:func:`~baselines.peers.start_margin`), then half of it again and
+        again down to :attr:`fallback_margin`, which comes last: the arm keeps the widest margin
+        a way allows, since a long arm's links stray a few millimetres from a tight plan.
+        """
+        first = start_margin(q, self.c.spec, obstacles, self.margin)
+        out, m = [first], 0.5 * first
+        while m > self.fallback_margin:
+            out.append(m)
+            m *= 0.5
+        if self.fallback_margin < first:
+            out.append(self.fallback_margin)
+        return out
+
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
-        """``plan_to`` with the margin, and with :attr:`fallback_margin` where that fails.
+        """``plan_to`` with each of :meth:`margins` in turn until one reaches the target.
 
         A legal start closer to a circle than the margin, or curled with two links nearer
         than half a link width, is planned from with the margins it has (see
         :func:`~baselines.peers.start_margin` and :func:`~baselines.peers.start_self_margin`);
         once the arm following that plan keeps the whole margins, the rest is planned again
         with them (see :meth:`desired`), so that the narrow margins of the start do not hold
-        all the way to the target.
+        all the way to the target. Where no margin gives a way to a target beside a circle,
+        the plan goes to a point half the success threshold from it, away from the circle
+        (:meth:`near_goals`), by the routes alone: the end link may have no room on the target
+        itself, and the episode succeeds within the threshold.
         """
-        spec = self.c.spec
-        self_margin = start_self_margin(q, spec)
-        planner = self.planner_for(obstacles, start_margin(q, spec, obstacles, self.margin), self_margin)
-        self._narrow = planner.margin < self.margin or self_margin < 0.5 * spec.link_width
-        plan = planner.plan_to(q, target)
+        self_margin = start_self_margin(q, self.c.spec)
+        plan, planner = self._plan_margins(q, target, obstacles, self_margin, self.joint_search)
+        goal = target
         if not plan.ok:
-            fallback_planner = self.planner_for(obstacles, self.fallback_margin, self_margin)
-            fallback = fallback_planner.plan_to(q, target)
-            if fallback.ok or fallback.q.shape[0] > plan.q.shape[0]:
-                plan, planner = fallback, fallback_planner
-                self._narrow = self_margin < 0.5 * spec.link_width
+            for near in self.near_goals(target, obstacles):
+                near_plan, near_planner = self._plan_margins(q, near, obstacles, self_margin, False)
+                if near_plan.ok:
+                    plan, planner, goal = near_plan, near_planner, near
+                    break
+        widest = self.margins(q, obstacles)[0]
+        self._narrow = self_margin < 0.5 * self.c.spec.link_width or planner.margin == widest < self.margin
         if plan.ok and self.joint_search:
-            plan = self._in_time(planner, q, target, plan)
+            plan = self._in_time(planner, q, goal, plan)
         self.last_reason = plan.reason
         if not plan.ok:
             self.failures.append(plan.reason)
         return plan.q, plan.ok
+
+    def _plan_margins(
+        self, q: Joints, target: Points, obstacles: Obstacles, self_margin: float, joint_search: bool
+    ) -> tuple[Plan, ELMPlanner]:
+        """The first plan of :meth:`margins` reaching ``target`` (else the one that goes furthest), and its planner."""
+        best: tuple[Plan, ELMPlanner] | None = None
+        for margin in self.margins(q, obstacles):
+            planner = self.planner_for(obstacles, margin, self_margin, joint_search)
+            plan = planner.plan_to(q, target)
+            if best is None or plan.ok or plan.q.shape[0] > best[0].q.shape[0]:
+                best = (plan, planner)
+            if plan.ok:
+                break
+        assert best is not None
+        return best
+
+    def near_goals(self, target: Points, obstacles: Obstacles) -> list[Points]:
+        """Points half the success threshold from a target beside a circle, away from it and 40 degrees either side.
+
+        A target is beside a circle when it lies nearer to it than the margin and a link width:
+        there the end link may have no room with the margin. Only points within the reach; none
+        for a target beside no circle.
+        """
+        if obstacles.shape[0] == 0:
+            return []
+        target = np.asarray(target, dtype=np.float64)
+        away = target[None] - obstacles[:, :2]
+        gaps = np.hypot(away[:, 0], away[:, 1]) - obstacles[:, 2]
+        k = int(np.argmin(gaps))
+        if gaps[k] >= self.margin + self.c.spec.link_width:
+            return []
+        heading = math.atan2(away[k, 1], away[k, 0])
+        step = 0.5 * self.c.success_threshold
+        points = [target + step * np.array([math.cos(heading + a), math.sin(heading + a)]) for a in _NEAR_TURNS]
+        return [p for p in points if float(np.hypot(*p)) < _NEAR_REACH * self.c.spec.reach]
 
     def _in_time(self, planner: ELMPlanner, q: Joints, target: Points, plan: Plan) -> Plan:
         """``plan``, or where the arm may not finish it in the steps left, a joint-space plan it finishes sooner.

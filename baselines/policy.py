@@ -40,6 +40,7 @@ class EnvConstants:
     goal_env: bool
     layout: ObservationLayout
     episode_steps: int = MAX_EPISODE_STEPS  # the env's time limit (``HRMAvoidEnv.episode_limit``)
+    success_threshold: float = 0.02  # the env's success radius when the policy was made [m]
 
     @classmethod
     def from_env(cls, env: Any) -> EnvConstants:
@@ -73,6 +74,7 @@ class EnvConstants:
             goal_env=type(get("observation_space")).__name__ == "Dict",
             layout=get("layout"),
             episode_steps=_time_limit(env) or get("episode_limit"),
+            success_threshold=get("success_threshold"),
         )
 
 

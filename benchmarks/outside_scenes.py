@@ -1,13 +1,19 @@
 """Whole episodes on scenes the project's generators never make: what a new user brings.
 
-    python benchmarks/outside_scenes.py [--n-links 6 12 30 64] [--scenes 30] [--circles 1 5] [--ompl] [--out CSV]
+    python benchmarks/outside_scenes.py [--n-links 6 12 30 64] [--scenes 30] [--circles 1 5] [--curled | --across]
+        [--ompl] [--out CSV]
 
 A scene: ``K`` circles (``--circles LO HI``) of radii ``--radii`` [m, scaled by reach / 0.6]
 with centres between 25 % and 90 % of the reach in any direction, none touching the start;
 a start posture of small random joint angles (``--curled`` draws it anywhere within the
 limits); a target at the end effector of a random collision-free posture within the limits.
-Scenes go in through ``reset(options={"obstacles", "target", "q0"})``. The generator is
-this file's own (numpy only), not ``hrm_gym.scenarios``.
+``--across`` draws the circles where they are in the way instead: 40 % across the line from
+the start's end effector to the target (a few centimetres to either side of it), 20 % near the
+base (8-30 % of the reach) and 40 % beside the target (1.5-5 cm from it, so that the end link
+may have no room on it with the planners' margin); the start's joints within a random share of
++-0.5 rad, the target posture within a random share of 30-100 % of the limits, neither touching
+a circle. Scenes go in through ``reset(options={"obstacles", "target", "q0"})``. The generators
+are this file's own (numpy only), not ``hrm_gym.scenarios``.
 
 Prints, per arm: the ELM expert's successes, contacts, time-outs, time-outs with no reason, the
 successes of the expert without its joint-space search (``joint_search=False``: the
@@ -66,6 +72,46 @@ def outside_scene(
                 return {"obstacles": obstacles, "target": forward(q_goal, spec)[-1], "q0": q0}
 
 
+#: Shares of the circles of an ``--across`` scene across the way and near the base (the rest beside the target).
+_ACROSS, _NEAR_BASE = 0.4, 0.2
+
+
+def across_scene(
+    spec: ArmSpec, rng: np.random.Generator, circles: tuple[int, int], radii: tuple[float, float]
+) -> dict[str, np.ndarray]:
+    """One ``--across`` scene as ``reset`` options (see the module's description)."""
+    n, lim, reach = spec.n_links, spec.joint_limit, spec.reach
+    scale = reach / 0.6
+    while True:
+        q0 = rng.uniform(-0.5, 0.5, n) * rng.uniform(0.0, 1.0)
+        q_goal = rng.uniform(-lim, lim, n) * rng.uniform(0.3, 1.0)
+        if in_collision(q0, spec, None) or in_collision(q_goal, spec, None):
+            continue
+        p0, goal = forward(q0, spec)[-1], forward(q_goal, spec)[-1]
+        count = int(rng.integers(circles[0], circles[1] + 1))
+        kept: list[np.ndarray] = []
+        for _ in range(50 * count):
+            if len(kept) == count:
+                break
+            r, u = rng.uniform(*radii) * scale, rng.random()
+            if u < _ACROSS:
+                t = rng.uniform(0.2, 0.8)
+                centre = (1.0 - t) * p0 + t * goal + rng.normal(0.0, 0.05 * scale, 2)
+            elif u < _ACROSS + _NEAR_BASE:
+                rho, phi = rng.uniform(0.08, 0.3) * reach, rng.uniform(-math.pi, math.pi)
+                centre = np.array([rho * math.cos(phi), rho * math.sin(phi)])
+            else:
+                phi, gap = rng.uniform(-math.pi, math.pi), r + rng.uniform(0.015, 0.05) * scale
+                centre = goal + gap * np.array([math.cos(phi), math.sin(phi)])
+            circle = np.array([centre[0], centre[1], r])
+            if math.hypot(*centre) - r < 0.02 * scale:
+                continue  # over the base
+            if not any(in_collision(q, spec, circle[None], margin=0.005 * scale) for q in (q0, q_goal)):
+                kept.append(circle)
+        if kept:
+            return {"obstacles": np.array(kept), "target": goal, "q0": q0}
+
+
 def episode(env: gym.Env, policy: object, options: dict) -> tuple[bool, bool, str, int, float]:
     """Success, contact, failure reason, steps and the least end-effector distance of one episode."""
     obs, info = env.reset(seed=0, options=options)
@@ -91,12 +137,15 @@ def main() -> None:
     parser.add_argument("--circles", type=int, nargs=2, default=[1, 5], metavar=("LO", "HI"))
     parser.add_argument("--radii", type=float, nargs=2, default=[0.02, 0.07], metavar=("LO", "HI"))
     parser.add_argument("--curled", action="store_true", help="start postures anywhere within the limits")
+    parser.add_argument("--across", action="store_true", help="circles in the way, near the base, beside the target")
     parser.add_argument("--seed", type=int, default=12345)
     parser.add_argument("--ompl", action="store_true", help="also run the OMPL peer (needs the ompl extra)")
     parser.add_argument("--out", type=Path, default=None, help="append the rows to this CSV")
     args = parser.parse_args()
+    if args.across and args.curled:
+        parser.error("--across and --curled are two generators: give one")
     family = f"{args.circles[0]}-{args.circles[1]} circles of {100 * args.radii[0]:g}-{100 * args.radii[1]:g} cm" + (
-        ", curled starts" if args.curled else ""
+        ", curled starts" if args.curled else ", across the way" if args.across else ""
     )
     from baselines.expert import ELMExpert
 
@@ -106,7 +155,10 @@ def main() -> None:
         spec = arm_for(n)
         rng = np.random.default_rng(args.seed + n)
         circles, radii = tuple(args.circles), tuple(args.radii)
-        scenes = [outside_scene(spec, rng, circles, radii, args.curled) for _ in range(args.scenes)]
+        if args.across:
+            scenes = [across_scene(spec, rng, circles, radii) for _ in range(args.scenes)]
+        else:
+            scenes = [outside_scene(spec, rng, circles, radii, args.curled) for _ in range(args.scenes)]
         env = gym.make(
             "HRMAvoid-v0", n_links=n, link_length=spec.link_length, link_width=spec.link_width, max_obstacles=12
         )

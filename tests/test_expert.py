@@ -492,3 +492,57 @@ def test_the_expert_searches_joint_space_where_every_route_fails(curled_12, join
 def test_finish_radius_is_checked(radius) -> None:
     with pytest.raises(ValueError, match="finish_radius"):
         ELMExpert(gym.make("HRMAvoid-v0"), finish_radius=radius)
+
+
+def test_the_margins_halve_down_to_the_fallback() -> None:
+    circle = np.array([[0.3, 0.2, 0.03]])
+    assert ELMExpert(gym.make("HRMAvoid-v0")).margins(np.zeros(6), circle) == [0.02, 0.01]
+    env = gym.make("HRMAvoid-v0", n_links=30, link_length=0.02, link_width=0.004)
+    assert ELMExpert(env).margins(np.zeros(30), circle) == pytest.approx([0.02, 0.01, 0.005])
+    close = _close_start()
+    assert ELMExpert(gym.make("HRMAvoid-v0")).margins(np.zeros(6), np.array(close["obstacles"])) == pytest.approx(
+        [0.9 * 0.008]
+    )  # a start inside the fallback margin keeps its own
+
+
+def _beside_a_circle_at_30_links() -> dict:
+    """A 30-link scene whose target lies 2.2 cm from a circle: no way keeps 2 cm, one keeps 1 cm."""
+    q0 = [-0.12958, -0.12045, 0.2085, 0.04584, -0.10385, -0.06702, 0.14556, -0.14504, -0.12719, -0.0237, 0.02327]
+    q0 += [-0.06472, -0.14398, 0.01812, 0.01198, 0.11738, 0.13421, -0.17736, -0.07696, -0.178, -0.09953, 0.02797]
+    q0 += [0.0928, 0.04801, 0.06589, 0.01602, -0.2257, 0.16299, -0.01229, -0.20699]
+    obstacles = [[0.25381, 0.41122, 0.07967], [0.18224, 0.39256, 0.03189], [0.3105, 0.13344, 0.04607]]
+    obstacles += [[0.34755, 0.10962, 0.04087], [0.34887, 0.04506, 0.09625]]
+    return {"obstacles": obstacles, "target": [0.13517, 0.36703], "q0": np.array(q0)}
+
+
+def test_a_long_arm_keeps_the_widest_margin_a_way_allows(monkeypatch) -> None:
+    """No way keeps 2 cm: the plan keeps 1 cm, not the 5 mm fallback, from which a 30-link arm strays up to 6 mm."""
+    margins = _record_plan_margins(monkeypatch, "margin")
+    env = gym.make("HRMAvoid-v0", n_links=30, link_length=0.02, link_width=0.004, max_obstacles=12)
+    expert = ELMExpert(env)
+    assert _episode(expert, env, _beside_a_circle_at_30_links()) == (True, False)
+    assert margins[:2] == pytest.approx([0.02, 0.01])  # the plan kept 1 cm
+
+
+def _beside_a_circle_at_6_links() -> dict:
+    """A target 3.7 mm outside a 1.1 cm circle: the end link has no room on it with a 1 cm margin."""
+    obstacles = [[0.55542, 0.17617, 0.01068], [0.6441, 0.01532, 0.0198], [0.6282, 0.10206, 0.01699]]
+    obstacles += [[0.60879, 0.11909, 0.01309], [0.03478, -0.0774, 0.06181], [0.58504, 0.14372, 0.01095]]
+    q0 = np.array([0.01158, 0.00537, 0.01367, 0.01331, 0.00576, 0.00063])
+    return {"obstacles": obstacles, "target": [0.57134, 0.12148], "q0": q0}
+
+
+def test_a_target_beside_a_circle_is_reached_within_the_success_threshold() -> None:
+    env = gym.make("HRMAvoid-v0", max_obstacles=12)
+    expert = ELMExpert(env)
+    scene = _beside_a_circle_at_6_links()
+    target, obstacles = np.array(scene["target"]), np.array(scene["obstacles"])
+    plan = expert.planner_for(obstacles, expert.fallback_margin).plan_to(scene["q0"], target)
+    assert not plan.ok  # no plan onto the target itself
+    goals = expert.near_goals(target, obstacles)
+    assert len(goals) == 3
+    assert np.linalg.norm(goals - target, axis=1) == pytest.approx(0.5 * env.unwrapped.success_threshold)
+    assert _episode(expert, env, scene) == (True, False)
+    assert not expert.failures
+    assert expert.near_goals(target, np.zeros((0, 3))) == []
+    assert expert.near_goals(target - [0.1, 0.0], obstacles) == []  # 9 cm from the circles: beside none
