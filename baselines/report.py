@@ -335,9 +335,12 @@ def planner_speed(root: Path) -> str:
          " / ".join(f"{float(r['exact_ms']):.2f}" for r in configure) + " ms"],
     ]  # fmt: skip
     for r in plan:
-        share = f"{float(r['solved']):.0%}"
-        cell = f"median {float(r['median_ms']):.1f} ms, worst {float(r['worst_ms']):.1f} ms; solves {share}"
-        out.append([f"`plan_to`, {r['scenes']} random 5-circle scenes (6 links)", cell])
+        median, worst, share = float(r["median_ms"]), float(r["worst_ms"]), f"{float(r['solved']):.0%}"
+        cell = f"median {median:.1f} ms, worst {worst:.1f} ms ({worst / median:.1f} x the median); solves {share}"
+        if r.get("ompl_median_ms") not in (None, "", "nan"):
+            ompl = float(r["ompl_median_ms"])
+            cell += f"; OMPL median {ompl:.1f} ms ({ompl / median:.1f} x)"
+        out.append([f"`plan_to`, {r['scenes']} random 5-circle scenes ({r.get('n_links') or 6} links)", cell])
     return _table(["measure", "figure"], out)
 
 

@@ -4,7 +4,8 @@
 
 ELM solve latency and batch throughput for n = 6, 12, 30; damped least squares on the
 same targets and the ratio; ``configure`` with 0, 3 and 5 circles (with and without the
-chord broad phase); ``plan_to`` on random 5-circle scenes; and ``plan_to`` on the hard
+chord broad phase); ``plan_to`` on random 5-circle scenes at 6, 30 and 64 links, with OMPL
+RRTConnect on the same queries; and ``plan_to`` on the hard
 families at 6, 12, 30, 40 and 64 links (the suite's arms), with OMPL RRTConnect (1 s budget,
 the OMPL peer's own query) on the same queries in the same run, and the ratio. ``--out`` also
 writes them as ``planner.csv`` and ``planner-hard.csv`` there (``python -m baselines.report``
@@ -101,30 +102,55 @@ def bench_configure(n_circles: int, quick: bool) -> Row:
             "broad_ms": round(res[True] / 1e3, 3)}  # fmt: skip
 
 
-def bench_plan_to(quick: bool) -> Row:
-    """``plan_to`` from each random 5-circle scene's start to its target."""
-    spec = arm(6)
-    times, ok = [], []
-    for seed in range(30 if quick else 100):
-        scene = make_scene("random", spec, np.random.default_rng(seed), n_obstacles=5)
+def bench_plan_to(n: int, quick: bool) -> Row:
+    """``plan_to`` from each random 5-circle scene's start to its target, and OMPL on the same queries.
+
+    One query is planned first and not counted: compiled kernels load on their first call.
+    """
+    from baselines.evaluate import ARMS, make_env
+
+    spec = ArmSpec(ARMS[n]["n_links"], ARMS[n]["link_length"], link_width=ARMS[n]["link_width"])
+    ompl = _ompl(make_env(n))
+    seeds = range(31 if quick else 101)
+    scenes = [make_scene("random", spec, np.random.default_rng(seed), n_obstacles=5) for seed in seeds]
+    times, ok, t_ompl = [], [], []
+    for k, scene in enumerate(scenes):
         planner = ELMPlanner(spec, scene.obstacles)
         t0 = time.perf_counter()
         plan = planner.plan_to(scene.q0, scene.target)
-        times.append((time.perf_counter() - t0) * 1e3)
-        ok.append(plan.ok)
-    ok_times = [t for t, o in zip(times, ok) if o]
+        elapsed = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        if ompl is not None:
+            ompl.plan(scene.q0, scene.target, scene.obstacles)
+        if k:  # the first query warms up
+            times.append(elapsed)
+            ok.append(plan.ok)
+            t_ompl.append((time.perf_counter() - t0) * 1e3)
+    median = statistics.median(times)
+    m_ompl = statistics.median(t_ompl) if ompl is not None else math.nan
     print(
-        f"plan_to, 5 circles: median {statistics.median(times):6.1f} ms over all scenes, "
-        f"{statistics.median(ok_times):6.1f} ms over solved ones; solved {np.mean(ok):.0%} of {len(ok)}"
+        f"plan_to, 5 circles, {n} links: median {median:6.1f} ms, worst {max(times):6.1f} ms "
+        f"({max(times) / median:.1f} x the median); solved {np.mean(ok):.0%} of {len(ok)}; "
+        f"OMPL median {m_ompl:.1f} ms ({m_ompl / median:.1f} x)"
     )
-    return {"measure": "plan_to", "median_ms": round(statistics.median(times), 2), "worst_ms": round(max(times), 2),
-            "solved": round(float(np.mean(ok)), 3), "scenes": len(ok)}  # fmt: skip
+    return {"measure": "plan_to", "n_links": n, "median_ms": round(median, 2), "worst_ms": round(max(times), 2),
+            "solved": round(float(np.mean(ok)), 3), "scenes": len(ok), "ompl_median_ms": round(m_ompl, 1)}  # fmt: skip
+
+
+def _ompl(env: Any) -> Any:
+    """The OMPL peer on ``env``, or ``None`` (with a note) where OMPL is not installed."""
+    from baselines.peers import OMPLPolicy
+
+    try:
+        return OMPLPolicy(env)
+    except ImportError:
+        print("(OMPL is not installed: its columns stay empty)")
+        return None
 
 
 def bench_hard(quick: bool) -> list[Row]:
     """``plan_to`` against OMPL RRTConnect on the hard families, per arm: medians, worst and success."""
     from baselines.evaluate import ARMS, env_kwargs_for, make_env
-    from baselines.peers import OMPLPolicy
     from hrm_gym.scenarios import HARD_FAMILIES, hard_scene
 
     seeds = range(100, 102 if quick else 105)
@@ -136,11 +162,11 @@ def bench_hard(quick: bool) -> list[Row]:
         a = ARMS[n]
         spec = ArmSpec(a["n_links"], a["link_length"], link_width=a["link_width"])
         env = make_env(n, **env_kwargs_for(HARD_FAMILIES))
-        ompl = None
-        try:
-            ompl = OMPLPolicy(env)
-        except ImportError:
-            print("(OMPL is not installed: its columns stay empty)")
+        ompl = _ompl(env)
+        warm = hard_scene(spec, np.random.default_rng(99), HARD_FAMILIES[0])  # kernels load on their first call
+        ELMPlanner(spec, warm.obstacles, margin=0.02, max_joint_step=0.05).plan_to(warm.q0, warm.target)
+        if ompl is not None:
+            ompl.plan(warm.q0, warm.target, warm.obstacles)
         for family in HARD_FAMILIES:
             t_elm, ok_elm, t_ompl, ok_ompl = [], [], [], []
             for seed in seeds:
@@ -177,7 +203,7 @@ def main() -> None:
     args = parser.parse_args()
     measures = [bench_solve(n, args.quick) for n in (6, 12, 30)]
     measures += [bench_configure(k, args.quick) for k in (0, 3, 5)]
-    measures.append(bench_plan_to(args.quick))
+    measures += [bench_plan_to(n, args.quick) for n in (6, 30, 64)]
     hard = bench_hard(args.quick)
     if args.out is not None:
         keys = list(dict.fromkeys(k for row in measures for k in row))
