@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
 import numpy as np
 
-from baselines.peers import dls_ik, start_margin, start_self_margin
+from baselines.peers import dls_ik, fallback_margin, near_goals, plan_margins, start_margin, start_self_margin
 from baselines.planner import ELMPlanner, Plan
 from baselines.policy import EnvSlot, Observation, PlanFollowingPolicy, path_lengths
 from hrm_gym import checks
@@ -18,12 +17,6 @@ from hrm_gym.type_aliases import Joints, Obstacles, Points
 
 __all__ = ["ELMExpert", "predict_path"]
 
-#: Least margin of the second plan where one with the expert's margin fails [m per 0.6 m of reach].
-_FALLBACK_MARGIN = 0.005
-#: Turns from the way straight out of the nearest circle of the points :meth:`ELMExpert.near_goals` gives [rad].
-_NEAR_TURNS = (0.0, 0.7, -0.7)
-#: Share of the reach within which those points must lie.
-_NEAR_REACH = 0.999
 #: Share of an episode's steps left that a plan may need before a plan the arm finishes sooner is looked for.
 _IN_TIME = 0.5
 
@@ -114,30 +107,12 @@ class ELMExpert(PlanFollowingPolicy):
 
     @property
     def fallback_margin(self) -> float:
-        """The margin of a second plan where one with ``margin`` fails [m].
-
-        Half a link width, so that a passed motion still keeps a quarter of it, and at least
-        5 mm per 0.6 m of reach: a long arm's links follow their servo targets a few
-        millimetres off in a bend, more than half its thin links' width.
-        """
-        spec = self.c.spec
-        return max(0.5 * spec.link_width, _FALLBACK_MARGIN * spec.reach / 0.6)
+        """The margin of the last plan where one with ``margin`` fails [m]: :func:`~baselines.peers.fallback_margin`."""
+        return fallback_margin(self.c.spec)
 
     def margins(self, q: Joints, obstacles: Obstacles) -> list[float]:
-        """The margins plans from ``q`` are tried with, widest first.
-
-        The start's margin (:func:`~baselines.peers.start_margin`), then half of it again and
-        again down to :attr:`fallback_margin`, which comes last: the arm keeps the widest margin
-        a way allows, since a long arm's links stray a few millimetres from a tight plan.
-        """
-        first = start_margin(q, self.c.spec, obstacles, self.margin)
-        out, m = [first], 0.5 * first
-        while m > self.fallback_margin:
-            out.append(m)
-            m *= 0.5
-        if self.fallback_margin < first:
-            out.append(self.fallback_margin)
-        return out
+        """The margins plans from ``q`` are tried with, widest first (:func:`~baselines.peers.plan_margins`)."""
+        return plan_margins(q, self.c.spec, obstacles, self.margin)
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
         """``plan_to`` with each of :meth:`margins` in turn until one reaches the target.
@@ -186,24 +161,8 @@ class ELMExpert(PlanFollowingPolicy):
         return best
 
     def near_goals(self, target: Points, obstacles: Obstacles) -> list[Points]:
-        """Points half the success threshold from a target beside a circle, away from it and 40 degrees either side.
-
-        A target is beside a circle when it lies nearer to it than the margin and a link width:
-        there the end link may have no room with the margin. Only points within the reach; none
-        for a target beside no circle.
-        """
-        if obstacles.shape[0] == 0:
-            return []
-        target = np.asarray(target, dtype=np.float64)
-        away = target[None] - obstacles[:, :2]
-        gaps = np.hypot(away[:, 0], away[:, 1]) - obstacles[:, 2]
-        k = int(np.argmin(gaps))
-        if gaps[k] >= self.margin + self.c.spec.link_width:
-            return []
-        heading = math.atan2(away[k, 1], away[k, 0])
-        step = 0.5 * self.c.success_threshold
-        points = [target + step * np.array([math.cos(heading + a), math.sin(heading + a)]) for a in _NEAR_TURNS]
-        return [p for p in points if float(np.hypot(*p)) < _NEAR_REACH * self.c.spec.reach]
+        """Points within the success threshold of a target beside a circle (:func:`~baselines.peers.near_goals`)."""
+        return near_goals(target, self.c.spec, obstacles, self.margin, self.c.success_threshold)
 
     def _in_time(self, planner: ELMPlanner, q: Joints, target: Points, plan: Plan) -> Plan:
         """``plan``, or where the arm may not finish it in the steps left, a joint-space plan it finishes sooner.

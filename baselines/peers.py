@@ -232,8 +232,11 @@ class OMPLPolicy(PlanFollowingPolicy):
     validity checker; the path is simplified, cut into rows of at most ``max_delta``
     and every motion between rows checked like the ELM planner's. A start that is legal
     but inside ``margin`` of a circle is planned from with the margin it has (90 % of
-    its clearance, at least a quarter link width), as the ELM expert does. The times of
-    the search and of the simplification are kept apart (``solve_times``,
+    its clearance, at least a quarter link width), as the ELM expert does; where no
+    posture of the target keeps that margin, the goals and every state keep the first of the
+    expert's narrower margins that has goals (:func:`plan_margins`), and a target beside a
+    circle that none has is aimed at within the success threshold (:func:`near_goals`). The
+    times of the search and of the simplification are kept apart (``solve_times``,
     ``simplify_times``). Needs the ``ompl`` extra.
 
     Args:
@@ -266,21 +269,32 @@ class OMPLPolicy(PlanFollowingPolicy):
         self.simplify_times: list[float] = []
 
     def plan(self, q: Joints, target: Points, obstacles: Obstacles) -> tuple[Joints, bool]:
-        """An OMPL joint-space plan to any of several collision-free ELM postures of the target."""
+        """An OMPL joint-space plan to any of several collision-free ELM postures of the target.
+
+        The goal postures, and the margin every state keeps, are those of the first of
+        :func:`plan_margins` that has any; failing all, those of a point of :func:`near_goals`
+        (a target beside a circle), as the ELM expert takes them.
+        """
+        spec = self.c.spec
+        margins = plan_margins(q, spec, obstacles, self.margin)
+        points = [target] + near_goals(target, spec, obstacles, self.margin, self.c.success_threshold)
+        self_margin = start_self_margin(q, spec)
+        for point in points:
+            for margin in margins:
+                elm_planner = self._elm_planner(obstacles, margin, self_margin)
+                goals = self._goal_postures(elm_planner, q, point)
+                if goals.shape[0]:
+                    rows = self._solve(q, goals, elm_planner.checker)
+                    return (q[None].copy(), False) if rows is None else (rows, True)
+        return q[None].copy(), False
+
+    def _elm_planner(self, obstacles: Obstacles, margin: float, self_margin: float) -> Any:
+        """The ELM planner whose candidates are the goal postures and whose checker validates states."""
         from baselines.planner import ELMPlanner
 
-        spec = self.c.spec
-        margin = start_margin(q, spec, obstacles, self.margin)
-        elm_planner = ELMPlanner(
-            spec, obstacles, margin=margin, max_joint_step=self.c.max_delta, self_margin=start_self_margin(q, spec)
+        return ELMPlanner(
+            self.c.spec, obstacles, margin=margin, max_joint_step=self.c.max_delta, self_margin=self_margin
         )
-        goals = self._goal_postures(elm_planner, q, target)
-        if goals.shape[0] == 0:
-            return q[None].copy(), False
-        rows = self._solve(q, goals, elm_planner.checker)
-        if rows is None:
-            return q[None].copy(), False
-        return rows, True
 
     def _goal_postures(self, planner: Any, q: Joints, target: Points) -> Joints:
         """Up to ``goals`` free postures reaching ``target``, nearest ``q`` first."""
@@ -347,6 +361,64 @@ def start_margin(q: Joints, spec: ArmSpec, obstacles: Obstacles, margin: float) 
         return margin
     c0 = float(clearance(q, spec, obstacles))
     return margin if c0 >= margin else max(0.25 * spec.link_width, 0.9 * c0)
+
+
+#: Least margin of a plan where one with the policy's margin fails [m per 0.6 m of reach].
+_FALLBACK_MARGIN = 0.005
+#: Turns from the way straight out of the nearest circle of the points :func:`near_goals` gives [rad].
+_NEAR_TURNS = (0.0, 0.7, -0.7)
+#: Share of the reach within which those points must lie.
+_NEAR_REACH = 0.999
+
+
+def fallback_margin(spec: ArmSpec) -> float:
+    """The narrowest margin a plan falls back on [m].
+
+    Half a link width, so that a passed motion still keeps a quarter of it, and at least
+    5 mm per 0.6 m of reach: a long arm's links follow their servo targets a few
+    millimetres off in a bend, more than half its thin links' width.
+    """
+    return max(0.5 * spec.link_width, _FALLBACK_MARGIN * spec.reach / 0.6)
+
+
+def plan_margins(q: Joints, spec: ArmSpec, obstacles: Obstacles, margin: float) -> list[float]:
+    """The margins plans from ``q`` are tried with, widest first.
+
+    The start's margin (:func:`start_margin`), then half of it again and again down to
+    :func:`fallback_margin`, which comes last: a plan keeps the widest margin a way allows,
+    since a long arm's links stray a few millimetres from a tight plan.
+    """
+    first, least = start_margin(q, spec, obstacles, margin), fallback_margin(spec)
+    out, m = [first], 0.5 * first
+    while m > least:
+        out.append(m)
+        m *= 0.5
+    if least < first:
+        out.append(least)
+    return out
+
+
+def near_goals(
+    target: Points, spec: ArmSpec, obstacles: Obstacles, margin: float, success_threshold: float
+) -> list[Points]:
+    """Points half ``success_threshold`` from a target beside a circle, away from it and 40 degrees either side.
+
+    A target is beside a circle when it lies nearer to it than ``margin`` and a link width:
+    there the end link may have no room with the margin, and an episode succeeds within the
+    threshold. Only points within the reach; none for a target beside no circle.
+    """
+    if obstacles.shape[0] == 0:
+        return []
+    target = np.asarray(target, dtype=np.float64)
+    away = target[None] - obstacles[:, :2]
+    gaps = np.hypot(away[:, 0], away[:, 1]) - obstacles[:, 2]
+    k = int(np.argmin(gaps))
+    if gaps[k] >= margin + spec.link_width:
+        return []
+    heading = math.atan2(away[k, 1], away[k, 0])
+    step = 0.5 * success_threshold
+    points = [target + step * np.array([math.cos(heading + a), math.sin(heading + a)]) for a in _NEAR_TURNS]
+    return [p for p in points if float(np.hypot(*p)) < _NEAR_REACH * spec.reach]
 
 
 #: Least self margin of a plan from a start curled tight [link widths]: a start nearer than that is refused.

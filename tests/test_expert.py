@@ -546,3 +546,20 @@ def test_a_target_beside_a_circle_is_reached_within_the_success_threshold() -> N
     assert not expert.failures
     assert expert.near_goals(target, np.zeros((0, 3))) == []
     assert expert.near_goals(target - [0.1, 0.0], obstacles) == []  # 9 cm from the circles: beside none
+
+
+def test_ompl_aims_within_the_success_threshold_of_a_target_beside_a_circle() -> None:
+    pytest.importorskip("ompl")
+    from baselines.peers import OMPLPolicy, start_margin
+
+    env = gym.make("HRMAvoid-v0", max_obstacles=12)
+    spec = env.unwrapped.spec_arm
+    scene = _beside_a_circle_at_6_links()
+    q0, target, obstacles = scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"])
+    rows, ok = OMPLPolicy(env, time_limit=10.0).plan(q0, target, obstacles)  # its search is random: time to spare
+    assert ok
+    miss = float(np.linalg.norm(forward(rows[-1], spec)[-1] - target))
+    assert miss == pytest.approx(0.5 * env.unwrapped.success_threshold, abs=1e-6)  # on a point beside it
+    margin = start_margin(q0, spec, obstacles, 0.02)  # the start keeps 6 mm: the plan keeps 90 % of it
+    checker = ELMPlanner(spec, obstacles, margin=margin).checker
+    assert checker.motions_free(rows[:-1], rows[1:]).all()
