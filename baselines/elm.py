@@ -885,6 +885,20 @@ def _profile_theta(length: FloatArray, r: float) -> float:
     return t
 
 
+@njit(cache=True, inline="always")
+def _chain_pose(length: FloatArray, x: float, y: float, elbow: float) -> tuple[float, float]:
+    """The base angle ``alpha`` and the bend ``theta`` of a chain of chords ``length`` ending on ``(x, y)``.
+
+    ``theta`` is NaN where no bend reaches the point.
+    """
+    t = _profile_theta(length, math.hypot(x, y))
+    if math.isnan(t):
+        return math.nan, math.nan
+    theta = elbow * t
+    re, im, _ = _chain_sum(length, theta)
+    return math.atan2(y, x) - math.atan2(im, re), theta
+
+
 @njit(cache=True)
 def _solve_mixed(
     xs: FloatArray,
@@ -910,12 +924,9 @@ def _solve_mixed(
             continue
         for i in range(count):
             x, y = xs[i], ys[i]
-            t = _profile_theta(length, math.hypot(x, y))
-            if math.isnan(t):
+            alpha, theta = _chain_pose(length, x, y, elbows[p])
+            if math.isnan(theta):
                 continue
-            theta = elbows[p] * t
-            re, im, _ = _chain_sum(length, theta)
-            alpha = math.atan2(y, x) - math.atan2(im, re)
             for s in range(patterns):
                 for j in range(m):
                     signed[j] = sides[s, j] * betas[p]
@@ -938,12 +949,9 @@ def _solve_profiles(
         x, y = xs[min(p, xs.size - 1)], ys[min(p, ys.size - 1)]
         if not _chord_lengths(sizes, betas[p], l0, lim, length):
             continue
-        t = _profile_theta(length, math.hypot(x, y))
-        if math.isnan(t):
+        alpha, theta = _chain_pose(length, x, y, elbow[p])
+        if math.isnan(theta):
             continue
-        theta = elbow[p] * t
-        re, im, _ = _chain_sum(length, theta)
-        alpha = math.atan2(y, x) - math.atan2(im, re)
         ok[p] = _chain_joints(sizes, betas[p], alpha, theta, lim, q[p])
     return q, ok
 

@@ -127,17 +127,16 @@ class ELMExpert(PlanFollowingPolicy):
         (:meth:`near_goals`), by the routes alone: the end link may have no room on the target
         itself, and the episode succeeds within the threshold.
         """
-        self_margin = start_self_margin(q, self.c.spec)
-        plan, planner = self._plan_margins(q, target, obstacles, self_margin, self.joint_search)
+        self_margin, margins = start_self_margin(q, self.c.spec), self.margins(q, obstacles)
+        plan, planner = self._plan_margins(q, target, obstacles, margins, self_margin, self.joint_search)
         goal = target
         if not plan.ok:
             for near in self.near_goals(target, obstacles):
-                near_plan, near_planner = self._plan_margins(q, near, obstacles, self_margin, False)
+                near_plan, near_planner = self._plan_margins(q, near, obstacles, margins, self_margin, False)
                 if near_plan.ok:
                     plan, planner, goal = near_plan, near_planner, near
                     break
-        widest = self.margins(q, obstacles)[0]
-        self._narrow = self_margin < 0.5 * self.c.spec.link_width or planner.margin == widest < self.margin
+        self._narrow = self_margin < 0.5 * self.c.spec.link_width or planner.margin == margins[0] < self.margin
         if plan.ok and self.joint_search:
             plan = self._in_time(planner, q, goal, plan)
         self.last_reason = plan.reason
@@ -146,11 +145,17 @@ class ELMExpert(PlanFollowingPolicy):
         return plan.q, plan.ok
 
     def _plan_margins(
-        self, q: Joints, target: Points, obstacles: Obstacles, self_margin: float, joint_search: bool
+        self,
+        q: Joints,
+        target: Points,
+        obstacles: Obstacles,
+        margins: list[float],
+        self_margin: float,
+        joint_search: bool,
     ) -> tuple[Plan, ELMPlanner]:
-        """The first plan of :meth:`margins` reaching ``target`` (else the one that goes furthest), and its planner."""
+        """The first plan of ``margins`` reaching ``target`` (else the one that goes furthest), and its planner."""
         best: tuple[Plan, ELMPlanner] | None = None
-        for margin in self.margins(q, obstacles):
+        for margin in margins:
             planner = self.planner_for(obstacles, margin, self_margin, joint_search)
             plan = planner.plan_to(q, target)
             if best is None or plan.ok or plan.q.shape[0] > best[0].q.shape[0]:

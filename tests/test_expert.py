@@ -313,16 +313,22 @@ def test_links_two_thirds_as_wide_as_long_leave_and_regain_half_a_width_between_
     assert _episode(ELMExpert(env), env, scene) == (True, False)
 
 
-def test_ompl_plans_from_a_start_curled_nearer_than_half_a_link_width() -> None:
+def _ompl_plan(env: gym.Env, scene: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The OMPL peer's plan of ``scene`` (which it must find, with time to spare: its search is random),
+    and the scene's start, target and circles."""
     pytest.importorskip("ompl")
     from baselines.peers import OMPLPolicy
 
+    q0, target, obstacles = scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"])
+    rows, ok = OMPLPolicy(env, time_limit=10.0).plan(q0, target, obstacles)
+    assert ok
+    return rows, q0, target, obstacles
+
+
+def test_ompl_plans_from_a_start_curled_nearer_than_half_a_link_width() -> None:
     env = gym.make("HRMAvoid-v0", n_links=12)
     spec = env.unwrapped.spec_arm
-    scene = _curled_start()
-    q0, target, obstacles = scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"])
-    rows, ok = OMPLPolicy(env, time_limit=10.0).plan(q0, target, obstacles)  # its search is random: time to spare
-    assert ok
+    rows, q0, target, obstacles = _ompl_plan(env, _curled_start())
     np.testing.assert_array_equal(rows[0], q0)
     assert np.linalg.norm(forward(rows[-1], spec)[-1] - target) < 1e-6
     checker = ELMPlanner(spec, obstacles, self_margin=0.9 * float(self_clearance(q0, spec))).checker
@@ -549,15 +555,11 @@ def test_a_target_beside_a_circle_is_reached_within_the_success_threshold() -> N
 
 
 def test_ompl_aims_within_the_success_threshold_of_a_target_beside_a_circle() -> None:
-    pytest.importorskip("ompl")
-    from baselines.peers import OMPLPolicy, start_margin
+    from baselines.peers import start_margin
 
     env = gym.make("HRMAvoid-v0", max_obstacles=12)
     spec = env.unwrapped.spec_arm
-    scene = _beside_a_circle_at_6_links()
-    q0, target, obstacles = scene["q0"], np.array(scene["target"]), np.array(scene["obstacles"])
-    rows, ok = OMPLPolicy(env, time_limit=10.0).plan(q0, target, obstacles)  # its search is random: time to spare
-    assert ok
+    rows, q0, target, obstacles = _ompl_plan(env, _beside_a_circle_at_6_links())
     miss = float(np.linalg.norm(forward(rows[-1], spec)[-1] - target))
     assert miss == pytest.approx(0.5 * env.unwrapped.success_threshold, abs=1e-6)  # on a point beside it
     margin = start_margin(q0, spec, obstacles, 0.02)  # the start keeps 6 mm: the plan keeps 90 % of it
