@@ -129,6 +129,9 @@ def vector_rates(arms: int, rounds: int, steps: int = 20) -> dict[str, float]:
         env.reset(seed=0)
     for turn in range(rounds + 1):
         for name, env in envs.items():
+            # Numba's OpenMP threads spin a few milliseconds after their last parallel loop before
+            # they sleep; the pause keeps them off the next way's turn.
+            time.sleep(0.02)
             t0 = time.perf_counter()
             for a in actions:
                 env.step(a)

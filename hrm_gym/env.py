@@ -18,7 +18,7 @@ from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import APPROACH_SCALE, SPEED_BOUND, ObservationLayout
 from hrm_gym.observe import observe_into
 from hrm_gym.physics import ArmSim, PhysicsConfig
-from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, reward_terms, step_terms
+from hrm_gym.reward import REWARD_TERMS, RewardConfig, collision_cost, mean_squares, reward_terms, step_terms
 from hrm_gym.scenarios import HARD_FAMILIES, SCENARIOS, Scene, make_scene
 from hrm_gym.spec import ArmSpec
 from hrm_gym.task import MAX_EPISODE_STEPS, TaskConfig
@@ -479,7 +479,7 @@ class HRMAvoidEnv(gym.Env):
         contacts = self._sim.step()
         self._advance_target()
         self._read_state()
-        terminated, reward, info = self._outcome(contacts, ee_prev, float(a @ a) / a.size)
+        terminated, reward, info = self._outcome(contacts, ee_prev, float(mean_squares(a.reshape(1, -1))[0]))
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward, terminated, False, info

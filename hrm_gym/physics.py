@@ -16,16 +16,17 @@ import math
 import time
 import weakref
 from collections.abc import Sequence
-from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 import pymunk
 import pymunk.batch
 from llvmlite import ir
-from numba import carray, cfunc, njit, types
+from numba import carray, cfunc, njit, prange, types
 from numba.extending import intrinsic
+from numpy.typing import ArrayLike
 from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _chipmunk
 
@@ -35,7 +36,16 @@ from hrm_gym.kinematics import chain_points, joint_jacobians, joint_velocities
 from hrm_gym.spec import ArmSpec
 from hrm_gym.type_aliases import FloatArray, Joints, Obstacles
 
-__all__ = ["PhysicsConfig", "ArmSim", "CONTROL_MODES", "command_sims", "joint_torques", "step_sims", "time_bare_loop"]
+__all__ = [
+    "PhysicsConfig",
+    "ArmSim",
+    "SimBatch",
+    "CONTROL_MODES",
+    "command_sims",
+    "joint_torques",
+    "step_sims",
+    "time_bare_loop",
+]
 
 CONTROL_MODES = ("position", "velocity")
 _LINK, _OBSTACLE = 1, 2
@@ -133,6 +143,9 @@ class _SpaceCalls:
         _chipmunk.cpSpaceEachBody(self._space, self._writer, self._write_data)
 
 
+#: What a control step adds to a simulation's log (see :meth:`ArmSim.__getstate__`).
+_STEP_ENTRY = ("step", None)
+
 #: The entries of a simulation's address table (:func:`_address_table`), in order; the motors follow.
 _TABLE_FIELDS = (
     "space",
@@ -158,6 +171,7 @@ _TABLE_FIELDS = (
     "circles",
     "constants",
     "lever",
+    "touching",
     "motors",
 )
 (
@@ -184,6 +198,7 @@ _TABLE_FIELDS = (
     _CIRCLES,
     _CONSTANTS,
     _LEVER,
+    _TOUCHING,
     _MOTORS,
 ) = range(len(_TABLE_FIELDS))
 
@@ -565,6 +580,8 @@ class ArmSim:
         self.spec, self.config = spec, config
         self._parts = _Parts(config)
         weakref.finalize(self, self._parts.free)
+        #: The batches that step this simulation and its row in each (see :class:`SimBatch`).
+        self._batches: list[tuple[weakref.ref[SimBatch], int]] = []
         #: Set to keep where the links are after each physics step of a control step in
         #: ``substep_links``, ``(n, 3)`` rows ``[angle, x, y]`` of each link's origin (for the
         #: soak's contact audit; costs a state read per physics step).
@@ -624,7 +641,7 @@ class ArmSim:
         #: What the last step's projection corrected: the largest joint excess past its
         #: limit [rad] and the largest pivot gap [m] the substeps left (see :meth:`_project`).
         self.correction = (0.0, 0.0)
-        #: Physics steps the last control step was cut into (see :meth:`_substeps`).
+        #: Physics steps the last control step was cut into (see :func:`_step_space`).
         self.last_substeps = config.substeps
         self.substep_links: list[FloatArray] | None = None
         self._fresh = False
@@ -650,6 +667,10 @@ class ArmSim:
         self._space_iterations = config.iterations
         self._io.bind(self.space, self.motors)
         self._table = _address_table(self)
+        for ref, row in self._batches:
+            batch = ref()
+            if batch is not None:
+                batch.tables[row] = self._table
 
     def _build_arm(self, q0: Joints) -> None:
         """Add the links, their pivots, limits and motors, in the order pymunk's ``Space.add`` would."""
@@ -793,32 +814,37 @@ class ArmSim:
         (see :func:`_plan_step`). No command may carry a joint past its limit within the
         step, as a servo drive stops at its limits; the limit joints are the backstop.
         """
-        touching, position = self._start_step(), self.mode == "position"
         if self.record_substeps:
+            touching, position = self._start_step(), self.mode == "position"
             count, self._space_iterations = _prepare_step(self._table, position, touching, self._space_iterations)
             self.last_substeps = count
             self._settle(*self._recorded_substeps(self.config.control_period / count, count))
         else:
-            count, self._space_iterations, excess, gap = _control_step(
-                self._table, position, touching, self._space_iterations
+            self._begin_step()
+            count, self._space_iterations, excess, gap, _ = _step_space(
+                self._table, self.mode == "position", self._space_iterations
             )
             self.last_substeps, self.substep_links = count, None
             self._settle(excess, gap)
         return self.contacts
 
+    def _begin_step(self) -> None:
+        """Log a control step and have the links' rows at hand for its plan."""
+        self._log.append(_STEP_ENTRY)
+        if not self._fresh:
+            self.link_rows()
+
     def _start_step(self) -> bool:
-        """Log a control step and have the links' rows at hand for its plan; returns whether the last step touched."""
-        self._log.append(("step", None))
+        """:meth:`_begin_step`, and read and clear the contact count; returns whether the last step touched."""
+        self._begin_step()
         count = self._parts.touching
         touching = bool(count[0] > 0.0)
         count[0] = 0.0
-        if not self._fresh:
-            self.link_rows()
         self._fresh = False  # the plan writes the links' start velocities into the space
         return touching
 
     def _recorded_substeps(self, dt: float, count: int) -> tuple[float, float]:
-        """:func:`_substeps` through pymunk's API, keeping the links after each physics step in ``substep_links``."""
+        """:func:`_step_space`'s physics steps through pymunk's API, the links after each kept in ``substep_links``."""
         self.substep_links = []
         for _ in range(count):
             _chipmunk.cpSpaceStep(self.space, dt)
@@ -884,66 +910,119 @@ def command_sims(sims: Sequence[ArmSim], actions: FloatArray, scale: float, mode
         raise ValueError(f"mode must be one of {CONTROL_MODES}, got {mode!r}")
     if not sims:
         return
-    actions = np.asarray(actions, dtype=np.float64)
-    shape = (len(sims), sims[0].spec.n_links)
-    uniform = len({sim._table.size for sim in sims}) == 1
-    if uniform and actions.shape != shape:
-        raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
-    if not uniform:
-        for sim, a in zip(sims, actions):
+    if len({sim._table.size for sim in sims}) > 1:
+        for sim, a in zip(sims, np.asarray(actions, dtype=np.float64)):
             sim.command(sim.targets + scale * a if mode == "position" else scale * a, mode)
         return
-    values = np.empty(shape)
-    _command_rows(np.stack([sim._table for sim in sims]), actions, scale, mode == "position", values)
-    for sim, row in zip(sims, values):
-        sim._log.append((mode, row))
-        sim.mode = mode
+    SimBatch(sims).command(None, actions, scale, mode)
 
 
-def step_sims(sims: Sequence[ArmSim], executor: Executor | None = None, shares: int = 1) -> list[int]:
+def step_sims(sims: Sequence[ArmSim], threads: int = 1) -> list[int]:
     """Advance every simulation one control step, as :meth:`ArmSim.step` does; returns their contact counts.
 
-    The plans, the reads and the projection checks of all simulations are one compiled call
-    each; their physics, cut into ``shares``, runs without the GIL, one share in this thread
-    and the others on ``executor``'s threads at the same time. Each simulation steps exactly as
-    it would alone.
+    Simulations of one size step as a :class:`SimBatch` (their physics on ``threads`` threads);
+    of different sizes, one by one.
+    """
+    if len(sims) < 2 or len({sim._table.size for sim in sims}) > 1:
+        return [sim.step() for sim in sims]
+    return SimBatch(sims).step(None, threads).tolist()
+
+
+class SimBatch:
+    """Simulations of one arm size, commanded, stepped and read together, each exactly as it would be alone.
+
+    The commands of all simulations are one compiled call, and so are their control steps
+    (contact counts, plans, physics steps and reads, :func:`_step_space`), through a stacked
+    copy of their address tables (a simulation that starts again, :meth:`ArmSim.restart`,
+    writes its new row). The steps run without the GIL, on Numba's threads where more than one
+    is asked for, each thread taking the next simulation as it is free.
 
     Args:
-        sims: The simulations.
-        executor: Threads for all shares but one (``None``: all in this thread).
-        shares: Into how many parts the simulations' physics is cut.
+        sims: The simulations, at least one, all of one arm size.
     """
-    if len(sims) < 2 or len({sim._table.size for sim in sims}) > 1 or any(sim.record_substeps for sim in sims):
-        return [sim.step() for sim in sims]  # arms of different sizes, or an audit of the substeps
-    touching = np.array([sim._start_step() for sim in sims], dtype=np.bool_)
-    position = np.array([sim.mode == "position" for sim in sims], dtype=np.bool_)
-    iterations = np.array([sim._space_iterations for sim in sims], dtype=np.int64)
-    tables = np.stack([sim._table for sim in sims])
-    counts = np.empty(len(sims), dtype=np.int64)
-    _prepare_steps(tables, position, touching, iterations, counts)
-    dts = np.array([sim.config.control_period for sim in sims]) / counts
-    parts = _shares(counts * iterations, 1 if executor is None else max(1, min(shares, len(sims))))
-    pending = [executor.submit(_run_spaces, tables[p], dts[p], counts[p]) for p in parts[1:]]  # type: ignore[union-attr]
-    _run_spaces(tables[parts[0]], dts[parts[0]], counts[parts[0]])
-    for future in pending:
-        future.result()
-    errors = np.empty((len(sims), 2))
-    _read_steps(tables, errors)
-    for sim, count, wanted, (excess, gap) in zip(sims, counts.tolist(), iterations.tolist(), errors.tolist()):
-        sim.last_substeps, sim._space_iterations, sim.substep_links = count, wanted, None
-        sim._settle(excess, gap)
-    return [sim.contacts for sim in sims]
+
+    def __init__(self, sims: Sequence[ArmSim]) -> None:
+        self.sims = list(sims)
+        if not self.sims:
+            raise ValueError("sims must hold at least one simulation")
+        if len({sim._table.size for sim in self.sims}) > 1:
+            raise ValueError("sims must all be of one arm size")
+        self.tables = np.stack([sim._table for sim in self.sims])
+        self.n_links = self.sims[0].spec.n_links
+        ref = weakref.ref(self)
+        for row, sim in enumerate(self.sims):
+            sim._batches.append((ref, row))
+
+    def _chosen(self, idx: np.ndarray | None) -> tuple[list[ArmSim], np.ndarray]:
+        """Simulations ``idx`` (``None``: all) and their address tables."""
+        if idx is None:
+            return self.sims, self.tables
+        return [self.sims[i] for i in idx.tolist()], self.tables[idx]
+
+    def command(self, idx: np.ndarray | None, actions: ArrayLike, scale: float, mode: str) -> None:
+        """Command simulations ``idx`` (``None``: all) by the rows of ``actions``, as :func:`command_sims`."""
+        sims, tables = self._chosen(idx)
+        actions = np.asarray(actions, dtype=np.float64)
+        shape = (len(sims), self.n_links)
+        if actions.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
+        values = np.empty(shape)
+        _command_rows(tables, actions, scale, mode == "position", values)
+        for sim, row in zip(sims, values):
+            sim._log.append((mode, row))
+            sim.mode = mode
+
+    def step(self, idx: np.ndarray | None, threads: int = 1) -> np.ndarray:
+        """Advance simulations ``idx`` (``None``: all) one control step, as :meth:`ArmSim.step`; returns their contacts.
+
+        Args:
+            idx: Which simulations.
+            threads: Threads for their physics (at most Numba's ``NUMBA_NUM_THREADS``).
+        """
+        sims, tables = self._chosen(idx)
+        if any(sim.record_substeps for sim in sims):  # an audit of the substeps
+            return np.array([sim.step() for sim in sims], dtype=np.int64)
+        for sim in sims:
+            sim._begin_step()
+        position = np.array([sim.mode == "position" for sim in sims], dtype=np.bool_)
+        iterations = np.array([sim._space_iterations for sim in sims], dtype=np.int64)
+        count = len(sims)
+        counts, contacts = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64)
+        errors = np.empty((count, 2))
+        _step_all(tables, position, iterations, counts, errors, contacts, threads)
+        for sim, steps, wanted, (excess, gap) in zip(sims, counts.tolist(), iterations.tolist(), errors.tolist()):
+            sim.last_substeps, sim._space_iterations, sim.substep_links = steps, wanted, None
+            sim.correction, sim._fresh = (excess, gap), True
+            if excess or gap > _FIT_GAP:
+                sim._project()
+        return contacts
+
+    def read(self, idx: np.ndarray | None, rows: FloatArray, servo: FloatArray) -> None:
+        """Copy simulations ``idx``'s links' rows into ``rows`` ``(N, n, 6)``, their servo targets into ``servo``."""
+        _gather(self._chosen(idx)[1], rows, servo)
 
 
-def _shares(costs: np.ndarray, count: int) -> list[np.ndarray]:
-    """``count`` runs of consecutive simulations of about equal cost (physics steps times solver iterations)."""
-    if count == 1:
-        return [np.arange(costs.size)]
-    total = np.concatenate(([0], np.cumsum(costs)))  # the cost of the first i simulations
-    wanted = total[-1] * np.arange(1, count) / count
-    after = np.minimum(np.searchsorted(total, wanted), costs.size)
-    cuts = np.where(total[after] - wanted < wanted - total[after - 1], after, after - 1)
-    return [part for part in np.split(np.arange(costs.size), cuts) if part.size]
+def _step_all(
+    tables: np.ndarray,
+    position: np.ndarray,
+    iterations: np.ndarray,
+    counts: np.ndarray,
+    errors: FloatArray,
+    contacts: np.ndarray,
+    threads: int,
+) -> None:
+    """:func:`_step_spaces`, on ``threads`` of Numba's threads (1: this one)."""
+    threads = min(threads, numba.config.NUMBA_NUM_THREADS, tables.shape[0])  # type: ignore[attr-defined]
+    if threads < 2:
+        _step_spaces(tables, position, iterations, counts, errors, contacts)
+        return
+    before, chunk = numba.get_num_threads(), numba.set_parallel_chunksize(1)
+    numba.set_num_threads(threads)
+    try:
+        _step_spaces_parallel(tables, position, iterations, counts, errors, contacts)
+    finally:
+        numba.set_num_threads(before)
+        numba.set_parallel_chunksize(chunk)
 
 
 def time_bare_loop(sim: ArmSim, rates: FloatArray) -> float:
@@ -985,6 +1064,7 @@ def _address_table(sim: ArmSim) -> np.ndarray:
         len(sim._obstacles),
         sim._constants.ctypes.data,
         sim._lever.ctypes.data,
+        sim._parts.touching.ctypes.data,
     ]
     return np.array(sim._io.addresses + entries + sim._io.motor_addresses, dtype=np.int64)
 
@@ -1050,27 +1130,6 @@ def _read_links(table: np.ndarray) -> tuple[float, float]:
     return _step_error(links, constants[_C_LIMIT], constants[_C_LINK_LENGTH])
 
 
-@njit(cache=True, nogil=True)
-def _substeps(table: np.ndarray, dt: float, count: int) -> tuple[float, float]:
-    """Run ``count`` physics steps of ``dt`` and read the links (:func:`_read_links`), without the GIL.
-
-    A contact callback takes the GIL for itself, so threads step other spaces meanwhile.
-    """
-    _run_steps(table, dt, count)
-    return _read_links(table)
-
-
-@njit(cache=True)
-def _control_step(table: np.ndarray, position: bool, touching: bool, iterations: int) -> tuple[int, int, float, float]:
-    """:func:`_prepare_step`, then :func:`_substeps` of the control period cut into its physics steps, in one call.
-
-    Returns the physics steps, the solver iterations and what :func:`_step_error` finds after them.
-    """
-    count, wanted = _prepare_step(table, position, touching, iterations)
-    excess, gap = _substeps(table, _floats(table[_CONSTANTS], (_N_CONSTANTS,))[_C_PERIOD] / count, count)
-    return count, wanted, excess, gap
-
-
 @njit(cache=True)
 def _command_rows(tables: np.ndarray, actions: FloatArray, scale: float, position: bool, values: FloatArray) -> None:
     """Each simulation's command of :func:`command_sims` into ``values``, and clipped into its targets or speeds."""
@@ -1094,27 +1153,58 @@ def _command_row(table: np.ndarray, action: FloatArray, scale: float, position: 
         _clip_into(values, constants[_C_MAX_SPEED], _floats(table[_SPEEDS], (n,)))
 
 
-@njit(cache=True)
-def _prepare_steps(
-    tables: np.ndarray, position: np.ndarray, touching: np.ndarray, iterations: np.ndarray, counts: np.ndarray
-) -> None:
-    """:func:`_prepare_step` of every simulation (a row of ``tables``); writes ``counts`` and ``iterations``."""
-    for i in range(tables.shape[0]):
-        counts[i], iterations[i] = _prepare_step(tables[i], position[i], touching[i], iterations[i])
+@njit(cache=True, nogil=True)
+def _step_space(table: np.ndarray, position: bool, iterations: int) -> tuple[int, int, float, float, int]:
+    """One simulation's control step through its address table, as :meth:`ArmSim.step` makes it.
+
+    The contact count read and cleared, :func:`_prepare_step`, the physics steps over the control
+    period and :func:`_read_links`. Returns the physics steps, the solver iterations, the joint
+    excess and pivot gap found, and the new contact count.
+    """
+    count = _floats(table[_TOUCHING], (1,))
+    touching = count[0] > 0.0
+    count[0] = 0.0
+    steps, wanted = _prepare_step(table, position, touching, iterations)
+    _run_steps(table, _floats(table[_CONSTANTS], (_N_CONSTANTS,))[_C_PERIOD] / steps, steps)
+    excess, gap = _read_links(table)
+    return steps, wanted, excess, gap, int(count[0])
 
 
 @njit(cache=True, nogil=True)
-def _run_spaces(tables: np.ndarray, dts: FloatArray, counts: np.ndarray) -> None:
-    """:func:`_run_steps` of every simulation (a row of ``tables``), without the GIL."""
+def _step_spaces(
+    tables: np.ndarray, position: np.ndarray, iterations: np.ndarray, counts: np.ndarray, errors: FloatArray,
+    contacts: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`_step_space` of every simulation (a row of ``tables``), in this thread.
+
+    Writes the physics steps into ``counts``, the solver iterations into ``iterations``, the
+    joint excess and pivot gap into ``errors`` ``(N, 2)`` and the contact counts into ``contacts``.
+    """
     for i in range(tables.shape[0]):
-        _run_steps(tables[i], dts[i], counts[i])
+        counts[i], iterations[i], errors[i, 0], errors[i, 1], contacts[i] = _step_space(
+            tables[i], position[i], iterations[i]
+        )
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _step_spaces_parallel(
+    tables: np.ndarray, position: np.ndarray, iterations: np.ndarray, counts: np.ndarray, errors: FloatArray,
+    contacts: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`_step_spaces` on Numba's threads (with a chunk size of 1, each takes the next free simulation)."""
+    for i in prange(tables.shape[0]):
+        counts[i], iterations[i], errors[i, 0], errors[i, 1], contacts[i] = _step_space(
+            tables[i], position[i], iterations[i]
+        )
 
 
 @njit(cache=True)
-def _read_steps(tables: np.ndarray, errors: FloatArray) -> None:
-    """:func:`_read_links` of every simulation (a row of ``tables``); writes their ``errors`` ``(N, 2)``."""
+def _gather(tables: np.ndarray, rows: FloatArray, servo: FloatArray) -> None:
+    """Every simulation's links' rows into ``rows`` ``(N, n, 6)`` and servo targets into ``servo`` ``(N, n)``."""
+    n = tables.shape[1] - _MOTORS
     for i in range(tables.shape[0]):
-        errors[i, 0], errors[i, 1] = _read_links(tables[i])
+        rows[i] = _floats(tables[i, _LINKS], (n, 6))
+        servo[i] = _floats(tables[i, _TARGETS], (n,))
 
 
 @njit(cache=True)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
@@ -47,6 +48,7 @@ __all__ = [
     "step_terms",
     "collision_cost",
     "collision_bound",
+    "mean_squares",
 ]
 
 REWARD_TYPES = ("dense", "sparse")
@@ -157,3 +159,18 @@ def collision_cost(config: RewardConfig, contact: Any, terminal: Any, steps_left
     """
     charge = config.w_time * (steps_left * (steps_left > 0))
     return contact * (config.w_collision + terminal * charge)
+
+
+@njit(cache=True)
+def mean_squares(actions: np.ndarray) -> np.ndarray:
+    """The mean of the squares of each row of ``actions`` ``(N, n)``: the effort of the ``control`` term.
+
+    One summation order for one arm and for many, so a vector env's arms pay what single envs do.
+    """
+    out = np.empty(actions.shape[0])
+    for i in range(actions.shape[0]):
+        total = 0.0
+        for j in range(actions.shape[1]):
+            total += actions[i, j] * actions[i, j]
+        out[i] = total / actions.shape[1]
+    return out

@@ -11,7 +11,6 @@ infos. Every arm's trajectory equals that of a single env with the same seed and
 from __future__ import annotations
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import gymnasium as gym
@@ -23,8 +22,8 @@ from numpy.typing import ArrayLike
 from hrm_gym import checks
 from hrm_gym.env import _INFO_TERMS, HRMAvoidEnv, HRMAvoidGoalEnv, step_ends
 from hrm_gym.observe import observe_arms
-from hrm_gym.physics import command_sims, step_sims
-from hrm_gym.reward import REWARD_TERMS, reward_terms
+from hrm_gym.physics import SimBatch
+from hrm_gym.reward import REWARD_TERMS, mean_squares, reward_terms
 from hrm_gym.task import MAX_EPISODE_STEPS
 
 __all__ = ["HRMAvoidVectorEnv", "HRMAvoidGoalVectorEnv", "AUTORESET_MODES"]
@@ -44,11 +43,11 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             end resets that arm and returns its first observation, reward 0) or
             ``"SameStep"`` (the ending step resets it at once; the last observation and
             info are in ``info["final_obs"]`` and ``info["final_info"]``).
-        num_threads: Threads that run the arms' physics, each a share of the arms (the
-            calling thread is one of them). The physics runs without the GIL, so on a machine
-            with a core to spare 2 threads step faster; the rest of a step (servo, observations,
-            rewards, resets) stays in the calling thread. Every arm's trajectory is the same for
-            any number.
+        num_threads: Threads that run the arms' physics (Numba's threads, at most its
+            ``NUMBA_NUM_THREADS``, the machine's cores by default), each taking the next arm as
+            it is free. The physics runs without the GIL, so on a machine with a core to spare 2
+            threads step faster; the rest of a step (servo, observations, rewards, resets) stays
+            in the calling thread. Every arm's trajectory is the same for any number.
         **kwargs: The arguments of :class:`~hrm_gym.env.HRMAvoidEnv`, the same for every arm
             (no ``render_mode``).
 
@@ -59,6 +58,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
     """
 
     _env_class: type[HRMAvoidEnv] = HRMAvoidEnv
+    _eager = False
 
     def __init__(
         self,
@@ -70,17 +70,16 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
     ) -> None:
         self.num_envs = checks.integer("num_envs", num_envs, 1, None)
         self.num_threads = checks.integer("num_threads", num_threads, 1, None)
-        self._pool: ThreadPoolExecutor | None = None
         self._limit = checks.integer("max_episode_steps", max_episode_steps, 1, None)
         mode = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
         self._same_step = checks.choice("autoreset_mode", mode, AUTORESET_MODES) == "SameStep"
         if kwargs.get("render_mode") is not None:
             raise ValueError("render_mode: the vector env does not render; use gym.make for one arm to render")
         kwargs.pop("render_mode", None)
-        self.envs = [self._env_class(**kwargs) for _ in range(self.num_envs)]
-        for env in self.envs:
+        self._arms = [self._env_class(**kwargs) for _ in range(self.num_envs)]
+        for env in self._arms:
             env.set_episode_limit(self._limit)
-        first = self.envs[0]
+        first = self._arms[0]
         self.metadata = {"autoreset_mode": AutoresetMode(mode), "render_modes": []}
         self.render_mode = None
         self.single_observation_space = first.observation_space
@@ -94,7 +93,42 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         self._flat = np.zeros((self.num_envs, first.layout.size), dtype=np.float32)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._ended = np.zeros(self.num_envs, dtype=bool)
+        self._every = np.arange(self.num_envs)
         self._n_links = n
+        self._rows = np.zeros((self.num_envs, n, 6))
+        self._servo = np.zeros((self.num_envs, n))
+        self._targets = np.zeros((self.num_envs, 2))
+        self._distance = np.zeros(self.num_envs)
+        self._ee = np.zeros((self.num_envs, 2))
+        self._still = np.ones(self.num_envs, dtype=bool)
+        self._touches = np.zeros(self.num_envs, dtype=np.int64)
+        self._settings = [(env.task, env.physics) for env in self._arms]
+        self._uniform = True
+        #: The last step's arms and what it read of them, written into the arms' envs when read (see ``envs``).
+        self._unsynced: tuple[list[int], np.ndarray, np.ndarray, np.ndarray, list[float], list[float]] | None = None
+        #: Whether every step writes the arms' envs at once: their observation or goals need them.
+        self._extra = bool({"joints", "command_ee", "approach"} & set(first.layout.slices))
+        self._eager = self._eager or self._extra
+        self._batch: SimBatch | None = None
+
+    @property
+    def envs(self) -> list[HRMAvoidEnv]:
+        """The arms' envs, for reading their state (up to date with the last step)."""
+        self._sync_arms()
+        return self._arms
+
+    def _sync_arms(self) -> None:
+        """Write the last step's state into the envs of the arms it stepped."""
+        if self._unsynced is None:
+            return
+        arms, q, speeds, points, clear, far = self._unsynced
+        self._unsynced = None
+        elapsed, touches, flat = self._elapsed.tolist(), self._touches.tolist(), self._flat
+        for j, i in enumerate(arms):
+            env = self._arms[i]
+            env._q, env._speeds, env._points = q[j], speeds[j], points[j]
+            env._clearance, env._distance, env._obs = clear[j], far[j], flat[i].copy()
+            env._t, env._contacts = elapsed[i], touches[i]
 
     # ------------------------------------------------------------------ api
     def reset(
@@ -116,17 +150,21 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         rewards = np.zeros(count)
         terminated = np.zeros(count, dtype=bool)
         reset_infos: dict[int, dict[str, Any]] = {}
-        for i in np.flatnonzero(self._ended).tolist():
-            reset_infos[i] = self._reset_arm(i, None, None)
-            self._elapsed[i] = 0
-        idx = np.flatnonzero(~self._ended)
+        if self._ended.any():
+            for i in np.flatnonzero(self._ended).tolist():
+                reset_infos[i] = self._reset_arm(i, None, None)
+                self._elapsed[i] = 0
+            idx = np.flatnonzero(~self._ended)
+        else:
+            idx = self._every
+        sel = idx if reset_infos else slice(None)  # the stepped arms, as a view where they are all
         contacts = np.zeros(count, dtype=np.int64)
         d_prev, control = np.zeros(count), np.zeros(count)
         self._step_sims(idx, a, contacts, d_prev, control)
+        self._elapsed[sel] += 1
         infos = self._step_arms(idx, contacts, d_prev, control, rewards, terminated)
-        self._elapsed[idx] += 1
         truncated = np.zeros(count, dtype=bool)
-        truncated[idx] = self._elapsed[idx] >= self._limit
+        truncated[sel] = self._elapsed[sel] >= self._limit
         ended = terminated | truncated
         for i, info in reset_infos.items():
             _put_info(infos, i, info, count)
@@ -139,29 +177,51 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         self, idx: np.ndarray, a: np.ndarray, contacts: np.ndarray, d_prev: np.ndarray, control: np.ndarray
     ) -> None:
         """Step the simulations of arms ``idx``; write their contacts, distances before and control costs."""
-        envs = [self.envs[i] for i in idx]
-        ends = [env._points[-1] for env in envs]
-        sims = [env._sim for env in envs]
-        first = self.envs[0]
-        scale = first.max_delta if first._position else first.physics.max_speed
-        same = (first.max_delta, first.physics.max_speed, first.control)
-        if all((env.max_delta, env.physics.max_speed, env.control) == same for env in envs):
-            command_sims(sims, a[idx], scale, first.control)
+        envs, batch = self._arms, self._batch
+        if batch is None or any(
+            env._sim is not sim or env.task is not task or env.physics is not physics
+            for env, sim, (task, physics) in zip(envs, batch.sims, self._settings)
+        ):  # an arm has a new simulation, or new settings (set_attr), since the last step
+            batch = self._sim_batch()
+            self._same_settings()
+        chosen = None if idx.size == self.num_envs else idx
+        sel = slice(None) if chosen is None else idx
+        rows = a[sel]
+        first = envs[0]
+        if self._uniform:
+            scale = first.max_delta if first._position else first.physics.max_speed
+            batch.command(chosen, rows, scale, first.control)
         else:  # an arm whose settings were changed since (set_attr)
-            for env, i in zip(envs, idx):
-                env._act(a[i])
-        pool = self._executor() if self.num_threads > 1 else None
-        contacts[idx] = step_sims(sims, pool, self.num_threads)
-        for env, i, ee in zip(envs, idx, ends):
+            for i in idx.tolist():
+                envs[i]._act(a[i])
+        contacts[sel] = batch.step(chosen, self.num_threads)
+        control[sel] = mean_squares(rows)
+        d_prev[sel] = self._distance[sel]  # a target that stays: the distance the last step left
+        if self._still.all():
+            return
+        for i in idx[~self._still[idx]].tolist():  # a moving target: its step, then the distance from where it is now
+            env = envs[i]
+            env._t = int(self._elapsed[i])
             env._advance_target()
-            target, ai = env.target, a[i]
+            ee, target = self._ee[i], env.target
+            self._targets[i] = target
             d_prev[i] = math.hypot(target[0] - ee[0], target[1] - ee[1])
-            control[i] = float(ai @ ai) / ai.size
 
-    def _executor(self) -> ThreadPoolExecutor:
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(self.num_threads - 1, thread_name_prefix="hrm-arms")
-        return self._pool
+    def _same_settings(self) -> None:
+        """Note the arms' settings, and whether every arm has the first one's control settings."""
+        self._settings = [(env.task, env.physics) for env in self._arms]
+        first = self._arms[0]
+        same = (first.max_delta, first.physics.max_speed, first.control)
+        self._uniform = all((env.max_delta, env.physics.max_speed, env.control) == same for env in self._arms)
+
+    def _sim_batch(self) -> SimBatch:
+        """The arms' simulations as one batch, made anew where an arm has a new simulation."""
+        sims = [env._sim for env in self._arms]
+        if self._batch is None or any(sim is not old for sim, old in zip(sims, self._batch.sims)):
+            if any(sim is None for sim in sims):
+                raise RuntimeError("call reset() before step()")
+            self._batch = SimBatch(sims)  # type: ignore[arg-type]
+        return self._batch
 
     def set_success_threshold(self, value: float) -> None:
         """Every arm's :meth:`~hrm_gym.env.HRMAvoidEnv.set_success_threshold`."""
@@ -190,12 +250,9 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             setattr(env, name, value)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Close every arm and the stepping threads."""
+        """Close every arm."""
         for env in self.envs:
             env.close()
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
 
     # -------------------------------------------------------------- helpers
     def _seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
@@ -213,7 +270,8 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
 
     def _reset_arm(self, i: int, seed: int | None, options: dict[str, Any] | None) -> dict[str, Any]:
         """Reset arm ``i``, keep its scene's circles for the batch, write its observation; returns its info."""
-        env = self.envs[i]
+        self._sync_arms()  # the last step's state of the others, before this arm's is new
+        env = self._arms[i]
         _, info = env.reset(seed=seed, options=options)
         k = env.obstacles.shape[0]
         self._circles[i] = 0.0
@@ -221,6 +279,10 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         self._n_circles[i] = k
         self._blocks[i] = env._obstacle_block
         self._flat[i] = env._flat_observation()
+        self._targets[i] = env.target
+        self._distance[i], self._ee[i] = env._distance, env._points[-1]
+        self._still[i] = env._path is None
+        self._touches[i] = 0
         return info
 
     def _step_arms(
@@ -233,60 +295,56 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         terminated: np.ndarray,
     ) -> dict[str, Any]:
         """Read the stepped arms ``idx`` at once; fill their rewards and ends; returns the infos."""
-        envs = [self.envs[i] for i in idx]
         infos: dict[str, Any] = {}
-        if not envs:
+        if not idx.size:
             return infos
-        first = envs[0]
-        rows = np.stack([env._sim.link_rows() for env in envs if env._sim is not None])
-        servo = np.stack([env._sim.targets for env in envs if env._sim is not None])
-        targets = np.stack([env.target for env in envs])
-        flat = np.empty((idx.size, first.layout.size), dtype=np.float32)
+        first = self._arms[0]
+        every = idx.size == self.num_envs  # no arm was reset: whole arrays, no copies
+        sel = slice(None) if every else idx
+        if every:
+            rows, servo, targets, flat = self._rows, self._servo, self._targets, self._flat
+            circles, n_circles, blocks = self._circles, self._n_circles, self._blocks
+        else:
+            n = self._n_links
+            rows, servo = np.empty((idx.size, n, 6)), np.empty((idx.size, n))
+            targets, flat = self._targets[idx], np.empty((idx.size, first.layout.size), dtype=np.float32)
+            circles, n_circles, blocks = self._circles[idx], self._n_circles[idx], self._blocks[idx]
+        batch = self._batch
+        assert batch is not None  # made by _step_sims
+        batch.read(None if every else idx, rows, servo)
         q, speeds, points, clearance = observe_arms(
-            rows,
-            servo,
-            targets,
-            self._circles[idx],
-            self._n_circles[idx],
-            self._blocks[idx],
-            flat,
-            first._offsets,
-            first._scales,
+            rows, servo, targets, circles, n_circles, blocks, flat, first._offsets, first._scales
         )
-        distance = np.empty(idx.size)
-        still = np.empty(idx.size, dtype=bool)
-        steps_left = np.empty(idx.size, dtype=np.int64)
-        ee, clear = points[:, -1].tolist(), clearance.tolist()
-        for j, env in enumerate(envs):
-            env._q, env._speeds, env._points = q[j], speeds[j], points[j]
-            target = env.target
-            env._clearance = clear[j]
-            env._distance = distance[j] = math.hypot(target[0] - ee[j][0], target[1] - ee[j][1])
-            env._obs = flat[j]
-            env._flat_observation()  # writes the layout's blocks beyond the base ones into flat[j]
-            still[j], steps_left[j] = env._path is None, self._limit - env._t
-        self._flat[idx] = flat
+        ee, aims = points[:, -1].tolist(), targets.tolist()
+        far = [math.hypot(t[0] - e[0], t[1] - e[1]) for t, e in zip(aims, ee)]
+        distance = np.array(far)
+        if not every:
+            self._flat[idx] = flat
+        self._distance[sel], self._ee[sel] = distance, points[:, -1]
+        steps_left = self._limit - self._elapsed[sel]
         collision, ended, cost = step_ends(
-            first.task, first._reward, contacts[idx], clearance, distance, still, steps_left
+            first.task, first._reward, contacts[sel], clearance, distance, self._still[sel], steps_left
         )
-        terms = self._terms(envs, d_prev[idx], distance, control[idx], cost)
-        counts = np.empty(idx.size, dtype=np.int64)
-        for j, (env, touched) in enumerate(zip(envs, collision.tolist())):
-            env._contacts += touched
-            counts[j] = env._contacts
+        self._touches[sel] += collision
+        self._unsynced = (idx.tolist(), q, speeds, points, clearance.tolist(), far)
+        if self._eager:
+            self._sync_arms()
+            if self._extra:
+                for i in idx.tolist():
+                    self._flat[i] = self._arms[i]._flat_observation()  # the layout's blocks beyond the base ones
+        terms = self._terms(idx, d_prev[sel], distance, control[sel], cost)
         total = terms["progress"] + terms["success"] + terms["time"] + terms["control"] + terms["collision"]
-        rewards[idx] = total
-        terminated[idx] = ended
+        rewards[sel] = total
+        terminated[sel] = ended
         values = {
             "is_success": distance <= first.success_threshold,
             "collision": collision,
             "cost": collision * 1.0,
             "clearance": clearance,
             "distance": distance,
-            "contacts": counts,
+            "contacts": self._touches[sel].copy(),
         }
         values.update({_INFO_TERMS[k]: np.asarray(v, dtype=np.float64) for k, v in terms.items()})
-        every = idx.size == self.num_envs  # no arm was reset: the columns are the values themselves
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[idx] = True
         for key, value in values.items():
@@ -299,10 +357,10 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         return infos
 
     def _terms(
-        self, envs: list[HRMAvoidEnv], d_prev: np.ndarray, distance: np.ndarray, control: np.ndarray, cost: np.ndarray
+        self, idx: np.ndarray, d_prev: np.ndarray, distance: np.ndarray, control: np.ndarray, cost: np.ndarray
     ) -> dict[str, np.ndarray]:
-        """The reward terms of the stepped arms."""
-        first = envs[0]
+        """The reward terms of the stepped arms ``idx``."""
+        first = self._arms[0]
         return reward_terms(first._reward, first.spec_arm.reach, d_prev, distance, control, cost)
 
     def _observations(self) -> Any:
@@ -335,6 +393,7 @@ class HRMAvoidGoalVectorEnv(HRMAvoidVectorEnv):
     """
 
     _env_class = HRMAvoidGoalEnv
+    _eager = True  # the goals are read off the arms' envs
 
     def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
         super().__init__(num_envs, **kwargs)
@@ -342,15 +401,15 @@ class HRMAvoidGoalVectorEnv(HRMAvoidVectorEnv):
 
     def compute_reward(self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any) -> np.ndarray:
         """The goal env's :meth:`~hrm_gym.env.HRMAvoidGoalEnv.compute_reward`."""
-        goal_env = self.envs[0]
+        goal_env = self._arms[0]
         assert isinstance(goal_env, HRMAvoidGoalEnv)
         return goal_env.compute_reward(achieved_goal, desired_goal, info)
 
     def _terms(
-        self, envs: list[HRMAvoidEnv], d_prev: np.ndarray, distance: np.ndarray, control: np.ndarray, cost: np.ndarray
+        self, idx: np.ndarray, d_prev: np.ndarray, distance: np.ndarray, control: np.ndarray, cost: np.ndarray
     ) -> dict[str, np.ndarray]:
         del d_prev, distance
-        goal_envs = [env for env in envs if isinstance(env, HRMAvoidGoalEnv)]
+        goal_envs = [env for env in (self._arms[i] for i in idx.tolist()) if isinstance(env, HRMAvoidGoalEnv)]
         goals = np.stack([np.stack(env._goals()) for env in goal_envs])
         previous = np.stack([env._previous_goal for env in goal_envs])
         first = goal_envs[0]
@@ -362,11 +421,11 @@ class HRMAvoidGoalVectorEnv(HRMAvoidVectorEnv):
         return {k: terms[k] for k in REWARD_TERMS}
 
     def _observations(self) -> dict[str, np.ndarray]:
-        goals = np.stack([np.stack(env._goals()) for env in self.envs if isinstance(env, HRMAvoidGoalEnv)])
+        goals = np.stack([np.stack(env._goals()) for env in self._arms if isinstance(env, HRMAvoidGoalEnv)])
         return {"observation": self._flat.copy(), "achieved_goal": goals[:, 0], "desired_goal": goals[:, 1]}
 
     def _step_arms(self, idx: np.ndarray, *args: Any) -> dict[str, Any]:
-        previous = {int(i): self.envs[i]._previous_goal.copy() for i in idx}
+        previous = {int(i): self._arms[i]._previous_goal.copy() for i in idx}
         infos = super()._step_arms(idx, *args)
         if idx.size:
             column = np.zeros((self.num_envs, 2), dtype=np.float32)

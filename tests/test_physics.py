@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import pickle
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -12,7 +11,7 @@ import pytest
 from hrm_gym import ArmSpec
 from hrm_gym.geometry import clearance
 from hrm_gym.kinematics import chain_points
-from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig, _step_error, command_sims, step_sims
+from hrm_gym.physics import MAX_JOINT_SPEED, ArmSim, PhysicsConfig, SimBatch, _step_error, command_sims, step_sims
 from hrm_gym.scenarios import make_scene
 from hrm_gym.soak import arm_for, soak
 
@@ -350,17 +349,16 @@ def test_simulations_stepped_together_on_threads_step_as_each_alone() -> None:
     together = [ArmSim(spec, s.obstacles, s.q0, PhysicsConfig()) for s in scenes]
     alone = [ArmSim(spec, s.obstacles, s.q0, PhysicsConfig()) for s in scenes]
     touched = 0
-    with ThreadPoolExecutor(1) as pool:
-        for _ in range(60):
-            commands = rng.uniform(-1.0, 1.0, (len(scenes), spec.n_links)) * MAX_JOINT_SPEED / 10
-            for a, b, command in zip(together, alone, commands):
-                a.command(command, "velocity")
-                b.command(command, "velocity")
-            contacts = step_sims(together, pool, shares=2)
-            assert contacts == [sim.step() for sim in alone]
-            touched += sum(c > 0 for c in contacts)
-            for a, b in zip(together, alone):
-                assert np.array_equal(a.link_rows(), b.link_rows())
+    for _ in range(60):
+        commands = rng.uniform(-1.0, 1.0, (len(scenes), spec.n_links)) * MAX_JOINT_SPEED / 10
+        for a, b, command in zip(together, alone, commands):
+            a.command(command, "velocity")
+            b.command(command, "velocity")
+        contacts = step_sims(together, threads=2)
+        assert contacts == [sim.step() for sim in alone]
+        touched += sum(c > 0 for c in contacts)
+        for a, b in zip(together, alone):
+            assert np.array_equal(a.link_rows(), b.link_rows())
     assert touched > 0  # contacts, whose callbacks run on either thread, were compared too
 
 
@@ -405,11 +403,29 @@ def test_a_restarted_simulation_steps_as_a_new_one_bit_for_bit() -> None:
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(sim)).link_rows(), rows[-1])
 
 
-def test_thread_shares_are_consecutive_runs_of_about_equal_cost() -> None:
-    from hrm_gym.physics import _shares
-
-    assert [p.tolist() for p in _shares(np.array([10, 10, 30, 10, 10, 10]), 2)] == [[0, 1, 2], [3, 4, 5]]
-    assert [p.tolist() for p in _shares(np.full(16, 5), 2)] == [list(range(8)), list(range(8, 16))]
-    assert [p.tolist() for p in _shares(np.array([100, 1, 1, 1]), 2)] == [[0], [1, 2, 3]]
-    assert [p.tolist() for p in _shares(np.array([1, 1]), 3)] == [[0], [1]]
-    assert [p.tolist() for p in _shares(np.array([7, 7, 7]), 1)] == [[0, 1, 2]]
+def test_a_batch_steps_the_new_space_of_a_restarted_simulation_and_any_subset() -> None:
+    spec, cfg = ArmSpec(), PhysicsConfig()
+    scenes = [make_scene("random", spec, np.random.default_rng(s), n_obstacles=5) for s in range(4)]
+    batch = SimBatch([ArmSim(spec, s.obstacles, s.q0, cfg) for s in scenes])
+    alone = [ArmSim(spec, s.obstacles, s.q0, cfg) for s in scenes]
+    commands = np.random.default_rng(2).uniform(-1.0, 1.0, (30, len(scenes), spec.n_links))
+    chosen = np.array([0, 2, 3])
+    for t, command in enumerate(commands):
+        if t == 10:  # a new episode for simulation 2, in the batch and alone
+            for sim in (batch.sims[2], alone[2]):
+                sim.restart(scenes[0].obstacles, scenes[1].q0)
+        idx = chosen if t % 3 else None
+        arms = chosen.tolist() if t % 3 else list(range(len(scenes)))
+        batch.command(idx, command[arms], 0.05, "position")
+        for i in arms:
+            alone[i].command(alone[i].targets + 0.05 * command[i], "position")
+        assert batch.step(idx, threads=2).tolist() == [alone[i].step() for i in arms]
+        rows, servo = np.empty((len(arms), spec.n_links, 6)), np.empty((len(arms), spec.n_links))
+        batch.read(idx, rows, servo)
+        for j, i in enumerate(arms):
+            np.testing.assert_array_equal(rows[j], alone[i].link_rows())
+            np.testing.assert_array_equal(servo[j], alone[i].targets)
+    with pytest.raises(ValueError, match="actions"):
+        batch.command(None, commands[0, :2], 0.05, "position")
+    with pytest.raises(ValueError, match="one arm size"):
+        SimBatch([batch.sims[0], ArmSim(ArmSpec(n_links=12, link_length=0.05), np.zeros((0, 3)), np.zeros(12), cfg)])

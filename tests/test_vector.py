@@ -58,6 +58,18 @@ def test_every_arm_steps_as_a_single_env_of_the_same_seed(env_id: str, kwargs: d
             if key.lstrip("_") != "TimeLimit.truncated":  # rl_zoo3, once imported, patches TimeLimit to add it
                 assert _same(got[4][key], value), key
         ends += int(np.sum(want[2] | want[3]))
+        if rng.random() < 0.1:  # the arms' envs, read between steps, hold what the single envs do
+            for arm, twin in zip(native.unwrapped.envs, single.unwrapped.envs):
+                twin = twin.unwrapped
+                assert np.array_equal(arm.joint_angles, twin.joint_angles)
+                assert np.array_equal(arm.end_effector, twin.end_effector)
+                assert (arm._t, arm._contacts, arm._clearance, arm._distance) == (
+                    twin._t,
+                    twin._contacts,
+                    twin._clearance,
+                    twin._distance,
+                )
+                assert np.array_equal(arm._obs, twin._obs)
     assert ends >= 6  # every arm was truncated at least twice, so autoresets were compared too
 
 
