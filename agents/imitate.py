@@ -248,6 +248,7 @@ def dagger_round(
     shield_labels: bool = False,
     scenes: list[int] | None = None,
     failed: set[int] | None = None,
+    arms: int = 1,
 ) -> tuple[Dataset, int]:
     """Student-driven episodes labelled by the expert; the new pairs and how many labels were made.
 
@@ -260,14 +261,25 @@ def dagger_round(
     ``scenes``: the reset seeds of the episodes (``seed .. seed + episodes - 1`` if none);
     ``failed``: where given, the seeds of the episodes that did not end in success are added to
     it and those that did are taken out.
+    ``arms``: episodes run at once, as the arms of one native vector env of ``env``'s settings
+    (:class:`hrm_gym.vector.HRMAvoidVectorEnv`; not behind the shield wrapper), the student's
+    actions for all of them in one forward pass; each episode and its labels are what they would
+    be alone, and the pairs come in the order of the scenes. The expert's share ``beta`` is
+    drawn per arm and step, so the draws fall otherwise than one episode after another.
     """
     from baselines.expert import ELMExpert
     from baselines.shield import SafetyShield
 
+    scenes = list(scenes if scenes is not None else range(seed, seed + episodes))
+    if arms > 1 and len(scenes) > 1 and not _behind_shield(env):
+        return _dagger_round_arms(
+            model, env, scenes, min(arms, len(scenes)), beta, label, rng, expert or {}, intervention_weight,
+            shield_labels, failed,
+        )  # fmt: skip
     labeller = ELMExpert(env, **(expert or {}))
     shield = SafetyShield(env) if intervention_weight > 0.0 or shield_labels else None
     obs_list, act_list, weights = [], [], []
-    for scene in scenes if scenes is not None else range(seed, seed + episodes):
+    for scene in scenes:
         obs, _ = env.reset(seed=scene)
         start, done = True, False
         info: dict[str, Any] = {}
@@ -297,6 +309,94 @@ def dagger_round(
         np.array(weights, dtype=np.float32) if intervention_weight > 0.0 else None,
     )
     return data, len(data)
+
+
+def _dagger_round_arms(
+    model: Any,
+    env: gym.Env,
+    scenes: list[int],
+    arms: int,
+    beta: float,
+    label: str,
+    rng: np.random.Generator,
+    expert: dict[str, Any],
+    intervention_weight: float,
+    shield_labels: bool,
+    failed: set[int] | None,
+) -> tuple[Dataset, int]:
+    """:func:`dagger_round` with ``arms`` episodes at once, in one native vector env."""
+    from baselines.expert import ELMExpert
+    from baselines.shield import SafetyShield
+
+    assert env.spec is not None  # made by gym.make
+    kwargs: dict[str, Any] = dict(env.spec.kwargs)
+    if env.spec.max_episode_steps is not None:
+        kwargs["max_episode_steps"] = env.spec.max_episode_steps
+    venv: Any = gym.make_vec(env.spec.id, num_envs=arms, vectorization_mode="vector_entry_point", **kwargs)
+    labellers = [ELMExpert(env, **expert) for _ in range(arms)]
+    shield = SafetyShield(env) if intervention_weight > 0.0 or shield_labels else None
+    pairs: list[tuple[list[np.ndarray], list[np.ndarray], list[float]]] = [([], [], []) for _ in scenes]
+    playing: list[int | None] = list(range(arms))  # each arm's episode (an index of scenes), None once none is left
+    waiting = iter(range(arms, len(scenes)))
+    obs, _ = venv.reset(seed=scenes[:arms])
+    starts = np.ones(arms, dtype=bool)
+    fresh = label == "fresh"
+    while any(scene is not None for scene in playing):
+        live = [i for i, scene in enumerate(playing) if scene is not None]
+        student, _ = model.predict(obs[live], deterministic=True)
+        actions = np.zeros((arms, student.shape[1]), dtype=np.float32)
+        for j, i in enumerate(live):
+            taught, _ = labellers[i].predict(obs[i], episode_start=np.array([starts[i] or fresh]))
+            scene_obs, scene_actions, scene_weights = pairs[playing[i]]  # type: ignore[index]
+            scene_obs.append(obs[i])
+            action, weight = taught, 1.0
+            if rng.random() >= beta:
+                action = student[j]
+                if shield is not None:
+                    safe, changed = shield.filter(obs[i], action)
+                    if changed:
+                        weight += intervention_weight
+                        taught = safe if shield_labels else taught
+            scene_actions.append(taught)
+            scene_weights.append(weight)
+            actions[i] = action
+        obs, _, terminated, truncated, info = venv.step(actions)
+        starts[:] = False
+        ended = (terminated | truncated) & np.array([scene is not None for scene in playing])
+        if not ended.any():
+            continue
+        seeds: list[int | None] = [None] * arms
+        for i in np.flatnonzero(ended).tolist():
+            if failed is not None:
+                won = info["is_success"][i] and not info["collision"][i]
+                (failed.discard if won else failed.add)(scenes[playing[i]])  # type: ignore[index]
+            playing[i] = episode = next(waiting, None)
+            seeds[i] = None if episode is None else scenes[episode]
+        again = np.array([seed is not None for seed in seeds])
+        if again.any():
+            obs, _ = venv.reset(seed=seeds, options={"reset_mask": again})
+            starts |= again
+    venv.close()
+    obs_list = [o for episode in pairs for o in episode[0]]
+    act_list = [a for episode in pairs for a in episode[1]]
+    weights = [w for episode in pairs for w in episode[2]]
+    data = Dataset(
+        np.array(obs_list, dtype=np.float32),
+        np.array(act_list, dtype=np.float32),
+        np.array(weights, dtype=np.float32) if intervention_weight > 0.0 else None,
+    )
+    return data, len(data)
+
+
+def _behind_shield(env: gym.Env) -> bool:
+    """Whether ``env`` acts through the safety shield wrapper."""
+    from baselines.shield import ShieldWrapper
+
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, ShieldWrapper):
+            return True
+        env = env.env
+    return False
 
 
 def revisited_scenes(failed: set[int], share: float, episodes: int, seed: int, rng: np.random.Generator) -> list[int]:
@@ -516,6 +616,11 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         help="a DAgger label where the safety shield would change the student's action weighs 1 + this in the loss",
     )  # fmt: skip
     parser.add_argument(
+        "--arms", type=int, default=1,
+        help="a DAgger round's episodes run this many at a time, as the arms of one native vector env, the student's "
+        "actions in one forward pass (not with --shield)",
+    )  # fmt: skip
+    parser.add_argument(
         "--revisit", type=float, default=0.0,
         help="share of a DAgger round's episodes spent again on training scenes the student failed in earlier "
         "rounds (0: every round's scenes are new)",
@@ -604,7 +709,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         scenes = revisited_scenes(failed, args.revisit, args.round_episodes, seed, rng)
         new, _ = dagger_round(
             model, env, args.round_episodes, args.beta**r, args.label, seed, rng, expert,
-            args.intervention_weight, args.shield_labels, scenes, failed,
+            args.intervention_weight, args.shield_labels, scenes, failed, args.arms,
         )  # fmt: skip
         if args.mirror:
             new = new.with_mirror(layout)
@@ -639,11 +744,13 @@ def main(argv: list[str] | None = None) -> list[Stage]:
 
 def _check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Exit with a usage error naming the flag when a setting is out of range."""
-    for name in ("episodes", "epochs", "eval_episodes", "round_episodes", "val_episodes", "components"):
+    for name in ("episodes", "epochs", "eval_episodes", "round_episodes", "val_episodes", "components", "arms"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
     if min(args.net_arch) < 1:
         parser.error("--net-arch widths must be >= 1")
+    if args.arms > 1 and args.shield:
+        parser.error("--arms steps bare arms; with --shield leave it at 1")
     if not 0.0 <= args.revisit <= 1.0:
         parser.error(f"--revisit must be a share in [0, 1], got {args.revisit}")
     if args.w_intervention < 0 or (args.w_intervention and not args.shield):

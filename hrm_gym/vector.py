@@ -134,14 +134,30 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Reset every arm: seed ``s`` gives arm ``i`` the seed ``s + i``."""
+        """Reset every arm: seed ``s`` gives arm ``i`` the seed ``s + i``.
+
+        ``options["reset_mask"]``, a boolean array of ``num_envs`` with at least one ``True``
+        (Gymnasium's), resets only those arms, each with its seed, and leaves the others as they
+        are; the observations are all arms', the infos the reset arms'.
+        """
         seeds = self._seeds(seed)
-        infos = []
-        for i in range(self.num_envs):
-            infos.append(self._reset_arm(i, seeds[i], options))
-        self._elapsed[:] = 0
-        self._ended[:] = False
-        return self._observations(), _stack_infos(infos)
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options is not None and "reset_mask" in options:
+            options = dict(options)
+            mask = self._reset_mask(options.pop("reset_mask"))
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(mask).tolist():
+            _put_info(infos, i, self._reset_arm(i, seeds[i], options), self.num_envs)
+        self._elapsed[mask] = 0
+        self._ended[mask] = False
+        return self._observations(), infos
+
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (self.num_envs,)):
+            raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({self.num_envs},)")
+        if not mask.any():
+            raise ValueError("options['reset_mask'] must reset at least one arm (one True)")
+        return mask
 
     def step(self, actions: ArrayLike) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every arm (an arm whose episode ended the step before is reset instead, in ``NextStep`` mode)."""
@@ -433,14 +449,6 @@ class HRMAvoidGoalVectorEnv(HRMAvoidVectorEnv):
                 column[i] = goal
             infos["previous_achieved_goal"], infos["_previous_achieved_goal"] = column, infos["_is_success"]
         return infos
-
-
-def _stack_infos(infos: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per-arm info dicts as one dict of arrays with ``_key`` masks."""
-    out: dict[str, Any] = {}
-    for i, info in enumerate(infos):
-        _put_info(out, i, info, len(infos))
-    return out
 
 
 def _put_info(infos: dict[str, Any], i: int, info: dict[str, Any], count: int) -> None:

@@ -207,7 +207,7 @@ def test_the_cli_acts_through_the_shield_when_asked(tmp_path) -> None:
                           + ["--epochs", "1", "--shield", "--out", str(out)])  # fmt: skip
     assert all(s.contact == 0.0 for s in stages)
     bad_flags = (["--w-intervention", "1"], ["--w-intervention", "-1", "--shield"], ["--select", "luck"])
-    for bad in (*bad_flags, ["--validate", "shield"], ["--validate", "both", "--shield"]):
+    for bad in (*bad_flags, ["--validate", "shield"], ["--validate", "both", "--shield"], ["--arms", "2", "--shield"]):
         with pytest.raises(SystemExit):
             imitate.main([*bad, "--out", str(out)])
 
@@ -321,3 +321,29 @@ def test_a_round_revisits_the_scenes_the_student_failed_and_forgets_those_it_sol
     assert failed == {500, 502}  # the expert drove (beta 1) and solved it
     with pytest.raises(SystemExit):
         imitate.main(["--revisit", "1.5"])
+
+
+def test_a_dagger_round_on_the_arms_of_a_vector_env_labels_what_one_episode_after_another_does() -> None:
+    class Reflex:
+        """A student whose action is a function of each observation alone, for one or a batch."""
+
+        def predict(self, obs, deterministic=True):
+            return np.tanh(3.0 * np.asarray(obs)[..., :6] - 0.5).astype(np.float32), None
+
+    env = imitate.make_env(6, env_kwargs={"n_obstacles": 4})
+    scenes = [123, 7, 124, 125, 9, 126]
+    rounds = {}
+    for arms in (1, 4):
+        failed = {7, 8}
+        data, count = imitate.dagger_round(
+            Reflex(), env, 6, 0.0, "fresh", 0, np.random.default_rng(0), intervention_weight=2.0, scenes=scenes,
+            failed=failed, arms=arms,
+        )  # fmt: skip
+        rounds[arms] = (data, count, failed)
+    (one, n_one, failed_one), (four, n_four, failed_four) = rounds[1], rounds[4]
+    assert n_one == n_four == len(one) > 6
+    np.testing.assert_array_equal(four.obs, one.obs)
+    np.testing.assert_array_equal(four.actions, one.actions)
+    np.testing.assert_array_equal(four.weights, one.weights)
+    assert failed_four == failed_one and 8 in failed_one
+    assert (four.weights > 1.0).any()  # the shield's marks were compared too

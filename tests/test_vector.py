@@ -73,6 +73,23 @@ def test_every_arm_steps_as_a_single_env_of_the_same_seed(env_id: str, kwargs: d
     assert ends >= 6  # every arm was truncated at least twice, so autoresets were compared too
 
 
+def test_a_reset_mask_resets_those_arms_with_their_seeds_and_leaves_the_others() -> None:
+    envs = gym.make_vec("HRMAvoid-v0", num_envs=3)
+    envs.reset(seed=3)
+    for _ in range(4):
+        before, *_ = envs.step(np.full((3, 6), 0.5))
+    obs, info = envs.reset(seed=[None, 99, None], options={"reset_mask": np.array([False, True, False])})
+    want, _ = gym.make("HRMAvoid-v0").reset(seed=99)
+    np.testing.assert_array_equal(obs[1], want)
+    np.testing.assert_array_equal(obs[[0, 2]], before[[0, 2]])
+    assert info["_is_success"].tolist() == [False, True, False]
+    after, *_ = envs.step(np.zeros((3, 6)))
+    assert envs.unwrapped._elapsed.tolist() == [5, 1, 5]  # arm 1 stepped from its new start, the others on
+    for mask, match in ((np.array([1, 0, 0]), "bool"), (np.zeros(3, dtype=bool), "at least one"), ([True] * 3, "bool")):
+        with pytest.raises(ValueError, match=match):
+            envs.reset(options={"reset_mask": mask})
+
+
 def test_the_vector_api_of_gymnasium() -> None:
     envs = gym.make_vec("HRMAvoid-v0", num_envs=4)  # the vector entry point is the default
     assert isinstance(envs.unwrapped, HRMAvoidVectorEnv)
