@@ -91,7 +91,7 @@ OMPL_PLANNERS = {"rrtconnect": "RRTConnect", "rrtstar": "RRTstar", "rrt": "RRT",
 #: What the label of a shielded policy ends with.
 SHIELD_SUFFIX = "+shield"
 #: Env flags that add optional observation blocks; a model is scored with the ones it was trained on.
-OBSERVATION_FLAGS = ("observe_links", "observe_approach", "observe_command")
+OBSERVATION_FLAGS = ("observe_links", "observe_approach", "observe_command", "observe_clearance")
 SB3_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "sac", "td3", "tqc", "trpo", "crossq")
 
 

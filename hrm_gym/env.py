@@ -13,7 +13,14 @@ from gymnasium.wrappers import TimeLimit
 from numpy.typing import ArrayLike
 
 from hrm_gym import checks
-from hrm_gym.geometry import as_obstacles, closest_free_reach, in_collision, nearest_obstacles, points_clearance
+from hrm_gym.geometry import (
+    as_obstacles,
+    clearance_gradient,
+    closest_free_reach,
+    in_collision,
+    nearest_obstacles,
+    points_clearance,
+)
 from hrm_gym.kinematics import as_joints, chain_points, closest_reach
 from hrm_gym.layout import APPROACH_SCALE, SPEED_BOUND, ObservationLayout
 from hrm_gym.observe import observe_into
@@ -94,6 +101,11 @@ class HRMAvoidEnv(gym.Env):
     same from the end effector of the servo targets' posture, where the servos are
     taking it).
 
+    With ``observe_clearance=True`` (``HRMAvoidGoal-v0`` too) two blocks come last:
+    ``circle_clearance`` (``1``: the surface distance of the arm's nearest link and circle / R,
+    clipped to ``[-1, 1]``, 1 with no circle) and ``clearance_gradient`` (``n``: its derivative
+    by each joint angle / R, the joint-space direction away from that circle; zeros with none).
+
     ## Rewards
     The sum of the named terms of :mod:`hrm_gym.reward`, each weighted by its argument
     and reported in ``info`` as ``reward_<name>``:
@@ -154,7 +166,8 @@ class HRMAvoidEnv(gym.Env):
     control="position", max_delta=0.05, reward_type="dense", w_progress=5.0,
     w_success=5.0, w_time=0.01, w_control=0.01, w_collision=25.0,
     success_threshold=0.02, terminate_on_collision=True, terminate_on_success=True,
-    observe_links=False, observe_approach=False, observe_command=False, dt=None, substeps=None, max_torque=None,
+    observe_links=False, observe_approach=False, observe_command=False, observe_clearance=False, dt=None,
+    substeps=None, max_torque=None,
     servo_gain=5.0, servo_integral=None, max_speed=1.0, link_mass=None, gravity=0.0,
     render_mode=None)``. Lengths in metres, angles in radians, times in seconds;
     ``gravity`` acts along -y (a vertical plane);
@@ -199,6 +212,7 @@ class HRMAvoidEnv(gym.Env):
         observe_links: bool = False,
         observe_approach: bool = False,
         observe_command: bool = False,
+        observe_clearance: bool = False,
         dt: float | None = None,
         substeps: int | None = None,
         max_torque: float | None = None,
@@ -227,6 +241,7 @@ class HRMAvoidEnv(gym.Env):
             observe_links,
             observe_approach,
             observe_command,
+            observe_clearance,
         )
         self.physics = PhysicsConfig.for_arm(
             self.spec_arm,
@@ -249,6 +264,7 @@ class HRMAvoidEnv(gym.Env):
             links=observe_links,
             approach=self.task.observe_approach,
             command=self.task.observe_command,
+            clearance=self.task.observe_clearance,
         )
         #: The approach blocks' scale [m], fixed at construction (a threshold curriculum leaves it).
         self.approach_scale = APPROACH_SCALE * self.task.reward.success_threshold
@@ -572,7 +588,16 @@ class HRMAvoidEnv(gym.Env):
             buf[sl["command_ee"]] = chain_points(self._sim.targets, self.spec_arm.link_length)[-1] / self.spec_arm.reach
         if "approach" in sl:
             self._approach_blocks(buf)
+        if "circle_clearance" in sl:
+            self._clearance_blocks(buf)
         return buf
+
+    def _clearance_blocks(self, buf: np.ndarray) -> None:
+        """Write the clearance blocks of :attr:`layout` into ``buf``."""
+        sl, r = self.layout.slices, self.spec_arm.reach
+        distance, gradient = clearance_gradient(self._points, self.spec_arm, self.obstacles)
+        buf[sl["circle_clearance"]] = min(max(distance / r, -1.0), 1.0)
+        buf[sl["clearance_gradient"]] = gradient / r
 
     def _link_blocks(self, buf: np.ndarray) -> None:
         """Write the link geometry blocks of :attr:`layout` into ``buf``."""
@@ -672,6 +697,7 @@ class HRMAvoidGoalEnv(HRMAvoidEnv):
             goal=True,
             links=self.task.observe_links,
             command=self.task.observe_command,
+            clearance=self.task.observe_clearance,
         )
         goal = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = spaces.Dict(

@@ -24,6 +24,7 @@ __all__ = [
     "point_segment_distance",
     "segment_circle_distance",
     "nearest_obstacles",
+    "clearance_gradient",
     "segment_segment_distance",
     "link_clearances",
     "circles_clear",
@@ -135,6 +136,56 @@ def nearest_obstacles(points: Points, spec: ArmSpec, obstacles: Obstacles) -> tu
     size = np.maximum(np.abs(world), 1e-300)
     direction = np.stack((world.real / size, world.imag / size), axis=-1)
     return np.take_along_axis(gap, k, axis=-1)[..., 0] - 0.5 * spec.link_width, direction
+
+
+def clearance_gradient(points: Points, spec: ArmSpec, obstacles: Obstacles) -> tuple[float, FloatArray]:
+    """The arm's clearance to its nearest circle and how each joint angle changes it.
+
+    Pairs whose nearest point is the base, which no joint moves, are left out: their distance
+    stays what the scene made it.
+
+    Args:
+        points: One posture's joint points ``(n + 1, 2)``.
+        spec: The arm (its ``link_width`` counts).
+        obstacles: ``(K, 3)`` circles.
+
+    Returns:
+        The surface distance [m] of the nearest link and circle (``+inf`` with none) and
+        its derivative by each joint angle ``(n,)`` [m/rad]: turning joint ``j`` moves the
+        link's nearest point about joint ``j``'s pivot, nearer the circle where the derivative
+        is negative (zeros beyond that link, and with no circle).
+    """
+    circles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+    distance, gradient = _clearance_gradient(np.asarray(points, dtype=np.float64), circles)
+    return distance - 0.5 * spec.link_width, gradient
+
+
+@njit(cache=True)
+def _clearance_gradient(points: Points, circles: Obstacles) -> tuple[float, FloatArray]:
+    """:func:`clearance_gradient` before the half width, as a loop over links and circles."""
+    n = points.shape[0] - 1
+    gradient = np.zeros(n)
+    best, link, px, py, ux, uy = np.inf, -1, 0.0, 0.0, 0.0, 0.0
+    for i in range(n):
+        ax, ay = points[i, 0], points[i, 1]
+        ex, ey = points[i + 1, 0] - ax, points[i + 1, 1] - ay
+        length2 = max(ex * ex + ey * ey, 1e-300)
+        for k in range(circles.shape[0]):
+            t = min(max(((circles[k, 0] - ax) * ex + (circles[k, 1] - ay) * ey) / length2, 0.0), 1.0)
+            if i == 0 and t == 0.0:
+                continue  # nearest at the base, which no joint moves: a distance the arm cannot change
+            qx, qy = ax + t * ex, ay + t * ey
+            dx, dy = circles[k, 0] - qx, circles[k, 1] - qy
+            d = math.sqrt(dx * dx + dy * dy)
+            if d - circles[k, 2] < best:
+                size = max(d, 1e-300)
+                best, link, px, py, ux, uy = d - circles[k, 2], i, qx, qy, dx / size, dy / size
+    for j in range(link + 1):
+        # Joint j turns the nearest point p about its pivot: dp = (-(py - yj), px - xj) per radian;
+        # the distance changes by -u . dp.
+        vx, vy = px - points[j, 0], py - points[j, 1]
+        gradient[j] = ux * vy - uy * vx
+    return best, gradient
 
 
 def _cross(u: FloatArray, v: FloatArray) -> FloatArray:

@@ -81,7 +81,12 @@ class ObservationLayout:
     the end effector of the servo targets' posture, where the servos are taking it. With
     ``command`` (position control only, the goal env too), a block between them:
     ``command_ee`` ``(2,)``, that end effector x, y / R (a function of ``servo``; the arm
-    lags its servo targets, so this is where it is going rather than where it is).
+    lags its servo targets, so this is where it is going rather than where it is). With
+    ``clearance``, two blocks come last: ``circle_clearance`` ``(1,)``, the surface distance of
+    the arm's nearest link and circle / R, clipped to ``[-1, 1]`` (1 with no circle), and
+    ``clearance_gradient`` ``(n,)``, its derivative by each joint angle / R (the joint-space
+    direction away from that circle, :func:`~hrm_gym.geometry.clearance_gradient`; a mirror
+    image negates it, as it negates the angles).
 
     Args:
         n_links: Number of joints.
@@ -92,6 +97,7 @@ class ObservationLayout:
         links: Whether the link geometry blocks are part of it.
         approach: Whether the approach blocks are part of it.
         command: Whether the ``command_ee`` block is part of it (needs ``servo``).
+        clearance: Whether the clearance blocks are part of it.
     """
 
     def __init__(
@@ -103,6 +109,7 @@ class ObservationLayout:
         links: bool = False,
         approach: bool = False,
         command: bool = False,
+        clearance: bool = False,
     ) -> None:
         if goal and approach:
             raise ValueError("approach blocks hold the target, so the goal env's observation cannot have them")
@@ -145,6 +152,9 @@ class ObservationLayout:
             fields.append(_field("approach", doc.format("end effector"), 2, -1.0, 1.0, _POINT))
             if servo:
                 fields.append(_field("command", doc.format("end effector of the servo targets"), 2, -1.0, 1.0, _POINT))
+        if clearance:
+            fields.append(_field("circle_clearance", "the arm to its nearest circle / R", 1, -1.0, 1.0, 1.0))
+            fields.append(_field("clearance_gradient", "d(that clearance) / d(joint angle i) / R", n, -1.0, 1.0, -1.0))
         self.fields: tuple[Field, ...] = tuple(fields)
         self.slices: dict[str, slice] = {}
         start = 0

@@ -953,6 +953,10 @@ class SimBatch:
         for row, sim in enumerate(self.sims):
             sim._batches.append((ref, row))
 
+    def __reduce__(self) -> tuple[type[SimBatch], tuple[list[ArmSim]]]:
+        """Pickled as its simulations: the copy stacks the tables of theirs, not the addresses of these."""
+        return SimBatch, (self.sims,)
+
     def _chosen(self, idx: np.ndarray | None) -> tuple[list[ArmSim], np.ndarray]:
         """Simulations ``idx`` (``None``: all) and their address tables."""
         if idx is None:

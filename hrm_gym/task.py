@@ -41,6 +41,8 @@ class TaskConfig:
         observe_command: Whether the observation also holds the ``command_ee`` block (the
             end effector of the servo targets' posture, where the servos are taking it;
             position control only).
+        observe_clearance: Whether the observation also holds the clearance blocks (the
+            arm's clearance to its nearest circle and its derivative by each joint angle).
     """
 
     scenario: str = "random"
@@ -54,6 +56,7 @@ class TaskConfig:
     observe_links: bool = False
     observe_approach: bool = False
     observe_command: bool = False
+    observe_clearance: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenario", checks.choice("scenario", self.scenario, SCENARIOS))
@@ -70,6 +73,7 @@ class TaskConfig:
             "observe_links",
             "observe_approach",
             "observe_command",
+            "observe_clearance",
         )
         for name in flags:
             object.__setattr__(self, name, checks.flag(name, getattr(self, name)))

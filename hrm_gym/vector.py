@@ -107,7 +107,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
         #: The last step's arms and what it read of them, written into the arms' envs when read (see ``envs``).
         self._unsynced: tuple[list[int], np.ndarray, np.ndarray, np.ndarray, list[float], list[float]] | None = None
         #: Whether every step writes the arms' envs at once: their observation or goals need them.
-        self._extra = bool({"joints", "command_ee", "approach"} & set(first.layout.slices))
+        self._extra = bool({"joints", "command_ee", "approach", "circle_clearance"} & set(first.layout.slices))
         self._eager = self._eager or self._extra
         self._batch: SimBatch | None = None
 

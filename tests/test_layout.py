@@ -9,7 +9,7 @@ import pytest
 import hrm_gym  # noqa: F401
 from baselines.expert import ELMExpert
 from baselines.policy import EnvConstants, decode
-from hrm_gym.kinematics import forward
+from hrm_gym.kinematics import chain_points, forward
 from hrm_gym.layout import ObservationLayout
 
 
@@ -132,6 +132,37 @@ def test_link_blocks_stay_inside_their_bounds() -> None:
             done = terminated or truncated
 
 
+def test_the_clearance_blocks_are_the_nearest_circle_and_its_joint_space_gradient() -> None:
+    """observe_clearance: the clearance of the nearest link and circle, and a central difference of it."""
+    from hrm_gym.geometry import clearance_gradient, nearest_obstacles
+
+    env = gym.make("HRMAvoid-v0", observe_clearance=True, n_obstacles=5)
+    base = env.unwrapped
+    layout, spec, r = base.layout, base.spec_arm, base.spec_arm.reach
+    rng = np.random.default_rng(3)
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(5):
+            obs, *_ = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+        blocks = layout.decode(obs)
+        q = base.joint_angles
+        distance, gradient = clearance_gradient(chain_points(q, spec.link_length), spec, base.obstacles)
+        assert distance >= nearest_obstacles(base.joint_points, spec, base.obstacles)[0].min() - 1e-12
+        assert blocks["circle_clearance"][0] == pytest.approx(min(distance / r, 1.0), abs=1e-6)
+        np.testing.assert_allclose(blocks["clearance_gradient"], gradient / r, atol=1e-6)
+        h = 1e-6
+        for j in range(6):
+            step = np.eye(6)[j] * h
+            up = clearance_gradient(chain_points(q + step, spec.link_length), spec, base.obstacles)[0]
+            down = clearance_gradient(chain_points(q - step, spec.link_length), spec, base.obstacles)[0]
+            assert (up - down) / (2 * h) == pytest.approx(gradient[j], abs=1e-5)
+        assert np.any(gradient != 0.0)
+        assert np.all(np.abs(blocks["clearance_gradient"]) <= 1.0)
+    empty = gym.make("HRMAvoid-v0", observe_clearance=True, n_obstacles=0)
+    blocks = layout.decode(empty.reset(seed=0)[0])
+    assert blocks["circle_clearance"][0] == 1.0 and not blocks["clearance_gradient"].any()
+
+
 def test_observe_links_must_be_a_flag() -> None:
     with pytest.raises(ValueError, match="observe_links"):
         gym.make("HRMAvoid-v0", observe_links="yes")
@@ -195,7 +226,14 @@ def test_command_block_needs_position_control() -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{}, {"control": "velocity"}, {"observe_links": True}, {"observe_approach": True}, {"observe_command": True}],
+    [
+        {},
+        {"control": "velocity"},
+        {"observe_links": True},
+        {"observe_approach": True},
+        {"observe_command": True},
+        {"observe_clearance": True},
+    ],
 )
 def test_the_mirrored_scene_under_negated_actions_is_the_mirror_image(kwargs) -> None:
     """layout.mirror: the env is symmetric about the x-axis, step for step."""

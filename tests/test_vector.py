@@ -19,7 +19,10 @@ from hrm_gym.vector import HRMAvoidGoalVectorEnv, HRMAvoidVectorEnv
 
 CASES = [
     ("HRMAvoid-v0", {}),
-    ("HRMAvoid-v0", {"control": "velocity", "observe_links": True, "observe_approach": True}),
+    (
+        "HRMAvoid-v0",
+        {"control": "velocity", "observe_links": True, "observe_approach": True, "observe_clearance": True},
+    ),
     ("HRMAvoid-v0", {"n_links": 12, "link_length": 0.05, "max_obstacles": 8}),
     ("HRMAvoid-v0", {"scenario": "paper-multi"}),
     ("HRMAvoid-v0", {"terminate_on_collision": False, "reward_type": "sparse"}),
@@ -205,3 +208,20 @@ def test_the_bare_loop_moves_the_arm() -> None:
     sim = ArmSim(env.spec_arm, scene.obstacles, scene.q0, env.physics)
     seconds = time_bare_loop(sim, np.full((5, 6), 0.5))
     assert seconds > 0.0 and not np.allclose(sim.joint_angles(), scene.q0)
+
+
+def test_a_pickled_vector_env_steps_on_as_the_original_and_apart_from_it() -> None:
+    import pickle
+
+    envs = gym.make_vec("HRMAvoid-v0", num_envs=3).unwrapped
+    envs.reset(seed=0)
+    for _ in range(5):
+        envs.step(np.full((3, 6), 0.3))
+    copy = pickle.loads(pickle.dumps(envs))
+    for _ in range(4):
+        mine, theirs = envs.step(np.full((3, 6), -0.2)), copy.step(np.full((3, 6), -0.2))
+        assert _same(mine[:4], theirs[:4])
+    held = [env.joint_angles for env in envs.envs]
+    for _ in range(3):
+        copy.step(np.full((3, 6), 0.5))
+    assert all(np.array_equal(env.joint_angles, q) for env, q in zip(envs.envs, held))
