@@ -249,6 +249,7 @@ def dagger_round(
     scenes: list[int] | None = None,
     failed: set[int] | None = None,
     arms: int = 1,
+    disagreement_weight: float = 0.0,
 ) -> tuple[Dataset, int]:
     """Student-driven episodes labelled by the expert; the new pairs and how many labels were made.
 
@@ -258,6 +259,8 @@ def dagger_round(
     ``shield_labels``: there the label is the shield's action instead of the expert's (the
     student's own way past the circle, kept clear), so that the bare student learns to stop
     where the shield would have stopped it.
+    ``disagreement_weight``: where the student acts against the expert's label (their dot
+    product below 0: the expert would turn back), the label weighs that much more.
     ``scenes``: the reset seeds of the episodes (``seed .. seed + episodes - 1`` if none);
     ``failed``: where given, the seeds of the episodes that did not end in success are added to
     it and those that did are taken out.
@@ -271,13 +274,13 @@ def dagger_round(
     from baselines.shield import SafetyShield
 
     scenes = list(scenes if scenes is not None else range(seed, seed + episodes))
+    rule = _LabelRule(intervention_weight, shield_labels, disagreement_weight)
     if arms > 1 and len(scenes) > 1 and not _behind_shield(env):
         return _dagger_round_arms(
-            model, env, scenes, min(arms, len(scenes)), beta, label, rng, expert or {}, intervention_weight,
-            shield_labels, failed,
-        )  # fmt: skip
+            model, env, scenes, min(arms, len(scenes)), beta, label, rng, expert or {}, rule, failed
+        )
     labeller = ELMExpert(env, **(expert or {}))
-    shield = SafetyShield(env) if intervention_weight > 0.0 or shield_labels else None
+    shield = SafetyShield(env) if rule.uses_shield else None
     obs_list, act_list, weights = [], [], []
     for scene in scenes:
         obs, _ = env.reset(seed=scene)
@@ -292,11 +295,7 @@ def dagger_round(
                 action = expert_action
             else:
                 action, _ = model.predict(obs, deterministic=True)
-                if shield is not None:
-                    safe, changed = shield.filter(obs, action)
-                    if changed:
-                        weight += intervention_weight
-                        taught = safe if shield_labels else taught
+                taught, weight = _student_label(expert_action, action, obs, shield, rule)
             act_list.append(taught)
             weights.append(weight)
             obs, _, terminated, truncated, info = env.step(action)
@@ -306,9 +305,41 @@ def dagger_round(
     data = Dataset(
         np.array(obs_list, dtype=np.float32),
         np.array(act_list, dtype=np.float32),
-        np.array(weights, dtype=np.float32) if intervention_weight > 0.0 else None,
+        np.array(weights, dtype=np.float32) if rule.weighs else None,
     )
     return data, len(data)
+
+
+@dataclass(frozen=True)
+class _LabelRule:
+    """How a DAgger label of a state where the student acted is made and weighed (see :func:`dagger_round`)."""
+
+    intervention_weight: float = 0.0
+    shield_labels: bool = False
+    disagreement_weight: float = 0.0
+
+    @property
+    def uses_shield(self) -> bool:
+        return self.intervention_weight > 0.0 or self.shield_labels
+
+    @property
+    def weighs(self) -> bool:
+        return self.intervention_weight > 0.0 or self.disagreement_weight > 0.0
+
+
+def _student_label(
+    expert_action: np.ndarray, action: np.ndarray, obs: np.ndarray, shield: Any, rule: _LabelRule
+) -> tuple[np.ndarray, float]:
+    """The label of a state where the student took ``action``, and its weight in the cloning loss."""
+    taught, weight = expert_action, 1.0
+    if shield is not None:
+        safe, changed = shield.filter(obs, action)
+        if changed:
+            weight += rule.intervention_weight
+            taught = safe if rule.shield_labels else taught
+    if rule.disagreement_weight > 0.0 and float(np.dot(action, expert_action)) < 0.0:
+        weight += rule.disagreement_weight
+    return taught, weight
 
 
 def _dagger_round_arms(
@@ -320,8 +351,7 @@ def _dagger_round_arms(
     label: str,
     rng: np.random.Generator,
     expert: dict[str, Any],
-    intervention_weight: float,
-    shield_labels: bool,
+    rule: _LabelRule,
     failed: set[int] | None,
 ) -> tuple[Dataset, int]:
     """:func:`dagger_round` with ``arms`` episodes at once, in one native vector env."""
@@ -334,7 +364,7 @@ def _dagger_round_arms(
         kwargs["max_episode_steps"] = env.spec.max_episode_steps
     venv: Any = gym.make_vec(env.spec.id, num_envs=arms, vectorization_mode="vector_entry_point", **kwargs)
     labellers = [ELMExpert(env, **expert) for _ in range(arms)]
-    shield = SafetyShield(env) if intervention_weight > 0.0 or shield_labels else None
+    shield = SafetyShield(env) if rule.uses_shield else None
     pairs: list[tuple[list[np.ndarray], list[np.ndarray], list[float]]] = [([], [], []) for _ in scenes]
     playing: list[int | None] = list(range(arms))  # each arm's episode (an index of scenes), None once none is left
     waiting = iter(range(arms, len(scenes)))
@@ -352,11 +382,7 @@ def _dagger_round_arms(
             action, weight = taught, 1.0
             if rng.random() >= beta:
                 action = student[j]
-                if shield is not None:
-                    safe, changed = shield.filter(obs[i], action)
-                    if changed:
-                        weight += intervention_weight
-                        taught = safe if shield_labels else taught
+                taught, weight = _student_label(taught, action, obs[i], shield, rule)
             scene_actions.append(taught)
             scene_weights.append(weight)
             actions[i] = action
@@ -383,7 +409,7 @@ def _dagger_round_arms(
     data = Dataset(
         np.array(obs_list, dtype=np.float32),
         np.array(act_list, dtype=np.float32),
-        np.array(weights, dtype=np.float32) if intervention_weight > 0.0 else None,
+        np.array(weights, dtype=np.float32) if rule.weighs else None,
     )
     return data, len(data)
 
@@ -626,6 +652,10 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         "rounds (0: every round's scenes are new)",
     )  # fmt: skip
     parser.add_argument(
+        "--disagreement-weight", type=float, default=0.0,
+        help="a DAgger label against which the student acted (the expert would turn back) weighs 1 + this in the loss",
+    )  # fmt: skip
+    parser.add_argument(
         "--shield-labels", action="store_true",
         help="a DAgger label where the safety shield would change the student's action is the shield's action",
     )  # fmt: skip
@@ -709,7 +739,7 @@ def main(argv: list[str] | None = None) -> list[Stage]:
         scenes = revisited_scenes(failed, args.revisit, args.round_episodes, seed, rng)
         new, _ = dagger_round(
             model, env, args.round_episodes, args.beta**r, args.label, seed, rng, expert,
-            args.intervention_weight, args.shield_labels, scenes, failed, args.arms,
+            args.intervention_weight, args.shield_labels, scenes, failed, args.arms, args.disagreement_weight,
         )  # fmt: skip
         if args.mirror:
             new = new.with_mirror(layout)
@@ -783,6 +813,7 @@ def _check_run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any
         checks.number("--max-minutes", args.max_minutes, 0.0, low_open=True)
         checks.number("--finetune-lr", args.finetune_lr, 0.0, low_open=True)
         checks.number("--intervention-weight", args.intervention_weight, 0.0)
+        checks.number("--disagreement-weight", args.disagreement_weight, 0.0)
         checks.number("--expert-margin", args.expert_margin, 0.0, low_open=True)
         checks.number("--finish-radius", args.finish_radius, 0.0)
         check_out_folder(args.out)

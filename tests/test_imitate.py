@@ -347,3 +347,18 @@ def test_a_dagger_round_on_the_arms_of_a_vector_env_labels_what_one_episode_afte
     np.testing.assert_array_equal(four.weights, one.weights)
     assert failed_four == failed_one and 8 in failed_one
     assert (four.weights > 1.0).any()  # the shield's marks were compared too
+
+
+def test_disagreement_weight_marks_the_labels_the_student_acted_against() -> None:
+    class Reflex:
+        def predict(self, obs, deterministic=True):
+            return np.tanh(3.0 * np.asarray(obs)[..., :6] - 0.5).astype(np.float32), None
+
+    env = imitate.make_env(6, env_kwargs={"n_obstacles": 4})
+    for arms in (1, 3):
+        data, _ = imitate.dagger_round(
+            Reflex(), env, 3, 0.0, "fresh", 123, np.random.default_rng(0), arms=arms, disagreement_weight=3.0
+        )
+        against = np.sum(Reflex().predict(data.obs)[0] * data.actions, axis=1) < 0.0
+        np.testing.assert_array_equal(data.weights, np.where(against, 4.0, 1.0))
+        assert against.any() and not against.all()
