@@ -302,9 +302,14 @@ def dagger_round(
             start, done = False, terminated or truncated
         if failed is not None:
             (failed.discard if info.get("is_success") and not info.get("collision") else failed.add)(scene)
+    return _round_data(obs_list, act_list, weights, rule)
+
+
+def _round_data(obs: list[Any], actions: list[Any], weights: list[float], rule: _LabelRule) -> tuple[Dataset, int]:
+    """A DAgger round's pairs as a :class:`Dataset` (weighed where ``rule`` weighs), and their count."""
     data = Dataset(
-        np.array(obs_list, dtype=np.float32),
-        np.array(act_list, dtype=np.float32),
+        np.array(obs, dtype=np.float32),
+        np.array(actions, dtype=np.float32),
         np.array(weights, dtype=np.float32) if rule.weighs else None,
     )
     return data, len(data)
@@ -406,12 +411,7 @@ def _dagger_round_arms(
     obs_list = [o for episode in pairs for o in episode[0]]
     act_list = [a for episode in pairs for a in episode[1]]
     weights = [w for episode in pairs for w in episode[2]]
-    data = Dataset(
-        np.array(obs_list, dtype=np.float32),
-        np.array(act_list, dtype=np.float32),
-        np.array(weights, dtype=np.float32) if rule.weighs else None,
-    )
-    return data, len(data)
+    return _round_data(obs_list, act_list, weights, rule)
 
 
 def _behind_shield(env: gym.Env) -> bool:

@@ -951,6 +951,8 @@ class SimBatch:
         self.n_links = self.sims[0].spec.n_links
         ref = weakref.ref(self)
         for row, sim in enumerate(self.sims):
+            # Batches made for one call (step_sims, command_sims) are gone by the next: drop them.
+            sim._batches = [(old, i) for old, i in sim._batches if old() is not None]
             sim._batches.append((ref, row))
 
     def __reduce__(self) -> tuple[type[SimBatch], tuple[list[ArmSim]]]:

@@ -198,8 +198,7 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             env._sim is not sim or env.task is not task or env.physics is not physics
             for env, sim, (task, physics) in zip(envs, batch.sims, self._settings)
         ):  # an arm has a new simulation, or new settings (set_attr), since the last step
-            batch = self._sim_batch()
-            self._same_settings()
+            batch = self._refresh()
         chosen = None if idx.size == self.num_envs else idx
         sel = slice(None) if chosen is None else idx
         rows = a[sel]
@@ -223,20 +222,16 @@ class HRMAvoidVectorEnv(gym.vector.VectorEnv):
             self._targets[i] = target
             d_prev[i] = math.hypot(target[0] - ee[0], target[1] - ee[1])
 
-    def _same_settings(self) -> None:
-        """Note the arms' settings, and whether every arm has the first one's control settings."""
+    def _refresh(self) -> SimBatch:
+        """The arms' simulations as one batch made anew, and their settings noted (are they all the first's?)."""
+        sims = [env._sim for env in self._arms]
+        if any(sim is None for sim in sims):
+            raise RuntimeError("call reset() before step()")
+        self._batch = SimBatch(sims)  # type: ignore[arg-type]
         self._settings = [(env.task, env.physics) for env in self._arms]
         first = self._arms[0]
         same = (first.max_delta, first.physics.max_speed, first.control)
         self._uniform = all((env.max_delta, env.physics.max_speed, env.control) == same for env in self._arms)
-
-    def _sim_batch(self) -> SimBatch:
-        """The arms' simulations as one batch, made anew where an arm has a new simulation."""
-        sims = [env._sim for env in self._arms]
-        if self._batch is None or any(sim is not old for sim, old in zip(sims, self._batch.sims)):
-            if any(sim is None for sim in sims):
-                raise RuntimeError("call reset() before step()")
-            self._batch = SimBatch(sims)  # type: ignore[arg-type]
         return self._batch
 
     def set_success_threshold(self, value: float) -> None:

@@ -360,6 +360,7 @@ def test_simulations_stepped_together_on_threads_step_as_each_alone() -> None:
         for a, b in zip(together, alone):
             assert np.array_equal(a.link_rows(), b.link_rows())
     assert touched > 0  # contacts, whose callbacks run on either thread, were compared too
+    assert all(len(sim._batches) <= 1 for sim in together)  # the batches of past calls are not kept
 
 
 def test_commands_of_many_simulations_are_checked_and_equal_their_own() -> None:
