@@ -15,8 +15,8 @@ routes point-to-point planning tries (:mod:`baselines.routes`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -193,6 +193,11 @@ class ELMPlanner:
         self.graph = self._graph(self.family, bridges)
         self._narrow = (self.family, self.graph)
         self._adjusted: dict[tuple[float, float], Joints] = {}
+        # How plan_path searches (see PostureGraph.search), whether one left changes unsearched, and
+        # the lazy searches that left none out (a full search would find the same).
+        self._lazy: bool | None = None
+        self._left_out = False
+        self._complete: dict[tuple[int, bytes, bytes | None, int], Plan] = {}
         self._wide: tuple[PostureFamily, PostureGraph] | None = None
         if sides > 1:
             wide = posture_family(spec, self.groups, n_beta, sides)
@@ -299,8 +304,10 @@ class ELMPlanner:
                 break
         return np.asarray(out, dtype=np.intp)
 
-    def _plan(self, rows: list[Joints], ok: bool, reason: str, waypoint_rows: np.ndarray | None = None) -> Plan:
-        q = np.array(rows).reshape(-1, self.spec.n_links)
+    def _plan(
+        self, rows: list[Joints] | Joints, ok: bool, reason: str, waypoint_rows: np.ndarray | None = None
+    ) -> Plan:
+        q = np.array(rows, dtype=np.float64).reshape(-1, self.spec.n_links)
         pts = chain_points(q, self.spec.link_length)
         clr = points_clearance(pts, self.spec, self.obstacles)
         return Plan(
@@ -353,10 +360,21 @@ class ELMPlanner:
             f"within the joint limits ({groups})"
         )
 
-    def _interpolate(self, q_from: Joints, q_to: Joints) -> Joints:
-        count = max(1, int(math.ceil(np.abs(q_to - q_from).max() / self.max_joint_step - 1e-12)))
-        t = np.arange(1, count + 1)[:, None] / count
-        return q_from + t * (q_to - q_from)
+    def _steps(self, keys: Joints) -> np.ndarray:
+        """Rows from each key of ``keys`` ``(K, n)`` to the next: no joint moves more than ``max_joint_step`` a row."""
+        moves = np.abs(np.diff(keys, axis=0)).max(axis=1, initial=0.0)
+        return np.maximum(1, np.ceil(moves / self.max_joint_step - 1e-12).astype(np.intp))
+
+    def _through(self, keys: Joints) -> Joints:
+        """The rows through ``keys`` ``(K, n)``: the first key, then each motion to the next in :meth:`_steps` steps."""
+        keys = np.asarray(keys, dtype=np.float64).reshape(-1, self.spec.n_links)
+        if keys.shape[0] < 2:
+            return keys.copy()
+        counts = self._steps(keys)
+        pair = np.repeat(np.arange(counts.size), counts)
+        step = np.arange(pair.size) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+        t = (step / counts[pair])[:, None]
+        return np.vstack((keys[:1], keys[pair] + t * (keys[pair + 1] - keys[pair])))
 
     def _start_reason(self, q0: Joints, clearance: float) -> str:
         """Why a start posture was refused: in collision, closer to a circle than the margin, or to itself."""
@@ -408,18 +426,27 @@ class ELMPlanner:
             free0, clr0 = self._config_free(q0[None])
             if not free0[0]:
                 return self._plan([q0], False, self._start_reason(q0, float(clr0[0])))
-        found = self.graph.search(pts, q0, max_skip)
-        return self._from_keyframes(found.keyframes, len(pts), found.ok, found.reason)
+        key = (id(self.graph), pts.tobytes(), None if q0 is None else q0.tobytes(), max_skip)
+        if self._lazy is False and key in self._complete:
+            return self._complete[key]
+        found = self.graph.search(pts, q0, max_skip, lazy=self._lazy)
+        plan = self._from_keyframes(found.keyframes, len(pts), found.ok, found.reason)
+        self._left_out |= self.graph.left_out
+        if self._lazy and not self.graph.left_out:
+            self._complete[key] = plan
+        return plan
 
     def _from_keyframes(self, keyframes: list[tuple[Joints, int]], n_points: int, ok: bool, reason: str) -> Plan:
         """The plan through the keyframes, interpolated row by row, with the row of each waypoint."""
         waypoint_rows = np.full(n_points, -1, dtype=np.intp)
-        rows: list[Joints] = []
-        for k, (posture, waypoint) in enumerate(keyframes):
-            rows.extend([posture] if k == 0 else list(self._interpolate(keyframes[k - 1][0], posture)))
+        if not keyframes:
+            return self._plan([], ok, reason, waypoint_rows)
+        keys = np.array([posture for posture, _ in keyframes])
+        ends = np.concatenate(([0], np.cumsum(self._steps(keys))))
+        for end, (_, waypoint) in zip(ends, keyframes):
             if waypoint >= 0:
-                waypoint_rows[waypoint] = len(rows) - 1
-        return self._plan(rows, ok, reason, waypoint_rows)
+                waypoint_rows[waypoint] = end
+        return self._plan(self._through(keys), ok, reason, waypoint_rows)
 
     def route(self, start: ArrayLike, goal: ArrayLike, clearance: float | None = None) -> Points | None:
         """Shortest end-effector route from ``start`` to ``goal`` around the inflated circles.
@@ -451,10 +478,30 @@ class ELMPlanner:
         q0, goal, refused = self._query(q_start, target)
         if refused is not None:
             return refused
-        plan = self._or_wider(lambda: self._plan_to(q0, goal))
+        plan = self._searched(lambda: self._or_wider(lambda: self._plan_to(q0, goal)))
         if not plan.ok and self.joint_search:
             plan = self._joint_plan(q0, goal) or plan
         return self.shortcut(plan) if shortcut and plan.ok else plan
+
+    def _searched(self, attempt: Callable[[], Plan]) -> Plan:
+        """``attempt()`` with lazy searches through waypoints, and where it fails, with full ones.
+
+        The lazy searches change posture within a waypoint only where needed (see
+        :mod:`baselines.posture_graph`); where every one of the attempt's fails and one of them left
+        such changes unsearched, the attempt is made again with searches that make them all (those
+        that left none out are not made again), so that ``plan_to`` fails only where it fails with those.
+        """
+        self._lazy, self._left_out = True, False
+        try:
+            plan = attempt()
+            if plan.ok or not self._left_out:
+                return plan
+            self._lazy = False
+            full = attempt()
+        finally:
+            self._lazy, self._left_out = None, False
+            self._complete.clear()
+        return full if full.ok else plan
 
     def joint_plan(self, q_start: ArrayLike, target: ArrayLike) -> Plan:
         """A plan through joint space alone, from ``q_start`` until the end effector is on ``target``.
@@ -485,10 +532,7 @@ class ELMPlanner:
         if keys is None:
             return None
         keys = joint_search.shorten(self.checker, keys, rng)
-        rows: list[Joints] = [keys[0]]
-        for a, b in zip(keys[:-1], keys[1:]):
-            rows.extend(self._interpolate(a, b))
-        return self._plan(rows, True, "")
+        return self._plan(self._through(keys), True, "")
 
     def joint_goals(self, q0: Joints, goal: Points, goals: int = 8) -> Joints:
         """Goal postures of a joint-space search from ``q0`` to ``goal`` ``(G, n)``: up to ``goals`` of each kind.
@@ -545,32 +589,44 @@ class ELMPlanner:
             ahead = np.unique(np.linspace(i + 1, q.shape[0] - 1, candidates).round().astype(int))
             free = self.motion_free_batch(np.broadcast_to(q[i], (ahead.size, q.shape[1])), q[ahead])
             kept.append(int(ahead[free].max()) if free.any() else i + 1)
-        rows: list[Joints] = [q[0]]
-        for a, b in zip(kept[:-1], kept[1:]):
-            rows.extend(self._interpolate(q[a], q[b]))
-        return self._plan(rows, True, "")
+        return self._plan(self._through(q[kept]), True, "")
 
     def _plan_to(self, q0: Joints, goal: Points) -> Plan:
-        """:meth:`plan_to` of a free start and a target within reach with the current family, before shortcutting."""
+        """:meth:`plan_to` of a free start and a target within reach with the current family, before shortcutting.
+
+        The routes around the circles are followed with coarse waypoints first, each of them
+        (with the direct motion after the first), and only then with fine ones: a wider route
+        that is open costs less than the fine waypoints of a narrow one.
+        """
         start = chain_points(q0, self.spec.link_length)[-1]
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         if not self._reachable(goal):
             return self._plan_to_refined(q0, start, goal, base_pad)
-        first: Plan | None = None
-        tried: list[np.ndarray] = []
-        for scale in (1.0, 2.0, 4.0):
-            route = self.route(start, goal, base_pad * scale)
-            if route is None or any(r.shape == route.shape and np.allclose(r, route) for r in tried):
-                continue
+        tried: list[Points] = []
+        failed: dict[tuple[float, int], Plan] = {}
+        direct: Plan | None = None
+        for i, route in enumerate(self._routes(start, goal, base_pad)):
             tried.append(route)
-            plan = self._follow(route, q0)
-            if plan.ok:
+            plan = self._follow_at(route, q0, self.coarse_spacing)
+            if plan is not None and plan.ok:
                 return plan
-            first = first or plan
-        direct = self.plan_path(goal[None], q_start=q0)
-        if direct.ok:
-            return direct
-        first = first or direct
+            if plan is not None:
+                failed[(self.coarse_spacing, i)] = plan
+            if direct is None:
+                # One waypoint, checked before the wider routes: where it passes, it is the shorter motion.
+                direct = self.plan_path(goal[None], q_start=q0)
+                if direct.ok:
+                    return direct
+        if direct is None:
+            direct = self.plan_path(goal[None], q_start=q0)
+            if direct.ok:
+                return direct
+        for i, route in enumerate(tried if self.waypoint_spacing < self.coarse_spacing else []):
+            plan = self._follow_at(route, q0, self.waypoint_spacing)
+            if plan is not None and plan.ok:
+                return plan
+            if plan is not None:
+                failed[(self.waypoint_spacing, i)] = plan
         # Retract, swing, extend: the end effector pulls in towards the base, where the
         # arm is compact, turns around it on an arc and reaches out to the goal.
         for fraction in (0.5, 0.35):
@@ -578,7 +634,17 @@ class ELMPlanner:
                 plan = self._follow(routes.polar_route(start, goal, fraction * self.spec.reach, long_way), q0)
                 if plan.ok:
                     return plan
-        return first
+        firsts = [failed.get((spacing, 0)) for spacing in (self.waypoint_spacing, self.coarse_spacing)]
+        return next((plan for plan in firsts if plan is not None), next(iter(failed.values()), direct))
+
+    def _routes(self, start: Points, goal: Points, pad: float) -> Iterator[Points]:
+        """The distinct routes around the circles inflated by ``pad`` times 1, 2 and 4, each made when asked for."""
+        made: list[Points] = []
+        for scale in (1.0, 2.0, 4.0):
+            route = self.route(start, goal, pad * scale)
+            if route is not None and not any(r.shape == route.shape and np.allclose(r, route) for r in made):
+                made.append(route)
+                yield route
 
     def _plan_to_refined(self, q0: Joints, start: Points, goal: Points, pad: float) -> Plan:
         """Where no posture of the family reaching ``goal`` is free: refined postures.
@@ -586,7 +652,8 @@ class ELMPlanner:
         Along the route to just short of the goal as far as it goes (or from the start), then
         a checked straight joint motion to a free posture reaching the goal refined from
         there or from the family's (see :meth:`refined_goals`). Where none passes, the plan
-        along the whole route as far as it goes, failed, with its reason.
+        along the route as far as it goes, failed, with its reason (the waypoint that stopped
+        it, or the goal, which no free posture of the family reaches).
         """
         route = self.route(start, goal, pad)
         points = paths.resample(route if route is not None else paths.line(start, goal), self.coarse_spacing)
@@ -599,8 +666,12 @@ class ELMPlanner:
                 ok = self.motion_free_batch(np.broadcast_to(head[-1], goals.shape), goals)
                 if ok.any():
                     q_goal = goals[int(np.argmax(ok))]
-                    return self._plan(head + list(self._interpolate(head[-1], q_goal)), True, "")
-        return self.plan_path(points, q_start=q0, max_skip=self.max_skip)
+                    return self._plan(head + list(self._through(np.vstack((head[-1], q_goal)))[1:]), True, "")
+        if approach is None:
+            return self.plan_path(points, q_start=q0, max_skip=self.max_skip)
+        reason = approach.reason or f"waypoint {len(points) - 1}: {self._no_config_reason(goal)}"
+        rows = None if approach.waypoint_rows is None else np.append(approach.waypoint_rows, -1)
+        return replace(approach, ok=False, reason=reason, waypoint_rows=rows)
 
     def refined_goals(self, goal: Points, starts: Joints | None = None, seeds: int = 4) -> Joints:
         """Free postures reaching ``goal``, refined from ``starts`` and the family's postures of it.
@@ -644,8 +715,31 @@ class ELMPlanner:
 
         Either may leave out as much of the route as ``max_skip`` fine waypoints span.
         """
-        coarse_skip = int(self.max_skip * self.waypoint_spacing / self.coarse_spacing)
-        plan = self.plan_path(paths.resample(route, self.coarse_spacing), q_start=q0, max_skip=coarse_skip)
-        if plan.ok or self.coarse_spacing <= self.waypoint_spacing:
-            return plan
-        return self.plan_path(paths.resample(route, self.waypoint_spacing), q_start=q0, max_skip=self.max_skip)
+        fine = () if self.coarse_spacing <= self.waypoint_spacing else (self.waypoint_spacing,)
+        for spacing in (self.coarse_spacing, *fine):
+            plan = self._follow_at(route, q0, spacing)
+            if plan is not None and plan.ok:
+                break
+        return plan or self._plan([q0], False, "the route leaves the arm's reach for longer than it may skip")
+
+    def _follow_at(self, route: Points, q0: Joints, spacing: float) -> Plan | None:
+        """``plan_path`` along a route with waypoints ``spacing`` apart, or ``None`` where it cannot pass.
+
+        It may leave out as much of the route as ``max_skip`` fine waypoints span; a route with
+        more waypoints in a row beyond the arm's reach than that is not searched.
+        """
+        skip = int(self.max_skip * self.waypoint_spacing / spacing)
+        points = paths.resample(route, spacing)
+        beyond = np.hypot(points[:, 0], points[:, 1]) > self.spec.reach
+        if _longest_run(beyond) > skip:
+            return None
+        return self.plan_path(points, q_start=q0, max_skip=skip)
+
+
+def _longest_run(flags: np.ndarray) -> int:
+    """The most ``True`` entries of ``flags`` in a row."""
+    best = run = 0
+    for flag in flags.tolist():
+        run = run + 1 if flag else 0
+        best = max(best, run)
+    return best

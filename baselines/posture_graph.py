@@ -5,6 +5,12 @@ the straight joint motion to it from the same posture at the previous waypoint i
 failing any, from a neighbouring one), or, within a waypoint, from a neighbouring beta or the
 other elbow. The result is traced back from the reached posture at the last waypoint with
 the least joint motion, as keyframes: postures and the waypoint each reaches.
+
+Posture changes within a waypoint are searched lazily: at the first waypoint, and at a later
+one only where the postures reached there reach nothing at the next. A change within a
+waypoint is a long joint motion, dear to check and to travel, and rarely needed where the
+same posture carries on. Where the lazy search fails, the search with every waypoint's
+changes is made.
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ class _Layer:
     parent: np.ndarray  #: posture of the previous layer, or ``-2 - h`` for posture ``h`` of this one
     cost: FloatArray
     waypoint: int
+    expanded: bool = False  #: whether its posture changes were searched (:meth:`PostureGraph._expand`)
 
     @classmethod
     def empty(cls, q: Joints, free: np.ndarray, waypoint: int) -> _Layer:
@@ -90,6 +97,8 @@ class PostureGraph:
     ) -> None:
         self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
         self._refine, self.bridges, self._adjust = refine, bridges, adjust
+        #: Whether the last search failed with a reached waypoint's posture changes unsearched.
+        self.left_out = False
 
     def _layers(self, pts: Points) -> Iterator[_Layer]:
         """The free postures of every waypoint, solved and checked in batches of :data:`_LAYER_BATCH` waypoints.
@@ -107,7 +116,9 @@ class PostureGraph:
             free = flat.reshape(count, size)
             yield from (_Layer.empty(q[i], free[i].copy(), lo + i) for i in range(count))
 
-    def search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int | None = None) -> Search:
+    def search(
+        self, pts: Points, q0: Joints | None, max_skip: int, bridges: int | None = None, lazy: bool | None = None
+    ) -> Search:
         """Postures through the waypoints ``pts`` ``(N, 2)``, from ``q0`` (checked free) if given.
 
         Up to ``max_skip`` consecutive intermediate waypoints may be left out where no free
@@ -115,8 +126,25 @@ class PostureGraph:
         graph has a ``refine`` function, up to ``bridges`` (default :attr:`bridges`) times a posture of the last
         reached waypoint is moved onto it off the family (:meth:`_bridge`) and the search goes on
         from there. A failed search keeps the keyframes to the last waypoint it reached.
+
+        Posture changes within a waypoint are searched lazily first (``lazy=None``); where that
+        search fails and left a waypoint's changes unsearched, the search is made again with
+        every waypoint's, so that it fails only where that one fails too. ``lazy=True`` makes
+        the lazy search alone, ``False`` the other alone; :attr:`left_out` then says whether
+        the last search left changes unsearched.
         """
         bridges = self.bridges if bridges is None else bridges
+        found, self.left_out = self._search(pts, q0, max_skip, bridges, lazy=lazy is None or lazy)
+        if lazy is not None or found.ok or not self.left_out:
+            return found
+        found, self.left_out = self._search(pts, q0, max_skip, bridges, lazy=False)
+        return found
+
+    def _search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int, lazy: bool) -> tuple[Search, bool]:
+        """:meth:`search`, with posture changes at every reached waypoint or (``lazy``) only where needed.
+
+        Also returns whether a reached waypoint's posture changes were left unsearched.
+        """
         layers: list[_Layer] = []
         skipped = 0
         for i, (p, layer) in enumerate(zip(pts, self._layers(pts))):
@@ -129,23 +157,26 @@ class PostureGraph:
                 layer.reached[idx[ok]] = True
                 layer.cost[idx[ok]] = np.abs(layer.q[idx[ok]] - q0).sum(axis=1)
             else:
-                self._continue(layers[-1], layer)
-            if layer.reached.any():
+                self._continue(layers[-1], layer, layers[-1].reached)
+                if not layer.reached.any() and not layers[-1].expanded:
+                    self._continue(layers[-1], layer, self._expand(layers[-1]))
+            if layer.reached.any() and (not layers or not lazy):
                 self._expand(layer)
             if not layer.reached.any():
                 if skipped < max_skip and i < len(pts) - 1:
                     skipped += 1
                     continue
                 if layers and bridges > 0 and self._refine is not None:
-                    bridged = self._bridge(self._refine, layers, pts, i, q0, max_skip, bridges - 1)
+                    bridged = self._bridge(self._refine, layers, pts, i, q0, max_skip, bridges - 1, lazy)
                     if bridged is not None:
-                        return bridged
+                        return bridged, False
                 why = "every free posture needs a colliding motion" if layer.free.any() else self._no_config_reason(p)
                 partial = self._trace(layers, layers[-1].best()) if layers else []
-                return Search(self._with_start(partial, q0), False, f"waypoint {i}: {why}")
+                unsearched = any(not reached.expanded for reached in layers)
+                return Search(self._with_start(partial, q0), False, f"waypoint {i}: {why}"), unsearched
             skipped = 0
             layers.append(layer)
-        return Search(self._with_start(self._trace(layers, layers[-1].best()), q0), True, "")
+        return Search(self._with_start(self._trace(layers, layers[-1].best()), q0), True, ""), False
 
     def _bridge(
         self,
@@ -156,6 +187,7 @@ class PostureGraph:
         q0: Joints | None,
         max_skip: int,
         bridges: int,
+        lazy: bool,
     ) -> Search | None:
         """The search on from waypoint ``i`` through a posture off the family, or ``None``.
 
@@ -177,7 +209,7 @@ class PostureGraph:
             head = (self._trace(layers, int(h)) if layers else []) + [(q_b, i)]
             if i == len(pts) - 1:
                 return Search(self._with_start(head, q0), True, "")
-            rest = self.search(pts[i + 1 :], q_b, max_skip, bridges)
+            rest, _ = self._search(pts[i + 1 :], q_b, max_skip, bridges, lazy)
             if rest.ok:
                 tail = [(q, w + i + 1 if w >= 0 else -1) for q, w in rest.keyframes[1:]]
                 return Search(self._with_start(head + tail, q0), True, "")
@@ -205,15 +237,18 @@ class PostureGraph:
         for h, a in zip(src[ok], dst[ok]):
             yield int(h), adjusted[a]
 
-    def _continue(self, prev: _Layer, layer: _Layer) -> None:
-        """Reach postures of a new layer from the previous one, in place: same posture first, then neighbours."""
-        same = np.flatnonzero(prev.reached & layer.free)
+    def _continue(self, prev: _Layer, layer: _Layer, sources: np.ndarray) -> None:
+        """Reach postures of a new layer from the ``sources`` of the previous one, in place.
+
+        The same posture first, then, where none passes, neighbours.
+        """
+        same = np.flatnonzero(sources & layer.free)
         g = same[self.checker.motions_free(prev.q[same], layer.q[same])]
         if g.size:
             layer.reached[g], layer.parent[g] = True, g
             layer.cost[g] = prev.cost[g] + np.abs(layer.q[g] - prev.q[g]).sum(axis=1)
             return
-        src, dst = self.family.neighbour_pairs(np.flatnonzero(prev.reached), layer.free)
+        src, dst = self.family.neighbour_pairs(np.flatnonzero(sources), layer.free)
         if not src.size:
             return
         ok = self.checker.motions_free(prev.q[src], layer.q[dst])
@@ -224,13 +259,15 @@ class PostureGraph:
         first = order[np.unique(dst[order], return_index=True)[1]]
         layer.reached[dst[first]], layer.parent[dst[first]], layer.cost[dst[first]] = True, src[first], cost[first]
 
-    def _expand(self, layer: _Layer) -> None:
+    def _expand(self, layer: _Layer) -> np.ndarray:
         """Reach more free postures of one layer by posture changes (next beta, other elbow), in place.
 
         Breadth first from the reached postures: each newly reached posture from its first
         passed pair, in the order they were found (:func:`_flood`); the costs are then added
-        round by round, since a round's sources are the last round's postures.
+        round by round, since a round's sources are the last round's postures. Returns
+        which postures it reached.
         """
+        layer.expanded = True
         family = self.family
         src, dst, rounds = _flood(
             layer.q,
@@ -244,6 +281,9 @@ class PostureGraph:
         for lo, hi in zip(rounds[:-1], rounds[1:]):
             s, d = src[lo:hi], dst[lo:hi]
             layer.cost[d] = layer.cost[s] + np.abs(layer.q[d] - layer.q[s]).sum(axis=1)
+        new = np.zeros(layer.free.size, bool)
+        new[dst] = True
+        return new
 
     @staticmethod
     def _trace(layers: list[_Layer], best: int) -> list[tuple[Joints, int]]:

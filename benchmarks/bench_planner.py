@@ -7,7 +7,9 @@ same targets and the ratio; ``configure`` with 0, 3 and 5 circles (with and with
 chord broad phase); ``plan_to`` on random 5-circle scenes at 6, 30 and 64 links, with OMPL
 RRTConnect on the same queries; and ``plan_to`` on the hard
 families at 6, 12, 30, 40 and 64 links (the suite's arms), with OMPL RRTConnect (1 s budget,
-the OMPL peer's own query) on the same queries in the same run, and the ratio. ``--out`` also
+the OMPL peer's own query) on the same queries in the same run, and the ratio. Each set of
+queries is planned once untimed by both planners before it is timed, so that the times are of
+planning, not of compiled kernels loading. ``--out`` also
 writes them as ``planner.csv`` and ``planner-hard.csv`` there (``python -m baselines.report``
 makes the documentation's planner tables of them).
 """
@@ -102,30 +104,33 @@ def bench_configure(n_circles: int, quick: bool) -> Row:
             "broad_ms": round(res[True] / 1e3, 3)}  # fmt: skip
 
 
+def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
+    """``fn()`` and its wall time [ms]."""
+    t0 = time.perf_counter()
+    out = fn()
+    return out, (time.perf_counter() - t0) * 1e3
+
+
 def bench_plan_to(n: int, quick: bool) -> Row:
     """``plan_to`` from each random 5-circle scene's start to its target, and OMPL on the same queries.
 
-    One query is planned first and not counted: compiled kernels load on their first call.
+    Every query is planned once untimed by both first (:func:`_warm_up`), then timed.
     """
     from baselines.evaluate import ARMS, make_env
 
     spec = ArmSpec(ARMS[n]["n_links"], ARMS[n]["link_length"], link_width=ARMS[n]["link_width"])
     ompl = _ompl(make_env(n))
-    seeds = range(31 if quick else 101)
+    seeds = range(30 if quick else 100)
     scenes = [make_scene("random", spec, np.random.default_rng(seed), n_obstacles=5) for seed in seeds]
+    elm_query = partial(ELMPlanner, spec)
+    _warm_up(scenes, elm_query, ompl)
     times, ok, t_ompl = [], [], []
-    for k, scene in enumerate(scenes):
-        planner = ELMPlanner(spec, scene.obstacles)
-        t0 = time.perf_counter()
-        plan = planner.plan_to(scene.q0, scene.target)
-        elapsed = (time.perf_counter() - t0) * 1e3
-        t0 = time.perf_counter()
+    for scene in scenes:
+        plan, elapsed = _timed(partial(elm_query(scene.obstacles).plan_to, scene.q0, scene.target))
+        times.append(elapsed)
+        ok.append(plan.ok)
         if ompl is not None:
-            ompl.plan(scene.q0, scene.target, scene.obstacles)
-        if k:  # the first query warms up
-            times.append(elapsed)
-            ok.append(plan.ok)
-            t_ompl.append((time.perf_counter() - t0) * 1e3)
+            t_ompl.append(_timed(partial(ompl.plan, scene.q0, scene.target, scene.obstacles))[1])
     median = statistics.median(times)
     m_ompl = statistics.median(t_ompl) if ompl is not None else math.nan
     print(
@@ -135,6 +140,18 @@ def bench_plan_to(n: int, quick: bool) -> Row:
     )
     return {"measure": "plan_to", "n_links": n, "median_ms": round(median, 2), "worst_ms": round(max(times), 2),
             "solved": round(float(np.mean(ok)), 3), "scenes": len(ok), "ompl_median_ms": round(m_ompl, 1)}  # fmt: skip
+
+
+def _warm_up(scenes: list[Any], planner: Callable[[np.ndarray], ELMPlanner], ompl: Any) -> None:
+    """Plan every query once with ELM and OMPL, untimed.
+
+    Compiled kernels load on their first call, and the code paths of a planner differ from query
+    to query, so one warm-up query would leave some of them cold.
+    """
+    for scene in scenes:
+        planner(scene.obstacles).plan_to(scene.q0, scene.target)
+        if ompl is not None:
+            ompl.plan(scene.q0, scene.target, scene.obstacles)
 
 
 def _ompl(env: Any) -> Any:
@@ -163,22 +180,19 @@ def bench_hard(quick: bool) -> list[Row]:
         spec = ArmSpec(a["n_links"], a["link_length"], link_width=a["link_width"])
         env = make_env(n, **env_kwargs_for(HARD_FAMILIES))
         ompl = _ompl(env)
-        warm = hard_scene(spec, np.random.default_rng(99), HARD_FAMILIES[0])  # kernels load on their first call
-        ELMPlanner(spec, warm.obstacles, margin=0.02, max_joint_step=0.05).plan_to(warm.q0, warm.target)
-        if ompl is not None:
-            ompl.plan(warm.q0, warm.target, warm.obstacles)
+        elm_query = partial(ELMPlanner, spec, margin=0.02, max_joint_step=0.05)
+        scenes = {f: [hard_scene(spec, np.random.default_rng(seed), f) for seed in seeds] for f in HARD_FAMILIES}
+        _warm_up([scene for family in scenes.values() for scene in family], elm_query, ompl)
         for family in HARD_FAMILIES:
             t_elm, ok_elm, t_ompl, ok_ompl = [], [], [], []
-            for seed in seeds:
-                scene = hard_scene(spec, np.random.default_rng(seed), family)
-                planner = ELMPlanner(spec, scene.obstacles, margin=0.02, max_joint_step=0.05)
-                t0 = time.perf_counter()
-                ok_elm.append(planner.plan_to(scene.q0, scene.target).ok)
-                t_elm.append(1e3 * (time.perf_counter() - t0))
+            for scene in scenes[family]:
+                plan, elapsed = _timed(partial(elm_query(scene.obstacles).plan_to, scene.q0, scene.target))
+                ok_elm.append(plan.ok)
+                t_elm.append(elapsed)
                 if ompl is not None:
-                    t0 = time.perf_counter()
-                    ok_ompl.append(ompl.plan(scene.q0, scene.target, scene.obstacles)[1])
-                    t_ompl.append(1e3 * (time.perf_counter() - t0))
+                    (_, found), elapsed = _timed(partial(ompl.plan, scene.q0, scene.target, scene.obstacles))
+                    ok_ompl.append(found)
+                    t_ompl.append(elapsed)
             m_elm = statistics.median(t_elm)
             m_ompl = statistics.median(t_ompl) if t_ompl else math.nan
             print(

@@ -9,6 +9,7 @@ import pytest
 
 from baselines import elm
 from baselines.planner import ELMPlanner, motion_substeps
+from baselines.posture_graph import Search
 from hrm_gym import ArmSpec, paths
 from hrm_gym.geometry import clearance, pair_gaps, points_pair_clearances, self_clearance
 from hrm_gym.kinematics import chain_points, forward, max_point_travel, within_limits
@@ -229,20 +230,30 @@ def test_certified_gap_holds_all_along_a_motion() -> None:
         assert d.min() >= planner.self_margin
 
 
-def test_plan_to_tries_coarse_waypoints_first_and_fine_ones_where_they_fail(monkeypatch) -> None:
+def test_plan_to_tries_coarse_waypoints_first_then_the_direct_motion_then_fine_ones(monkeypatch) -> None:
     planner = ELMPlanner(ArmSpec())
     calls: list[int] = []
     real = planner.plan_path
 
-    def coarse_fails(points, q_start=None, max_skip=0):  # type: ignore[no-untyped-def]
+    def first_two_fail(points, q_start=None, max_skip=0):  # type: ignore[no-untyped-def]
         calls.append(len(points))
         plan = real(points, q_start, max_skip)
-        return plan if len(calls) > 1 else dataclasses.replace(plan, ok=False, reason="made to fail")
+        return plan if len(calls) > 2 else dataclasses.replace(plan, ok=False, reason="made to fail")
 
-    monkeypatch.setattr(planner, "plan_path", coarse_fails)
+    monkeypatch.setattr(planner, "plan_path", first_two_fail)
     plan = planner.plan_to(np.array([0.3, 0.2, 0.1, 0.0, 0.0, 0.0]), (0.0, 0.45))
-    assert plan.ok and len(calls) == 2
-    assert calls[1] >= 2.5 * calls[0]  # the same route, at a third of the spacing
+    assert plan.ok and len(calls) == 3
+    assert calls[1] == 1  # the goal alone: a straight joint motion
+    assert calls[2] >= 2.5 * calls[0]  # the same route, at a third of the spacing
+
+
+def test_a_route_that_leaves_the_reach_for_longer_than_the_skips_is_not_searched() -> None:
+    planner = ELMPlanner(ArmSpec())
+    reach = planner.spec.reach
+    outside = np.array([[0.5 * reach, 0.0], [1.2 * reach, 0.0], [1.2 * reach, 0.5 * reach], [0.0, 0.5 * reach]])
+    assert planner._follow_at(outside, np.zeros(6), planner.waypoint_spacing) is None
+    inside = np.array([[0.5 * reach, 0.0], [0.0, 0.5 * reach]])
+    assert planner._follow_at(inside, np.zeros(6), planner.waypoint_spacing) is not None
 
 
 def test_coarse_waypoints_solve_what_fine_ones_solve() -> None:
@@ -483,3 +494,46 @@ def test_an_arm_of_a_prime_number_of_links_searches_mixed_groups_first() -> None
     assert plan.ok
     assert all(_densely_clear(planner, a, b) for a, b in zip(plan.q[:-1], plan.q[1:]))
     assert "mixed groups" in planner._no_config_reason([0.59, 0.0])
+
+
+def test_rows_through_keyframes_pass_every_key_in_steps_of_at_most_max_joint_step() -> None:
+    planner = ELMPlanner(ArmSpec(), max_joint_step=0.05)
+    keys = np.random.default_rng(3).uniform(-1.0, 1.0, (7, 6))
+    keys[3] = keys[2]  # a key repeated: one row still
+    rows = planner._through(keys)
+    expected = [keys[0]]
+    for a, b in zip(keys[:-1], keys[1:]):
+        count = max(1, int(np.ceil(np.abs(b - a).max() / 0.05 - 1e-12)))
+        expected.extend(a + np.arange(1, count + 1)[:, None] / count * (b - a))
+    np.testing.assert_array_equal(rows, np.array(expected))
+    assert np.abs(np.diff(rows, axis=0)).max() <= 0.05 + 1e-12
+    ends = np.concatenate(([0], np.cumsum(planner._steps(keys))))
+    np.testing.assert_allclose(rows[ends], keys, rtol=0.0, atol=1e-12)
+    assert planner._through(keys[:1]).shape == (1, 6)
+
+
+def test_plan_to_searches_again_with_every_posture_change_where_the_lazy_searches_fail(monkeypatch) -> None:
+    planner = ELMPlanner(ArmSpec(), obstacles=[[0.4, 0.1, 0.05]])
+    calls: list[bool] = []
+    for graph in (planner.graph, planner._wide[1]):  # type: ignore[index]
+        real = graph._search
+
+        def lazy_fails(pts, q0, max_skip, bridges, lazy, real=real):  # type: ignore[no-untyped-def]
+            calls.append(lazy)
+            found, left_out = real(pts, q0, max_skip, bridges, lazy)
+            return (Search(found.keyframes, False, "made to fail"), True) if lazy else (found, left_out)
+
+        monkeypatch.setattr(graph, "_search", lazy_fails)
+    plan = planner.plan_to(np.array([0.3, 0.2, 0.1, 0.0, 0.0, 0.0]), (0.1, 0.5))
+    assert plan.ok
+    assert True in calls and calls[-1] is False and calls.index(False) > 0
+
+
+def test_a_path_search_keeps_the_lazy_result_where_it_succeeds() -> None:
+    planner = ELMPlanner(ArmSpec(), obstacles=[[0.4, 0.1, 0.05]])
+    pts = paths.resample(paths.line((0.5, 0.2), (0.2, 0.5)), 0.05)
+    lazy = planner.graph.search(pts, None, 0, lazy=True)
+    full = planner.graph.search(pts, None, 0, lazy=False)
+    either = planner.graph.search(pts, None, 0)
+    assert lazy.ok and full.ok and either.ok
+    assert [w for _, w in either.keyframes] == [w for _, w in lazy.keyframes]
