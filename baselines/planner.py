@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -431,8 +432,8 @@ class ELMPlanner:
             return self._complete[key]
         found = self.graph.search(pts, q0, max_skip, lazy=self._lazy)
         plan = self._from_keyframes(found.keyframes, len(pts), found.ok, found.reason)
-        self._left_out |= self.graph.left_out
-        if self._lazy and not self.graph.left_out:
+        self._left_out |= found.left_out
+        if self._lazy and not found.left_out:
             self._complete[key] = plan
         return plan
 
@@ -602,31 +603,16 @@ class ELMPlanner:
         base_pad = self.margin + 0.5 * self.spec.link_width + self.route_clearance
         if not self._reachable(goal):
             return self._plan_to_refined(q0, start, goal, base_pad)
-        tried: list[Points] = []
         failed: dict[tuple[float, int], Plan] = {}
         direct: Plan | None = None
-        for i, route in enumerate(self._routes(start, goal, base_pad)):
-            tried.append(route)
-            plan = self._follow_at(route, q0, self.coarse_spacing)
+        for key, attempt in self._route_attempts(q0, start, goal, base_pad):
+            plan = attempt()
             if plan is not None and plan.ok:
                 return plan
-            if plan is not None:
-                failed[(self.coarse_spacing, i)] = plan
-            if direct is None:
-                # One waypoint, checked before the wider routes: where it passes, it is the shorter motion.
-                direct = self.plan_path(goal[None], q_start=q0)
-                if direct.ok:
-                    return direct
-        if direct is None:
-            direct = self.plan_path(goal[None], q_start=q0)
-            if direct.ok:
-                return direct
-        for i, route in enumerate(tried if self.waypoint_spacing < self.coarse_spacing else []):
-            plan = self._follow_at(route, q0, self.waypoint_spacing)
-            if plan is not None and plan.ok:
-                return plan
-            if plan is not None:
-                failed[(self.waypoint_spacing, i)] = plan
+            if key is None:
+                direct = plan
+            elif plan is not None:
+                failed[key] = plan
         # Retract, swing, extend: the end effector pulls in towards the base, where the
         # arm is compact, turns around it on an arc and reaches out to the goal.
         for fraction in (0.5, 0.35):
@@ -635,7 +621,27 @@ class ELMPlanner:
                 if plan.ok:
                     return plan
         firsts = [failed.get((spacing, 0)) for spacing in (self.waypoint_spacing, self.coarse_spacing)]
-        return next((plan for plan in firsts if plan is not None), next(iter(failed.values()), direct))
+        return next(plan for plan in (*firsts, *failed.values(), direct) if plan is not None)
+
+    def _route_attempts(
+        self, q0: Joints, start: Points, goal: Points, pad: float
+    ) -> Iterator[tuple[tuple[float, int] | None, Callable[[], Plan | None]]]:
+        """The attempts of :meth:`_plan_to` along the routes, in order, each keyed by spacing and route.
+
+        Every route with coarse waypoints, the direct motion to the goal (key ``None``) after the
+        first (or alone where there is no route), then every route with fine waypoints.
+        """
+        tried: list[Points] = []
+        for i, route in enumerate(self._routes(start, goal, pad)):
+            tried.append(route)
+            yield (self.coarse_spacing, i), partial(self._follow_at, route, q0, self.coarse_spacing)
+            if i == 0:
+                # One waypoint, checked before the wider routes: where it passes, it is the shorter motion.
+                yield None, partial(self.plan_path, goal[None], q0)
+        if not tried:
+            yield None, partial(self.plan_path, goal[None], q0)
+        for i, route in enumerate(tried if self.waypoint_spacing < self.coarse_spacing else []):
+            yield (self.waypoint_spacing, i), partial(self._follow_at, route, q0, self.waypoint_spacing)
 
     def _routes(self, start: Points, goal: Points, pad: float) -> Iterator[Points]:
         """The distinct routes around the circles inflated by ``pad`` times 1, 2 and 4, each made when asked for."""

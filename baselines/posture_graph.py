@@ -43,11 +43,14 @@ class Search:
             change within a waypoint, and for the start).
         ok: Whether the last waypoint was reached.
         reason: Empty when ``ok``; otherwise the waypoint where the search stopped, and why.
+        left_out: Whether a failed search left a reached waypoint's posture changes unsearched
+            (a search with every waypoint's might still succeed).
     """
 
     keyframes: list[tuple[Joints, int]]
     ok: bool
     reason: str
+    left_out: bool = False
 
 
 @dataclass
@@ -97,8 +100,6 @@ class PostureGraph:
     ) -> None:
         self.family, self.checker, self._no_config_reason = family, checker, no_config_reason
         self._refine, self.bridges, self._adjust = refine, bridges, adjust
-        #: Whether the last search failed with a reached waypoint's posture changes unsearched.
-        self.left_out = False
 
     def _layers(self, pts: Points) -> Iterator[_Layer]:
         """The free postures of every waypoint, solved and checked in batches of :data:`_LAYER_BATCH` waypoints.
@@ -130,21 +131,17 @@ class PostureGraph:
         Posture changes within a waypoint are searched lazily first (``lazy=None``); where that
         search fails and left a waypoint's changes unsearched, the search is made again with
         every waypoint's, so that it fails only where that one fails too. ``lazy=True`` makes
-        the lazy search alone, ``False`` the other alone; :attr:`left_out` then says whether
-        the last search left changes unsearched.
+        the lazy search alone (its ``left_out`` says whether it left changes unsearched),
+        ``False`` the other alone.
         """
         bridges = self.bridges if bridges is None else bridges
-        found, self.left_out = self._search(pts, q0, max_skip, bridges, lazy=lazy is None or lazy)
-        if lazy is not None or found.ok or not self.left_out:
+        found = self._search(pts, q0, max_skip, bridges, lazy=lazy is None or lazy)
+        if lazy is not None or found.ok or not found.left_out:
             return found
-        found, self.left_out = self._search(pts, q0, max_skip, bridges, lazy=False)
-        return found
+        return self._search(pts, q0, max_skip, bridges, lazy=False)
 
-    def _search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int, lazy: bool) -> tuple[Search, bool]:
-        """:meth:`search`, with posture changes at every reached waypoint or (``lazy``) only where needed.
-
-        Also returns whether a reached waypoint's posture changes were left unsearched.
-        """
+    def _search(self, pts: Points, q0: Joints | None, max_skip: int, bridges: int, lazy: bool) -> Search:
+        """:meth:`search`, with posture changes at every reached waypoint or (``lazy``) only where needed."""
         layers: list[_Layer] = []
         skipped = 0
         for i, (p, layer) in enumerate(zip(pts, self._layers(pts))):
@@ -169,14 +166,14 @@ class PostureGraph:
                 if layers and bridges > 0 and self._refine is not None:
                     bridged = self._bridge(self._refine, layers, pts, i, q0, max_skip, bridges - 1, lazy)
                     if bridged is not None:
-                        return bridged, False
+                        return bridged
                 why = "every free posture needs a colliding motion" if layer.free.any() else self._no_config_reason(p)
                 partial = self._trace(layers, layers[-1].best()) if layers else []
-                unsearched = any(not reached.expanded for reached in layers)
-                return Search(self._with_start(partial, q0), False, f"waypoint {i}: {why}"), unsearched
+                left_out = any(not reached.expanded for reached in layers)
+                return Search(self._with_start(partial, q0), False, f"waypoint {i}: {why}", left_out)
             skipped = 0
             layers.append(layer)
-        return Search(self._with_start(self._trace(layers, layers[-1].best()), q0), True, ""), False
+        return Search(self._with_start(self._trace(layers, layers[-1].best()), q0), True, "")
 
     def _bridge(
         self,
@@ -209,7 +206,7 @@ class PostureGraph:
             head = (self._trace(layers, int(h)) if layers else []) + [(q_b, i)]
             if i == len(pts) - 1:
                 return Search(self._with_start(head, q0), True, "")
-            rest, _ = self._search(pts[i + 1 :], q_b, max_skip, bridges, lazy)
+            rest = self._search(pts[i + 1 :], q_b, max_skip, bridges, lazy)
             if rest.ok:
                 tail = [(q, w + i + 1 if w >= 0 else -1) for q, w in rest.keyframes[1:]]
                 return Search(self._with_start(head + tail, q0), True, "")

@@ -520,8 +520,8 @@ def test_plan_to_searches_again_with_every_posture_change_where_the_lazy_searche
 
         def lazy_fails(pts, q0, max_skip, bridges, lazy, real=real):  # type: ignore[no-untyped-def]
             calls.append(lazy)
-            found, left_out = real(pts, q0, max_skip, bridges, lazy)
-            return (Search(found.keyframes, False, "made to fail"), True) if lazy else (found, left_out)
+            found = real(pts, q0, max_skip, bridges, lazy)
+            return Search(found.keyframes, False, "made to fail", left_out=True) if lazy else found
 
         monkeypatch.setattr(graph, "_search", lazy_fails)
     plan = planner.plan_to(np.array([0.3, 0.2, 0.1, 0.0, 0.0, 0.0]), (0.1, 0.5))
